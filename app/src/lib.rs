@@ -1,0 +1,25 @@
+//! The workbench's user interface: Leptos pages, components and the server
+//! functions they call, compiled twice — with `ssr` into the server, with
+//! `hydrate` into the browser's wasm bundle.
+//!
+//! A key design decision is that everything server-only (sqlx, tokio, axum,
+//! `learn`) is an optional dependency behind `ssr`, so the wasm bundle never
+//! contains database, model or runtime code.
+
+pub mod app;
+pub mod error;
+pub mod pages;
+#[cfg(feature = "ssr")]
+pub mod state;
+
+pub use app::{App, shell};
+pub use error::AppError;
+
+/// Browser entry point: attaches the reactive system to the server-rendered
+/// HTML instead of rendering it anew.
+#[cfg(feature = "hydrate")]
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn hydrate() {
+    console_error_panic_hook::set_once();
+    leptos::mount::hydrate_body(App);
+}

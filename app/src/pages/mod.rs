@@ -1,0 +1,3 @@
+//! One page per file; each page keeps its server functions beside it.
+
+pub mod home;

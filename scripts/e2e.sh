@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Runs the Playwright tests against a freshly started workbench on a free
+# loopback port with a throw-away database. Assumes scripts/build.sh --dev ran.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+bin=target/debug/shopkeeper
+[ -x "$bin" ] || { echo "e2e.sh: $bin is missing; run scripts/build.sh --dev" >&2; exit 1; }
+port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+tmp=$(mktemp -d)
+"$bin" serve --addr "127.0.0.1:$port" --database "sqlite://$tmp/e2e.db" --site-root target/site \
+  >"$tmp/server.log" 2>&1 &
+server=$!
+cleanup() { kill "$server" 2>/dev/null || true; wait "$server" 2>/dev/null || true; rm -rf "$tmp"; }
+trap cleanup EXIT
+
+for _ in $(seq 1 100); do
+  curl -fsS "http://127.0.0.1:$port/healthz" >/dev/null 2>&1 && break
+  kill -0 "$server" 2>/dev/null || { cat "$tmp/server.log" >&2; exit 1; }
+  sleep 0.2
+done
+
+BASE_URL="http://127.0.0.1:$port" npx --no-install playwright test -c end2end/playwright.config.ts "$@" \
+  || { echo "--- server log ---" >&2; tail -n 50 "$tmp/server.log" >&2; exit 1; }

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# README command 2: every check the project has — formatting, clippy on every
+# target and feature set that builds here, unit and integration tests, and
+# the browser end-to-end tests. Installs what is missing first.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+scripts/setup.sh --browser
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "cargo fmt --check"
+cargo fmt --all --check
+
+step "clippy: server side (ssr) and every crate's tests"
+cargo clippy --workspace --all-targets -- -D warnings
+step "clippy: browser side (hydrate, wasm32)"
+cargo clippy -p app --lib --target wasm32-unknown-unknown --no-default-features --features hydrate -- -D warnings
+if command -v nvcc >/dev/null 2>&1 && grep -q "^cuda *=" learn/Cargo.toml; then
+  step "clippy: learn with the cuda feature (CUDA toolkit found)"
+  cargo clippy -p learn --all-targets --features cuda -- -D warnings
+fi
+
+step "unit and integration tests"
+cargo test --workspace
+
+step "browser end-to-end tests"
+scripts/build.sh --dev
+scripts/e2e.sh

@@ -1,0 +1,72 @@
+//! `shopkeeper serve`: the workbench on a local address.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use app::state::AppState;
+use clap::Args;
+
+use crate::db;
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1:3000")]
+    pub addr: SocketAddr,
+    /// Database URL (SQLite), created and migrated on first start.
+    #[arg(long, env = "DATABASE_URL", default_value = db::DEFAULT_DATABASE_URL)]
+    pub database: String,
+    /// Folder with the built site (`pkg/shopkeeper.js`, `.wasm`, `.css`);
+    /// defaults to `target/site` beside the binary's build folder.
+    #[arg(long, env = "LEPTOS_SITE_ROOT")]
+    pub site_root: Option<PathBuf>,
+}
+
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?
+        .block_on(serve(args))
+}
+
+async fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    let mut options = leptos::config::get_configuration(None)
+        .context("invalid LEPTOS_* settings")?
+        .leptos_options;
+    let site_root = args.site_root.unwrap_or_else(default_site_root);
+    let bundle = site_root.join(options.site_pkg_dir.as_ref()).join("shopkeeper.js");
+    if !bundle.exists() {
+        tracing::warn!(
+            "the browser bundle {} is missing: pages render but do not hydrate; run scripts/build.sh",
+            bundle.display()
+        );
+    }
+    options.site_root = site_root.display().to_string().into();
+    options.site_addr = args.addr;
+
+    let pool = db::connect(&args.database).await?;
+    let state = AppState { leptos_options: options, pool };
+    let listener = tokio::net::TcpListener::bind(args.addr)
+        .await
+        .with_context(|| format!("cannot listen on {}", args.addr))?;
+    tracing::info!("workbench at http://{}", args.addr);
+    println!("shopkeeper workbench listening on http://{}", args.addr);
+    axum::serve(listener, crate::web::app(state))
+        .with_graceful_shutdown(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await
+        .context("server stopped with an error")
+}
+
+/// `target/site` of the build that produced this binary (`target/<profile>/shopkeeper`),
+/// falling back to `target/site` under the working directory.
+fn default_site_root() -> PathBuf {
+    std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent()?.parent().map(|target| target.join("site")))
+        .filter(|site| site.is_dir())
+        .unwrap_or_else(|| Path::new("target").join("site"))
+}

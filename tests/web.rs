@@ -1,0 +1,68 @@
+//! The workbench's HTTP surface driven through `server::web::app` without a
+//! socket: pages render on the server, server functions answer, and the
+//! database is migrated on start.
+
+use axum::body::Body;
+use http::{Request, StatusCode};
+use tower::ServiceExt;
+
+async fn test_app() -> axum::Router {
+    let pool = server::db::connect("sqlite::memory:").await.expect("in-memory database");
+    let options = leptos::config::LeptosOptions::builder()
+        .output_name("shopkeeper")
+        .site_root("target/site")
+        .build();
+    server::web::app(app::state::AppState { leptos_options: options, pool })
+}
+
+async fn body_text(response: axum::response::Response) -> String {
+    let bytes = axum::body::to_bytes(response.into_body(), usize::MAX).await.expect("body");
+    String::from_utf8(bytes.to_vec()).expect("utf-8 body")
+}
+
+#[tokio::test]
+async fn home_page_renders_status_from_the_database() {
+    let response = test_app()
+        .await
+        .oneshot(Request::get("/").body(Body::empty()).unwrap())
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    let html = body_text(response).await;
+    assert!(html.contains("Workbench status"), "{html}");
+    // The schema version is the first migration's timestamp.
+    assert!(html.contains("20261214000001"), "{html}");
+    assert!(html.contains(r#"data-table="labels""#), "{html}");
+    assert!(html.contains("/pkg/shopkeeper.js"), "hydration script missing: {html}");
+}
+
+#[tokio::test]
+async fn status_server_function_answers_json() {
+    let response = test_app()
+        .await
+        .oneshot(
+            Request::post("/api/status")
+                .header("content-type", "application/x-www-form-urlencoded")
+                .body(Body::empty())
+                .unwrap(),
+        )
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::OK);
+    let json: serde_json::Value = serde_json::from_str(&body_text(response).await).unwrap();
+    assert_eq!(json["schema_version"], 20261214000001_i64);
+    let tables: Vec<&str> =
+        json["tables"].as_array().unwrap().iter().map(|t| t["table"].as_str().unwrap()).collect();
+    assert_eq!(tables, ["studies", "items", "outputs", "users", "labels"]);
+}
+
+#[tokio::test]
+async fn unknown_page_is_a_404_page() {
+    let response = test_app()
+        .await
+        .oneshot(Request::get("/no-such-page").body(Body::empty()).unwrap())
+        .await
+        .unwrap();
+    assert_eq!(response.status(), StatusCode::NOT_FOUND);
+    assert!(body_text(response).await.contains("page not found"));
+}
