@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds the workbench without cargo-leptos: the hydrate bundle (cargo for
 # wasm32 + wasm-bindgen --target web + wasm-opt when available), the CSS,
-# and the `shopkeeper` binary, into target/site and target/<profile>.
+# and the `shopkeeper` binary, into target/site and target/<profile>
+# (under $CARGO_TARGET_DIR when that is set).
 #   scripts/build.sh            release build (what README command 1 runs)
 #   scripts/build.sh --dev      debug build (what the tests use)
 set -euo pipefail
@@ -14,7 +15,8 @@ case "${1:-}" in
   *) echo "build.sh: unknown argument $1 (expected --release or --dev)" >&2; exit 2 ;;
 esac
 
-site=target/site
+target="${CARGO_TARGET_DIR:-target}"
+site="$target/site"
 pkg="$site/pkg"
 if [ "$mode" = release ]; then
   wasm_profile=wasm-release; wasm_dir=wasm-release; bin_flags=(--release)
@@ -29,7 +31,7 @@ cargo build --quiet -p app --lib --target wasm32-unknown-unknown \
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 wasm-bindgen --target web --no-typescript --out-dir "$tmp" --out-name shopkeeper \
-  "target/wasm32-unknown-unknown/$wasm_dir/app.wasm"
+  "$target/wasm32-unknown-unknown/$wasm_dir/app.wasm"
 # Leptos (with LEPTOS_OUTPUT_NAME set at compile time) loads pkg/shopkeeper.wasm.
 mv "$tmp/shopkeeper_bg.wasm" "$tmp/shopkeeper.wasm"
 

@@ -4,11 +4,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-bin=target/debug/shopkeeper
+target="${CARGO_TARGET_DIR:-target}"
+bin="$target/debug/shopkeeper"
 [ -x "$bin" ] || { echo "e2e.sh: $bin is missing; run scripts/build.sh --dev" >&2; exit 1; }
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 tmp=$(mktemp -d)
-"$bin" serve --addr "127.0.0.1:$port" --database "sqlite://$tmp/e2e.db" --site-root target/site \
+"$bin" serve --addr "127.0.0.1:$port" --database "sqlite://$tmp/e2e.db" --site-root "$target/site" \
   >"$tmp/server.log" 2>&1 &
 server=$!
 cleanup() { kill "$server" 2>/dev/null || true; wait "$server" 2>/dev/null || true; rm -rf "$tmp"; }

@@ -9,4 +9,5 @@ scripts/build.sh --release
 
 addr="${SHOPKEEPER_ADDR:-127.0.0.1:3000}"
 echo "[run] starting the workbench at http://$addr"
-exec target/release/shopkeeper serve --addr "$addr" --site-root target/site "$@"
+target="${CARGO_TARGET_DIR:-target}"
+exec "$target/release/shopkeeper" serve --addr "$addr" --site-root "$target/site" "$@"

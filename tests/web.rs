@@ -22,11 +22,8 @@ async fn body_text(response: axum::response::Response) -> String {
 
 #[tokio::test]
 async fn home_page_renders_status_from_the_database() {
-    let response = test_app()
-        .await
-        .oneshot(Request::get("/").body(Body::empty()).unwrap())
-        .await
-        .unwrap();
+    let response =
+        test_app().await.oneshot(Request::get("/").body(Body::empty()).unwrap()).await.unwrap();
     assert_eq!(response.status(), StatusCode::OK);
     let html = body_text(response).await;
     assert!(html.contains("Workbench status"), "{html}");

@@ -158,7 +158,9 @@ pub enum DatabaseError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}:{line}: malformed CSV: {message}")]
     Csv { path: PathBuf, line: u64, message: String },
-    #[error("{path}:1: unknown attribute column {column:?} (expected the 15 columns camera_ID … long_exposure)")]
+    #[error(
+        "{path}:1: unknown attribute column {column:?} (expected the 15 columns camera_ID … long_exposure)"
+    )]
     UnknownAttribute { path: PathBuf, column: String },
     #[error("{path}:1: column {column:?} appears twice")]
     DuplicateAttribute { path: PathBuf, column: String },

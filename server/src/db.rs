@@ -36,13 +36,11 @@ pub async fn connect(url: &str) -> Result<SqlitePool, DbError> {
         .foreign_keys(true)
         .busy_timeout(Duration::from_secs(5));
     let in_memory = url.contains(":memory:") || url.contains("mode=memory");
-    if !in_memory {
-        if let Some(parent) = options.get_filename().parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(|source| DbError::Folder {
-                path: parent.display().to_string(),
-                source,
-            })?;
-        }
+    if !in_memory
+        && let Some(parent) = options.get_filename().parent().filter(|p| !p.as_os_str().is_empty())
+    {
+        std::fs::create_dir_all(parent)
+            .map_err(|source| DbError::Folder { path: parent.display().to_string(), source })?;
     }
     // An in-memory database exists once per connection, so it gets exactly one.
     let pool = SqlitePoolOptions::new()
@@ -50,9 +48,6 @@ pub async fn connect(url: &str) -> Result<SqlitePool, DbError> {
         .connect_with(options)
         .await
         .map_err(|source| DbError::Open { url: url.to_owned(), source })?;
-    MIGRATOR
-        .run(&pool)
-        .await
-        .map_err(|source| DbError::Migrate { url: url.to_owned(), source })?;
+    MIGRATOR.run(&pool).await.map_err(|source| DbError::Migrate { url: url.to_owned(), source })?;
     Ok(pool)
 }

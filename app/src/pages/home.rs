@@ -143,8 +143,9 @@ fn StatusTable(status: Status) -> impl IntoView {
                     .tables
                     .into_iter()
                     .map(|t| {
+                        let name = t.table.clone();
                         view! {
-                            <tr data-table=t.table.clone()>
+                            <tr data-table=name>
                                 <td>{t.table}</td>
                                 <td class="num">{t.rows}</td>
                             </tr>
