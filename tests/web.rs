@@ -63,3 +63,63 @@ async fn unknown_page_is_a_404_page() {
     assert_eq!(response.status(), StatusCode::NOT_FOUND);
     assert!(body_text(response).await.contains("page not found"));
 }
+
+/// The item screen renders the transcript, the database and every output,
+/// and — blinding — neither the page nor the server function's payload
+/// names a system.
+#[tokio::test]
+async fn item_screen_is_blind() {
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/original"));
+    if !dir.is_dir() {
+        eprintln!("skipped: ../shared/original not found");
+        return;
+    }
+    let set =
+        learn::evalset::doering2021::read(&dir.join("predictions-458.csv"), &dir.join("databases"))
+            .unwrap();
+    let pool = server::db::connect("sqlite::memory:").await.unwrap();
+    let study = server::study::import(&pool, "blind", "doering2021", 3, &set).await.unwrap();
+    let options = leptos::config::LeptosOptions::builder().output_name("shopkeeper").build();
+    let app = server::web::app(app::state::AppState { leptos_options: options, pool });
+
+    let page = app
+        .clone()
+        .oneshot(
+            Request::get(format!("/studies/{}/items/5", study.study_id))
+                .body(Body::empty())
+                .unwrap(),
+        )
+        .await
+        .unwrap();
+    assert_eq!(page.status(), StatusCode::OK);
+    let html = body_text(page).await;
+    for needle in ["Output 1", "Output 2", "Output 3", "(no information)", "interaction so far"] {
+        assert!(html.contains(needle), "{needle} missing from the item page");
+    }
+    let payload = app
+        .oneshot(
+            Request::post("/api/item")
+                .header("content-type", "application/x-www-form-urlencoded")
+                .body(Body::from(format!("study={}&position=5", study.study_id)))
+                .unwrap(),
+        )
+        .await
+        .unwrap();
+    assert_eq!(payload.status(), StatusCode::OK);
+    let json = body_text(payload).await;
+    for text in [&html, &json] {
+        let lower = text.to_lowercase();
+        for system in ["proposed", "baseline", "coreqa", "baseline1"] {
+            assert!(!lower.contains(system), "system name {system:?} reached the browser");
+        }
+    }
+
+    let missing = server::web::app(app::state::AppState {
+        leptos_options: leptos::config::LeptosOptions::builder().output_name("shopkeeper").build(),
+        pool: server::db::connect("sqlite::memory:").await.unwrap(),
+    })
+    .oneshot(Request::get("/studies/1/items/999").body(Body::empty()).unwrap())
+    .await
+    .unwrap();
+    assert_eq!(missing.status(), StatusCode::NOT_FOUND);
+}

@@ -5,10 +5,12 @@ use leptos_meta::{MetaTags, Stylesheet, Title, provide_meta_context};
 use leptos_router::{
     SsrMode, StaticSegment,
     components::{Route, Router, Routes},
+    path,
 };
 
 use crate::error::{AppError, ErrorTemplate};
 use crate::pages::home::HomePage;
+use crate::pages::item::ItemPage;
 
 /// The document around the app, rendered on the server only.
 pub fn shell(options: LeptosOptions) -> impl IntoView {
@@ -49,6 +51,11 @@ pub fn App() -> impl IntoView {
                     view! { <ErrorTemplate error=AppError::NotFound/> }
                 }>
                     <Route path=StaticSegment("") view=HomePage ssr=SsrMode::Async/>
+                    <Route
+                        path=path!("/studies/:study/items/:position")
+                        view=ItemPage
+                        ssr=SsrMode::Async
+                    />
                 </Routes>
             </main>
         </Router>

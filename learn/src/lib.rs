@@ -9,4 +9,12 @@
 //! (§3), `text`, `matching` and `clustering` (§4.2), `nets` and `train`
 //! (§4.3, §5.1–5.2), `judge` and `stats` (§5.3–5.4).
 
+pub mod clustering;
+pub mod evalset;
+pub mod matching;
+pub mod nets;
 pub mod shop;
+pub mod sim;
+pub mod stats;
+pub mod text;
+pub mod train;

@@ -28,6 +28,23 @@ pub struct Status {
     pub checked_at: String,
 }
 
+/// One study as the home page lists it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StudySummary {
+    pub id: i64,
+    pub name: String,
+    pub source_format: String,
+    pub items: i64,
+    pub systems: i64,
+    pub created_at: String,
+}
+
+#[server(endpoint = "studies")]
+pub async fn list_studies() -> Result<Vec<StudySummary>, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    ssr::studies(&state.pool).await
+}
+
 #[server(endpoint = "status")]
 pub async fn get_status() -> Result<Status, AppError> {
     let state = expect_context::<crate::state::AppState>();
@@ -36,9 +53,23 @@ pub async fn get_status() -> Result<Status, AppError> {
 
 #[cfg(feature = "ssr")]
 mod ssr {
-    use super::{Status, TableCount};
+    use super::{Status, StudySummary, TableCount};
     use crate::error::AppError;
     use sqlx::SqlitePool;
+
+    pub async fn studies(pool: &SqlitePool) -> Result<Vec<StudySummary>, AppError> {
+        let studies = sqlx::query_as!(
+            StudySummary,
+            r#"SELECT s.id AS "id!: i64", s.name, s.source_format, s.created_at,
+                      (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id) AS "items!: i64",
+                      (SELECT COUNT(DISTINCT o.system) FROM outputs o
+                         JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id) AS "systems!: i64"
+               FROM studies s ORDER BY s.id"#
+        )
+        .fetch_all(pool)
+        .await?;
+        Ok(studies)
+    }
 
     pub async fn status(pool: &SqlitePool) -> Result<Status, AppError> {
         let migrations = sqlx::query!(
@@ -104,6 +135,7 @@ pub fn HomePage() -> impl IntoView {
                     {move || status.get().map(|result| result.map(|s| view! { <StatusTable status=s/> }))}
                 </ErrorBoundary>
             </Suspense>
+            <StudyList/>
             <p class="actions">
                 <button
                     id="refresh-status"
@@ -117,6 +149,71 @@ pub fn HomePage() -> impl IntoView {
                 </span>
             </p>
         </section>
+    }
+}
+
+/// The studies in the database, or how to create the first one.
+#[component]
+fn StudyList() -> impl IntoView {
+    let studies = Resource::new(|| (), |_| list_studies());
+    view! {
+        <h2>"Studies"</h2>
+        <Suspense fallback=|| ()>
+            {move || {
+                studies
+                    .get()
+                    .map(|result| match result {
+                        Ok(list) if list.is_empty() => {
+                            view! {
+                                <p class="muted" id="no-studies">
+                                    "No study yet: "
+                                    <code>"shopkeeper import --study NAME --predictions FILE"</code>
+                                    " creates one."
+                                </p>
+                            }
+                                .into_any()
+                        }
+                        Ok(list) => {
+                            view! {
+                                <table class="studies" id="studies">
+                                    <thead>
+                                        <tr>
+                                            <th scope="col">"Study"</th>
+                                            <th scope="col">"Source"</th>
+                                            <th scope="col" class="num">"Items"</th>
+                                            <th scope="col" class="num">"Systems"</th>
+                                            <th scope="col">"Created"</th>
+                                        </tr>
+                                    </thead>
+                                    <tbody>
+                                        {list
+                                            .into_iter()
+                                            .map(|s| {
+                                                view! {
+                                                    <tr>
+                                                        <td>
+                                                            <a href=format!(
+                                                                "/studies/{}/items/0",
+                                                                s.id,
+                                                            )>{s.name}</a>
+                                                        </td>
+                                                        <td>{s.source_format}</td>
+                                                        <td class="num">{s.items}</td>
+                                                        <td class="num">{s.systems}</td>
+                                                        <td>{s.created_at}</td>
+                                                    </tr>
+                                                }
+                                            })
+                                            .collect_view()}
+                                    </tbody>
+                                </table>
+                            }
+                                .into_any()
+                        }
+                        Err(e) => view! { <p class="error" role="alert">{e.to_string()}</p> }.into_any(),
+                    })
+            }}
+        </Suspense>
     }
 }
 

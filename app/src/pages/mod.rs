@@ -1,3 +1,4 @@
 //! One page per file; each page keeps its server functions beside it.
 
 pub mod home;
+pub mod item;

@@ -3,7 +3,14 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod cluster;
+pub mod import;
+pub mod matching;
+pub mod predict;
 pub mod serve;
+pub mod simulate;
+pub mod stats;
+pub mod train;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -20,14 +27,40 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Cluster shopkeeper utterances into speech clusters with medoids (paper §4.2.4).
+    #[command(long_about = cluster::LONG_ABOUT)]
+    Cluster(cluster::ClusterArgs),
+    /// Load an evaluation study (items and each system's outputs) into the workbench database.
+    Import(import::ImportArgs),
+    /// Mark database contents in shopkeeper utterances with attribute symbols (paper §4.2.3).
+    #[command(long_about = matching::LONG_ABOUT)]
+    Match(matching::MatchArgs),
+    /// Predict the shopkeeper's actions on a fold's test interactions with trained systems.
+    #[command(long_about = predict::LONG_ABOUT)]
+    Predict(predict::PredictArgs),
     /// Run the evaluation workbench (web app) on a local address.
     Serve(serve::ServeArgs),
+    /// Simulate the camera shop: product databases and interactions with ground truth (paper §3).
+    Simulate(simulate::SimulateArgs),
+    /// Table 4's tests, paired tests, agreement and error shares from a labels CSV.
+    #[command(long_about = stats::LONG_ABOUT)]
+    Stats(stats::StatsArgs),
+    /// Train the proposed or baseline action predictor on one cross-validation fold (paper §5.2).
+    #[command(long_about = train::LONG_ABOUT)]
+    Train(train::TrainArgs),
 }
 
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
+            Command::Cluster(args) => cluster::run(args),
+            Command::Import(args) => import::run(args),
+            Command::Match(args) => matching::run(args),
+            Command::Predict(args) => predict::run(args),
             Command::Serve(args) => serve::run(args),
+            Command::Simulate(args) => simulate::run(args),
+            Command::Stats(args) => stats::run(args),
+            Command::Train(args) => train::run(args),
         }
     }
 }

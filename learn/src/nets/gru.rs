@@ -1,0 +1,232 @@
+//! The two-layer GRU of §4.3.1 with PyTorch's (and candle-nn's) gate equations:
+//!
+//! ```text
+//! r = σ(W_ir x + b_ir + W_hr h + b_hr)      z = σ(W_iz x + b_iz + W_hz h + b_hz)
+//! n = tanh(W_in x + b_in + r ⊙ (W_hn h + b_hn))      h' = (1 − z) ⊙ n + z ⊙ h
+//! ```
+//!
+//! candle-nn's `GRU` is one layer stepped one time step at a time; this layer keeps its weight
+//! layout and names (`weight_ih_l{k}` …, so a PyTorch `nn.GRU(num_layers=2)` state dict maps
+//! onto [`GruStack`]) but projects the inputs of all time steps in one matrix product, leaving
+//! only the recurrence, which on the CPU is one fused op (`fused.rs`). Tests check both forms
+//! against candle-nn's GRU and each other's gradients.
+
+use candle_core::{DType, Result, Tensor};
+use candle_nn::{Init, VarBuilder};
+
+use super::fused::Recurrence;
+use super::init::glorot_normal;
+
+/// One GRU layer.
+#[derive(Clone, Debug)]
+pub struct Gru {
+    w_ih: Tensor,
+    w_hh: Tensor,
+    b_ih: Tensor,
+    b_hh: Tensor,
+    hidden: usize,
+}
+
+/// Builds layer `layer` of a stack (`weight_ih_l{layer}` …), Glorot normal weights (§5.2),
+/// zero biases.
+pub fn gru(in_dim: usize, hidden: usize, layer: usize, vb: VarBuilder) -> Result<Gru> {
+    let w_ih = vb.get_with_hints(
+        (3 * hidden, in_dim),
+        &format!("weight_ih_l{layer}"),
+        glorot_normal(in_dim, 3 * hidden),
+    )?;
+    let w_hh = vb.get_with_hints(
+        (3 * hidden, hidden),
+        &format!("weight_hh_l{layer}"),
+        glorot_normal(hidden, 3 * hidden),
+    )?;
+    let b_ih = vb.get_with_hints(3 * hidden, &format!("bias_ih_l{layer}"), Init::Const(0.0))?;
+    let b_hh = vb.get_with_hints(3 * hidden, &format!("bias_hh_l{layer}"), Init::Const(0.0))?;
+    Ok(Gru { w_ih, w_hh, b_ih, b_hh, hidden })
+}
+
+impl Gru {
+    pub fn hidden(&self) -> usize {
+        self.hidden
+    }
+
+    /// Runs the layer over `xs (batch, steps, in)` from a zero state; returns every step's
+    /// hidden state, `(batch, steps, hidden)`. `lengths[b]`: the real steps of sequence b
+    /// (the outputs after them are 0 on the CPU, unspecified elsewhere).
+    pub fn forward(&self, xs: &Tensor, lengths: &[usize]) -> Result<Tensor> {
+        if !xs.device().is_cpu() || xs.dtype() != DType::F32 {
+            return self.forward_stepped(xs);
+        }
+        let (batch, steps, in_dim) = xs.dims3()?;
+        let gi = self.input_projection(xs, batch, steps, in_dim)?;
+        let op = Recurrence::new(self.hidden, lengths.to_vec());
+        let w_hh = self.w_hh.contiguous()?;
+        let hs = gi.apply_op3(&w_hh, &self.b_hh, op)?;
+        hs.transpose(0, 1)?.contiguous()
+    }
+
+    /// `W_ih x + b_ih` of every step, time-major `(steps, batch, 3H)`.
+    fn input_projection(
+        &self,
+        xs: &Tensor,
+        batch: usize,
+        steps: usize,
+        in_dim: usize,
+    ) -> Result<Tensor> {
+        xs.reshape((batch * steps, in_dim))?
+            .matmul(&self.w_ih.t()?)?
+            .broadcast_add(&self.b_ih)?
+            .reshape((batch, steps, 3 * self.hidden))?
+            .transpose(0, 1)?
+            .contiguous()
+    }
+
+    /// The same as [`Gru::forward`] built from candle tensor ops, one time step at a time
+    /// (any device; padded steps are computed like real ones).
+    pub fn forward_stepped(&self, xs: &Tensor) -> Result<Tensor> {
+        let (batch, steps, in_dim) = xs.dims3()?;
+        let h2 = 2 * self.hidden;
+        // Input projections of every step at once, time-major so each step is contiguous.
+        let gi = self.input_projection(xs, batch, steps, in_dim)?;
+        let w_hh = self.w_hh.t()?;
+        let mut h = Tensor::zeros((batch, self.hidden), xs.dtype(), xs.device())?;
+        let mut outputs = Vec::with_capacity(steps);
+        for t in 0..steps {
+            let gi = gi.get(t)?;
+            let gh = h.matmul(&w_hh)?.broadcast_add(&self.b_hh)?;
+            let rz = candle_nn::ops::sigmoid(&(gi.narrow(1, 0, h2)? + gh.narrow(1, 0, h2)?)?)?;
+            let r = rz.narrow(1, 0, self.hidden)?;
+            let z = rz.narrow(1, self.hidden, self.hidden)?;
+            let n =
+                (gi.narrow(1, h2, self.hidden)? + (r * gh.narrow(1, h2, self.hidden)?)?)?.tanh()?;
+            // (1 − z) n + z h = n + z (h − n)
+            h = (&n + (z * (&h - &n)?)?)?;
+            outputs.push(h.clone());
+        }
+        Tensor::stack(&outputs, 1)
+    }
+}
+
+/// Two stacked GRU layers; the second reads the first's outputs.
+#[derive(Clone, Debug)]
+pub struct GruStack {
+    pub first: Gru,
+    pub second: Gru,
+}
+
+impl GruStack {
+    /// Builds both layers from one prefix, PyTorch-style names `…_l0` and `…_l1`.
+    pub fn new(in_dim: usize, hidden: usize, vb: VarBuilder) -> Result<GruStack> {
+        Ok(GruStack {
+            first: gru(in_dim, hidden, 0, vb.clone())?,
+            second: gru(hidden, hidden, 1, vb)?,
+        })
+    }
+
+    /// Both layers' outputs at every step, `(batch, steps, hidden)` each.
+    pub fn forward(&self, xs: &Tensor, lengths: &[usize]) -> Result<(Tensor, Tensor)> {
+        let first = self.first.forward(xs, lengths)?;
+        let second = self.second.forward(&first, lengths)?;
+        Ok((first, second))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashMap;
+
+    use candle_core::{DType, Device};
+    use candle_nn::rnn::{GRUConfig, RNN};
+
+    use super::*;
+
+    fn ramp(shape: (usize, usize), scale: f32, offset: f32) -> Tensor {
+        let n = shape.0 * shape.1;
+        let v: Vec<f32> = (0..n).map(|i| ((i as f32 * 0.37 + offset).sin()) * scale).collect();
+        Tensor::from_vec(v, shape, &Device::Cpu).unwrap()
+    }
+
+    #[test]
+    fn equals_candle_nn_gru_stepped() {
+        let (input, hidden, batch, steps) = (5, 4, 3, 6);
+        let mut weights = HashMap::new();
+        weights.insert("weight_ih_l0".to_owned(), ramp((3 * hidden, input), 0.5, 0.1));
+        weights.insert("weight_hh_l0".to_owned(), ramp((3 * hidden, hidden), 0.5, 0.7));
+        weights.insert(
+            "bias_ih_l0".to_owned(),
+            ramp((1, 3 * hidden), 0.2, 1.3).flatten_all().unwrap(),
+        );
+        weights.insert(
+            "bias_hh_l0".to_owned(),
+            ramp((1, 3 * hidden), 0.2, 2.9).flatten_all().unwrap(),
+        );
+        let vb = VarBuilder::from_tensors(weights, DType::F32, &Device::Cpu);
+        let ours = gru(input, hidden, 0, vb.clone()).unwrap();
+        let theirs = candle_nn::rnn::gru(input, hidden, GRUConfig::default(), vb).unwrap();
+        let xs = ramp((batch * steps, input), 1.0, 0.3).reshape((batch, steps, input)).unwrap();
+        let expected = theirs.states_to_tensor(&theirs.seq(&xs).unwrap()).unwrap();
+        let expected = expected.reshape((batch, steps, hidden)).unwrap();
+        for got in [ours.forward(&xs, &[steps; 3]).unwrap(), ours.forward_stepped(&xs).unwrap()] {
+            let diff = (got - &expected).unwrap().abs().unwrap().max_all().unwrap();
+            assert!(diff.to_scalar::<f32>().unwrap() < 1e-6);
+        }
+    }
+
+    /// Values and gradients of a loss through the fused and the stepped layer, on sequences
+    /// of lengths 6, 4 and 1 (the loss ignores padded steps, as the training loss does).
+    fn loss_and_grads(fused: bool) -> (f32, Vec<Vec<f32>>) {
+        let (input, hidden, batch, steps) = (5, 4, 3, 6);
+        let lengths = [6, 4, 1];
+        let vars: Vec<candle_core::Var> = [
+            ramp((3 * hidden, input), 0.5, 0.1),
+            ramp((3 * hidden, hidden), 0.5, 0.7),
+            ramp((1, 3 * hidden), 0.2, 1.3).flatten_all().unwrap(),
+            ramp((1, 3 * hidden), 0.2, 2.9).flatten_all().unwrap(),
+            ramp((batch * steps, input), 1.0, 0.3).reshape((batch, steps, input)).unwrap(),
+        ]
+        .iter()
+        .map(|t| candle_core::Var::from_tensor(t).unwrap())
+        .collect();
+        let layer = Gru {
+            w_ih: vars[0].as_tensor().clone(),
+            w_hh: vars[1].as_tensor().clone(),
+            b_ih: vars[2].as_tensor().clone(),
+            b_hh: vars[3].as_tensor().clone(),
+            hidden,
+        };
+        let xs = vars[4].as_tensor();
+        let hs = if fused {
+            layer.forward(xs, &lengths).unwrap()
+        } else {
+            layer.forward_stepped(xs).unwrap()
+        };
+        let mask: Vec<f32> = (0..batch * steps * hidden)
+            .map(|i| f32::from((i / hidden) % steps < lengths[i / (hidden * steps)]))
+            .collect();
+        let mask = Tensor::from_vec(mask, (batch, steps, hidden), &Device::Cpu).unwrap();
+        let weights =
+            ramp((batch * steps, hidden), 1.0, 0.9).reshape((batch, steps, hidden)).unwrap();
+        let loss = ((hs * weights).unwrap() * mask).unwrap().sqr().unwrap().sum_all().unwrap();
+        let grads = loss.backward().unwrap();
+        let grads = vars
+            .iter()
+            .map(|v| {
+                grads.get(v.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap()
+            })
+            .collect();
+        (loss.to_scalar::<f32>().unwrap(), grads)
+    }
+
+    #[test]
+    fn fused_gradients_equal_the_stepped_ones() {
+        let (fused_loss, fused) = loss_and_grads(true);
+        let (stepped_loss, stepped) = loss_and_grads(false);
+        assert!((fused_loss - stepped_loss).abs() < 1e-5, "{fused_loss} vs {stepped_loss}");
+        for (k, (a, b)) in fused.iter().zip(&stepped).enumerate() {
+            assert_eq!(a.len(), b.len());
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() < 1e-5, "variable {k}: {x} vs {y}");
+            }
+        }
+    }
+}

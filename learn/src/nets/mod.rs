@@ -1,0 +1,180 @@
+//! The action predictors of paper §4.3 and §5.1 in candle: the *proposed* network, which
+//! addresses the product database with camera and attribute indices, and the *baseline*, the same
+//! network without them. Both read an abstract per-turn input (sparse indices into the input
+//! layout of §4.2.2) and output the next shopkeeper action's heads.
+//!
+//! A key design decision is that one forward pass runs each interaction through the GRU once:
+//! the GRU is causal, so the hidden states at step t are exactly the encoding the paper's
+//! per-prefix many-to-one formulation recomputes for the prefix ending at turn t. Padding is at
+//! the end of each sequence, so it never reaches a real turn's encoding; masks only matter for
+//! the losses.
+//!
+//! Where the paper and the authors' code (`learning4.py`) differ we follow the paper and say so:
+//! the input encoding is the *concatenation* of both GRU layers' outputs (their code summed the
+//! two final states); the whole interaction is the context (the paper's §4.1 "all actions since
+//! the customer entered"; their code truncated to the last 10 turns, which a single causal pass
+//! cannot do). As in their code, the four action heads apply leaky ReLU (slope 0.2, TensorFlow's
+//! default) before the softmax, and the index heads are sigmoids.
+
+pub mod baseline;
+pub mod decode;
+pub mod dense;
+pub mod encoder;
+pub mod fused;
+pub mod gru;
+pub mod heads;
+pub mod init;
+pub mod input;
+pub mod proposed;
+
+use candle_core::{Device, Tensor};
+use candle_nn::VarBuilder;
+use serde::{Deserialize, Serialize};
+
+pub use baseline::Baseline;
+pub use decode::{Decoded, fill_symbols};
+pub use encoder::Encoder;
+pub use gru::{Gru, GruStack};
+pub use heads::ActionHeads;
+pub use init::SeededInit;
+pub use input::{InputBatch, Sequence};
+pub use proposed::Proposed;
+
+/// Which of the paper's systems a network is (§5.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum System {
+    Proposed,
+    Baseline,
+}
+
+impl System {
+    pub const ALL: [System; 2] = [System::Proposed, System::Baseline];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            System::Proposed => "proposed",
+            System::Baseline => "baseline",
+        }
+    }
+
+    /// Whether the system addresses the database (index heads, has-information scalar, copy).
+    pub fn uses_database(self) -> bool {
+        self == System::Proposed
+    }
+}
+
+impl std::fmt::Display for System {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for System {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<System, String> {
+        match s {
+            "proposed" => Ok(System::Proposed),
+            "baseline" => Ok(System::Baseline),
+            other => Err(format!("unknown system {other:?} (expected proposed or baseline)")),
+        }
+    }
+}
+
+/// The shape of a network.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetConfig {
+    /// Width of the (sparse) per-turn input vector, 2,226 in the paper.
+    pub input_dim: usize,
+    /// Units of every hidden layer (100 in §5.2).
+    pub hidden: usize,
+    /// Output classes of the speech head: the speech clusters plus silence.
+    pub speech_classes: usize,
+    /// Negative slope of the leaky ReLUs.
+    pub leaky_slope: f64,
+}
+
+impl NetConfig {
+    /// The paper's network for an input width and a number of speech classes.
+    pub fn paper(input_dim: usize, speech_classes: usize) -> NetConfig {
+        NetConfig { input_dim, hidden: 100, speech_classes, leaky_slope: 0.2 }
+    }
+
+    /// A small network for tests.
+    pub fn tiny(input_dim: usize, speech_classes: usize) -> NetConfig {
+        NetConfig { input_dim, hidden: 8, speech_classes, leaky_slope: 0.2 }
+    }
+
+    /// Width of the input encoding: both GRU layers' outputs.
+    pub fn encoding_dim(&self) -> usize {
+        2 * self.hidden
+    }
+}
+
+/// What a network outputs for every (interaction, turn) of a batch, rows in `b * steps + t`
+/// order. The action heads hold leaky-ReLU activations, the softmax's inputs.
+#[derive(Clone, Debug)]
+pub struct Outputs {
+    pub location: Tensor,
+    pub formation: Tensor,
+    pub target: Tensor,
+    pub speech: Tensor,
+    /// The proposed network's database addressing; `None` for the baseline.
+    pub addressing: Option<Addressing>,
+}
+
+/// The proposed network's relevant-product selection (§4.3.2).
+#[derive(Clone, Debug)]
+pub struct Addressing {
+    /// Camera index logits, `(rows, 3)`; the indices are their sigmoids.
+    pub camera_logits: Tensor,
+    /// Attribute index logits, `(rows, 15)`.
+    pub attribute_logits: Tensor,
+    /// Σᵢ Σⱼ cᵢ aⱼ Hᵢⱼ, `(rows, 1)`.
+    pub has_information: Tensor,
+}
+
+/// Either system's network, as loaded from a run directory.
+#[derive(Clone, Debug)]
+pub enum Network {
+    Proposed(Proposed),
+    Baseline(Baseline),
+}
+
+impl Network {
+    /// Builds the network of `system`, pulling its weights from `vb`.
+    pub fn new(system: System, config: &NetConfig, vb: VarBuilder) -> candle_core::Result<Network> {
+        Ok(match system {
+            System::Proposed => Network::Proposed(Proposed::new(config, vb)?),
+            System::Baseline => Network::Baseline(Baseline::new(config, vb)?),
+        })
+    }
+
+    pub fn system(&self) -> System {
+        match self {
+            Network::Proposed(_) => System::Proposed,
+            Network::Baseline(_) => System::Baseline,
+        }
+    }
+
+    pub fn forward(&self, batch: &InputBatch) -> candle_core::Result<Outputs> {
+        match self {
+            Network::Proposed(net) => net.forward(batch),
+            Network::Baseline(net) => net.forward(batch),
+        }
+    }
+}
+
+/// The device the networks run on: CUDA when built with the `cuda` feature and a GPU is
+/// present, otherwise the CPU.
+pub fn default_device() -> Device {
+    #[cfg(feature = "cuda")]
+    {
+        if let Ok(device) = Device::new_cuda(0) {
+            return device;
+        }
+    }
+    Device::Cpu
+}

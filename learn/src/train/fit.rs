@@ -1,0 +1,277 @@
+//! The training loop (paper §5.2 with the authors' settings): seeded weights, batches of
+//! interactions in a seeded shuffled order each epoch, the class-weighted loss, clipped Adam, the
+//! validation loss after every epoch, and the weights of the epoch with the lowest validation
+//! loss kept (model selection). Everything is a pure function of the data and the seed on the
+//! CPU.
+
+use std::collections::HashMap;
+use std::time::Instant;
+
+use candle_core::backprop::GradStore;
+use candle_core::{Device, Result, Tensor, Var};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::batch::Batch;
+use super::examples::SequenceExample;
+use super::loss::{Hits, LossTerms, loss};
+use super::optim::ClippedAdam;
+use super::weights::ClassWeights;
+use crate::nets::{NetConfig, Network, SeededInit, System};
+
+/// How a network is trained.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub epochs: usize,
+    /// Interactions per batch.
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    /// Gradients are clipped element-wise to ±clip.
+    pub clip: f64,
+    /// Weight of the attribute-index loss (the authors' 2.5).
+    pub attribute_loss_weight: f64,
+    pub seed: u64,
+    /// Threads a batch is split over (data parallel; gradients summed). Results are
+    /// reproducible for a given number of workers.
+    pub workers: usize,
+}
+
+impl Default for TrainConfig {
+    /// The authors' settings: 300 epochs, batch 8, Adam 3e-4, clip ±1.
+    fn default() -> TrainConfig {
+        TrainConfig {
+            epochs: 300,
+            batch_size: 8,
+            learning_rate: 3e-4,
+            clip: 1.0,
+            attribute_loss_weight: 2.5,
+            seed: 0,
+            workers: 2,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// A usable model in minutes: fewer epochs at a higher learning rate.
+    pub fn quick() -> TrainConfig {
+        TrainConfig { epochs: 30, learning_rate: 1e-3, ..TrainConfig::default() }
+    }
+}
+
+/// What one epoch did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpochReport {
+    /// 1-based.
+    pub epoch: usize,
+    /// Mean per-turn loss of the epoch's batches, as they were trained.
+    pub train: LossTerms<f64>,
+    /// Per-turn loss on the validation interactions after the epoch.
+    pub validation: LossTerms<f64>,
+    pub validation_hits: Hits,
+    pub seconds: f64,
+    /// Whether this epoch has the lowest validation loss so far (its weights are kept).
+    pub best: bool,
+}
+
+/// A trained network and how it got there.
+pub struct Trained {
+    /// The variables, holding the selected epoch's weights.
+    pub init: SeededInit,
+    pub network: Network,
+    pub curve: Vec<EpochReport>,
+    /// The selected epoch (1-based).
+    pub best_epoch: usize,
+}
+
+/// The data of one training run.
+pub struct TrainingData<'a> {
+    pub training: Vec<&'a SequenceExample>,
+    pub validation: Vec<&'a SequenceExample>,
+    pub weights: &'a ClassWeights,
+}
+
+/// Trains a fresh `system` network; `observe` sees every epoch as it ends.
+pub fn fit(
+    system: System,
+    net: &NetConfig,
+    config: &TrainConfig,
+    data: &TrainingData<'_>,
+    device: &Device,
+    mut observe: impl FnMut(&EpochReport),
+) -> Result<Trained> {
+    if data.training.is_empty() {
+        candle_core::bail!("no training interactions");
+    }
+    if config.batch_size == 0 {
+        candle_core::bail!("the batch size must be at least 1");
+    }
+    let init = SeededInit::new(config.seed);
+    let network = Network::new(system, net, init.var_builder(device))?;
+    let vars = init.varmap().all_vars();
+    let mut optimizer = ClippedAdam::new(vars.clone(), config.learning_rate, config.clip)?;
+    let validation = batches(&data.validation, 32, data.weights, net.input_dim, device)?;
+    let mut order: Vec<usize> = (0..data.training.len()).collect();
+    let mut curve = Vec::with_capacity(config.epochs);
+    let mut best: Option<(f64, usize, HashMap<String, Tensor>)> = None;
+    for epoch in 1..=config.epochs {
+        let clock = Instant::now();
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        rng.set_stream(epoch as u64);
+        order.shuffle(&mut rng);
+        let mut train = LossTerms::default();
+        let total_turns: usize = data.training.iter().map(|s| s.turns.len()).sum();
+        for chunk in bucketed(&order, &data.training, config.batch_size, &mut rng) {
+            let sequences: Vec<&SequenceExample> =
+                chunk.iter().map(|&i| data.training[i]).collect();
+            let (grads, terms, turns) =
+                gradients(&network, &vars, &sequences, data, config, net, device)?;
+            optimizer.step(&grads)?;
+            train.add_scaled(&terms, turns as f64 / total_turns as f64);
+        }
+        let (validation_loss, validation_hits) =
+            evaluate(&network, &validation, config.attribute_loss_weight)?;
+        let score = validation_loss.total();
+        let improved = best.as_ref().is_none_or(|(b, _, _)| score < *b) || validation.is_empty();
+        if improved {
+            best = Some((score, epoch, snapshot(&init)?));
+        }
+        let report = EpochReport {
+            epoch,
+            train,
+            validation: validation_loss,
+            validation_hits,
+            seconds: clock.elapsed().as_secs_f64(),
+            best: improved,
+        };
+        observe(&report);
+        curve.push(report);
+    }
+    let best_epoch = match best {
+        Some((_, epoch, weights)) => {
+            restore(&init, &weights)?;
+            epoch
+        }
+        None => 0,
+    };
+    Ok(Trained { init, network, curve, best_epoch })
+}
+
+/// The summed gradients of one batch, its loss terms and its real turns. The batch's
+/// interactions are dealt round-robin to `config.workers` threads, each of which runs the
+/// forward and backward pass of its shard.
+fn gradients(
+    network: &Network,
+    vars: &[Var],
+    sequences: &[&SequenceExample],
+    data: &TrainingData<'_>,
+    config: &TrainConfig,
+    net: &NetConfig,
+    device: &Device,
+) -> Result<(GradStore, LossTerms<f64>, usize)> {
+    let turns: usize = sequences.iter().map(|s| s.turns.len()).sum();
+    let workers = config.workers.clamp(1, sequences.len().max(1));
+    let shards: Vec<Vec<&SequenceExample>> = (0..workers)
+        .map(|w| sequences.iter().skip(w).step_by(workers).copied().collect())
+        .collect();
+    let run = |shard: &[&SequenceExample]| -> Result<(GradStore, LossTerms<f64>)> {
+        let batch = Batch::shard(shard, turns, data.weights, net.input_dim, device)?;
+        let outputs = network.forward(&batch.input)?;
+        let l = loss(&outputs, &batch.targets, config.attribute_loss_weight)?;
+        Ok((l.total.backward()?, l.values()?))
+    };
+    let mut results = if workers == 1 {
+        vec![run(&shards[0])]
+    } else {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = shards.iter().map(|shard| scope.spawn(|| run(shard))).collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(candle_core::Error::Msg("a worker panicked".into()))
+                    })
+                })
+                .collect::<Vec<_>>()
+        })
+    }
+    .into_iter();
+    let (mut grads, mut terms) = results.next().expect("at least one shard")?;
+    for result in results {
+        let (other, other_terms) = result?;
+        terms.add_scaled(&other_terms, 1.0);
+        for var in vars {
+            let Some(g) = other.get(var.as_tensor()) else { continue };
+            let sum = match grads.get(var.as_tensor()) {
+                Some(mine) => (mine + g)?,
+                None => g.clone(),
+            };
+            grads.insert(var.as_tensor(), sum);
+        }
+    }
+    Ok((grads, terms, turns))
+}
+
+/// Interactions per pool when batching by length.
+const POOL_BATCHES: usize = 16;
+
+/// The batches of one epoch: the shuffled `order` cut into pools of 16 batches, each pool
+/// sorted by interaction length and cut into batches, the batches shuffled. Batches then hold
+/// interactions of similar length, so little of a batch is padding, while which interactions
+/// share a batch still changes every epoch.
+fn bucketed(
+    order: &[usize],
+    sequences: &[&SequenceExample],
+    batch_size: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vec<usize>> {
+    let mut batches = Vec::with_capacity(order.len().div_ceil(batch_size));
+    for pool in order.chunks(batch_size * POOL_BATCHES) {
+        let mut pool = pool.to_vec();
+        pool.sort_by_key(|&i| sequences[i].turns.len());
+        batches.extend(pool.chunks(batch_size).map(<[usize]>::to_vec));
+    }
+    batches.shuffle(rng);
+    batches
+}
+
+/// Batches of `size` sequences in the given order.
+pub fn batches(
+    sequences: &[&SequenceExample],
+    size: usize,
+    weights: &ClassWeights,
+    input_dim: usize,
+    device: &Device,
+) -> Result<Vec<Batch>> {
+    sequences.chunks(size.max(1)).map(|c| Batch::new(c, weights, input_dim, device)).collect()
+}
+
+/// Per-turn loss and hits of `network` on `batches`.
+pub fn evaluate(
+    network: &Network,
+    batches: &[Batch],
+    attribute_loss_weight: f64,
+) -> Result<(LossTerms<f64>, Hits)> {
+    let turns: usize = batches.iter().map(|b| b.targets.real).sum();
+    let mut terms = LossTerms::default();
+    let mut hits = Hits::default();
+    for batch in batches {
+        let outputs = network.forward(&batch.input)?;
+        let l = loss(&outputs, &batch.targets, attribute_loss_weight)?;
+        terms.add_scaled(&l.values()?, batch.targets.real as f64 / turns.max(1) as f64);
+        hits.add(&Hits::of(&outputs, &batch.targets)?);
+    }
+    Ok((terms, hits))
+}
+
+/// A copy of every variable's current value.
+fn snapshot(init: &SeededInit) -> Result<HashMap<String, Tensor>> {
+    let data = init.varmap().data().lock().expect("the var map lock is never poisoned");
+    data.iter().map(|(name, var)| Ok((name.clone(), var.as_tensor().copy()?))).collect()
+}
+
+fn restore(init: &SeededInit, weights: &HashMap<String, Tensor>) -> Result<()> {
+    let mut varmap = init.varmap().clone();
+    varmap.set(weights.iter())
+}

@@ -1,0 +1,296 @@
+//! One fold of the cross-validation end to end, as `shopkeeper train` and `shopkeeper predict`
+//! run it: prepare the data for a system, train with model selection, write the run directory;
+//! later find the fold's runs in a models directory and predict its test interactions.
+
+use std::path::{Path, PathBuf};
+
+use candle_core::Device;
+use serde::Serialize;
+
+use super::error::{RUN_FILES, TrainError};
+use super::fit::{EpochReport, TrainConfig, TrainingData, fit};
+use super::folds::Fold;
+use super::predict::{Prediction, predict};
+use super::prepare::{Prepared, cluster_cache, prepare};
+use super::run::{CurveWriter, FORMAT, Run, RunConfig, save_run};
+use super::weights::ClassWeights;
+use crate::clustering::Progress;
+use crate::nets::{NetConfig, System};
+use crate::sim::{Dataset, Interaction};
+
+/// The shape of one fold's training problem (what the benchmark reports beside its times).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Shape {
+    pub training_interactions: usize,
+    pub training_turns: usize,
+    pub mean_turns: f64,
+    pub customer_words: usize,
+    pub shopkeeper_words: usize,
+    pub input_dim: usize,
+    pub speech_classes: usize,
+    pub junk_classes: usize,
+    pub batch_size: usize,
+    pub hidden: usize,
+}
+
+impl Shape {
+    pub fn of(prepared: &Prepared, net: &NetConfig, config: &TrainConfig) -> Shape {
+        let training = prepared.training();
+        let turns: usize = training.iter().map(|s| s.turns.len()).sum();
+        Shape {
+            training_interactions: training.len(),
+            training_turns: turns,
+            mean_turns: turns as f64 / training.len().max(1) as f64,
+            customer_words: prepared.vocabularies.customer.len(),
+            shopkeeper_words: prepared.vocabularies.shopkeeper.len(),
+            input_dim: net.input_dim,
+            speech_classes: net.speech_classes,
+            junk_classes: prepared.speech.junk().iter().filter(|&&j| j).count(),
+            batch_size: config.batch_size,
+            hidden: net.hidden,
+        }
+    }
+}
+
+/// What [`train_fold`] reports as it goes.
+pub enum Event<'a> {
+    Prepared(&'a Shape),
+    Epoch(&'a EpochReport),
+}
+
+/// Everything one training run needs.
+pub struct FoldRequest<'a> {
+    pub dataset: &'a Dataset,
+    /// The data folder: where the clustering is cached and what the run records as its source.
+    pub data_dir: Option<&'a Path>,
+    pub system: System,
+    pub fold: usize,
+    pub config: TrainConfig,
+    /// Hidden units (100 in the paper).
+    pub hidden: usize,
+    pub out: &'a Path,
+}
+
+/// The network shape of a prepared fold.
+pub fn net_config(prepared: &Prepared, hidden: usize) -> NetConfig {
+    NetConfig {
+        hidden,
+        ..NetConfig::paper(prepared.vocabularies.layout().dim(), prepared.speech.len())
+    }
+}
+
+/// Trains `request.system` on one fold and writes its run directory to `request.out`.
+pub fn train_fold(
+    request: &FoldRequest<'_>,
+    device: &Device,
+    clustering: &dyn Progress,
+    mut observe: impl FnMut(Event<'_>),
+) -> Result<RunConfig, TrainError> {
+    let fold = Fold::new(request.fold, request.dataset.databases.len())?;
+    let cache = request.data_dir.map(|d| cluster_cache(d, request.system));
+    let prepared = prepare(request.dataset, request.system, fold, cache.as_deref(), clustering)?;
+    let net = net_config(&prepared, request.hidden);
+    let shape = Shape::of(&prepared, &net, &request.config);
+    observe(Event::Prepared(&shape));
+    let training = prepared.training();
+    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
+    let data = TrainingData { training, validation: prepared.validation(), weights: &weights };
+    let mut curve = CurveWriter::create(request.out)?;
+    let mut curve_error = None;
+    let trained = fit(request.system, &net, &request.config, &data, device, |report| {
+        if let Err(e) = curve.push(report) {
+            curve_error.get_or_insert(e);
+        }
+        observe(Event::Epoch(report));
+    })?;
+    if let Some(e) = curve_error {
+        return Err(e);
+    }
+    let ids = |positions: &[usize]| -> Vec<String> {
+        positions.iter().map(|&p| request.dataset.databases[p].id.clone()).collect()
+    };
+    let config = RunConfig {
+        format: FORMAT.to_owned(),
+        system: request.system,
+        train_databases: ids(&prepared.fold.train),
+        validation_database: ids(&[prepared.fold.validation]).remove(0),
+        test_database: ids(&[prepared.fold.test]).remove(0),
+        fold: prepared.fold.clone(),
+        attributes: RunConfig::attribute_columns(),
+        net,
+        train: request.config,
+        best_epoch: trained.best_epoch,
+        epochs_run: trained.curve.len(),
+        weights,
+        data: request.data_dir.map(|d| d.display().to_string()).unwrap_or_default(),
+    };
+    save_run(
+        request.out,
+        &config,
+        trained.init.varmap(),
+        &prepared.vocabularies,
+        &prepared.speech,
+    )?;
+    Ok(config)
+}
+
+/// The run directories of fold `fold` under `models`: `models` itself when it is a run
+/// directory, otherwise its subdirectories that are, sorted by name.
+pub fn find_runs(models: &Path, fold: usize) -> Result<Vec<PathBuf>, TrainError> {
+    let is_run = |dir: &Path| RUN_FILES.iter().any(|f| dir.join(f).is_file());
+    let fold_of = |dir: &Path| -> Result<usize, TrainError> {
+        let path = dir.join(RUN_FILES[0]);
+        if !path.is_file() {
+            return Err(TrainError::MissingFile { dir: dir.to_owned(), file: RUN_FILES[0] });
+        }
+        let text = std::fs::read_to_string(&path)
+            .map_err(|source| TrainError::Read { path: path.clone(), source })?;
+        let config: RunConfig = serde_json::from_str(&text).map_err(|e| TrainError::Format {
+            path: path.clone(),
+            line: e.line() as u64,
+            message: e.to_string(),
+        })?;
+        Ok(config.fold.index)
+    };
+    if is_run(models) {
+        let found = fold_of(models)?;
+        if found != fold {
+            return Err(TrainError::Data(format!(
+                "{}: the run is of fold {found}, not fold {fold}",
+                models.display()
+            )));
+        }
+        return Ok(vec![models.to_owned()]);
+    }
+    let entries = std::fs::read_dir(models)
+        .map_err(|source| TrainError::Read { path: models.to_owned(), source })?;
+    let mut dirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir() && is_run(p))
+        .collect();
+    dirs.sort();
+    let mut runs = Vec::new();
+    for dir in dirs {
+        if fold_of(&dir)? == fold {
+            runs.push(dir);
+        }
+    }
+    if runs.is_empty() {
+        return Err(TrainError::Data(format!(
+            "{}: no model directory of fold {fold} (train one with `shopkeeper train --fold {fold}`)",
+            models.display()
+        )));
+    }
+    Ok(runs)
+}
+
+/// Predicts the test interactions of every run of `fold` under `models`, with the databases
+/// of `dataset` (the ones given now, not the ones trained with).
+pub fn predict_fold(
+    dataset: &Dataset,
+    models: &Path,
+    fold: usize,
+    device: &Device,
+) -> Result<Vec<Prediction>, TrainError> {
+    Fold::new(fold, dataset.databases.len())?;
+    let mut out = Vec::new();
+    for dir in find_runs(models, fold)? {
+        let run = Run::load(&dir, device)?;
+        let test: Vec<&Interaction> = dataset
+            .interactions
+            .iter()
+            .filter(|i| i.database == run.config.test_database)
+            .collect();
+        if test.is_empty() {
+            return Err(TrainError::Data(format!(
+                "{}: the data has no interactions in the run's test database {:?}",
+                dir.display(),
+                run.config.test_database
+            )));
+        }
+        out.extend(predict(&run, &test, &dataset.databases, device)?);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{SimConfig, fixtures, simulate};
+    use crate::train::fit::{batches, evaluate};
+
+    /// Four of the project's databases, `per` interactions each.
+    pub(crate) fn tiny(per: usize) -> Dataset {
+        let databases: Vec<_> = fixtures::databases().unwrap().into_iter().take(4).collect();
+        let bank = fixtures::utterances().unwrap();
+        let config = SimConfig { interactions_per_database: per, ..SimConfig::default() };
+        let interactions = simulate(&databases, &bank, &config, |_, _| {}).unwrap();
+        Dataset::new(databases, interactions, config, "test", "test")
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("learn-train-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    fn config(epochs: usize, seed: u64) -> TrainConfig {
+        TrainConfig { epochs, learning_rate: 3e-3, seed, workers: 2, ..TrainConfig::default() }
+    }
+
+    /// Trains `system` on fold 0 of `dataset` into `out`; returns the curve.
+    fn train(dataset: &Dataset, system: System, config: TrainConfig, out: &Path) -> Vec<EpochReport> {
+        let request =
+            FoldRequest { dataset, data_dir: None, system, fold: 0, config, hidden: 32, out };
+        let mut curve = Vec::new();
+        train_fold(&request, &Device::Cpu, &(), |e| {
+            if let Event::Epoch(r) = e {
+                curve.push(r.clone());
+            }
+        })
+        .unwrap();
+        curve
+    }
+
+    /// Both systems, 30 epochs on 30 training interactions (~560 turns): the loss falls below a
+    /// fifth of the first epoch's, and the selected model gets at least 50 % of its training
+    /// turns' speech clusters and 95 % of their locations right (chance: under 5 % and 17 %).
+    #[test]
+    fn a_short_run_learns_the_tiny_fixture() {
+        let dataset = tiny(15);
+        let out = scratch("tiny");
+        for system in System::ALL {
+            let curve = train(&dataset, system, config(30, 1), &out);
+            let first = curve[0].train.total();
+            let last = curve.last().unwrap().train.total();
+            assert!(last < first / 5.0, "{system}: loss {first} → {last}");
+            let run = Run::load(&out, &Device::Cpu).unwrap();
+            assert_eq!(run.config.epochs_run, 30);
+            assert!(curve[run.config.best_epoch - 1].best);
+            let prepared = prepare(&dataset, system, Fold::new(0, 4).unwrap(), None, &()).unwrap();
+            let training = prepared.training();
+            let net = &run.config.net;
+            let b = batches(&training, 8, &run.config.weights, net.input_dim, &Device::Cpu).unwrap();
+            let (_, hits) = evaluate(&run.network, &b, 2.5).unwrap();
+            assert!(hits.speech_accuracy() >= 0.5, "{system}: speech {hits:?}");
+            assert!(hits.location as f64 >= 0.95 * hits.turns as f64, "{system}: location {hits:?}");
+        }
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+
+    #[test]
+    fn training_is_reproducible_from_the_seed() {
+        let dataset = tiny(6);
+        let out = scratch("seed");
+        let weights = || std::fs::read(out.join("model.safetensors")).unwrap();
+        let a = train(&dataset, System::Proposed, config(3, 5), &out);
+        let wa = weights();
+        let b = train(&dataset, System::Proposed, config(3, 5), &out);
+        assert_eq!(wa, weights(), "same seed, same weights, byte for byte");
+        let losses = |c: &[EpochReport]| c.iter().map(|r| (r.train, r.validation)).collect::<Vec<_>>();
+        assert_eq!(losses(&a), losses(&b));
+        let c = train(&dataset, System::Proposed, config(3, 6), &out);
+        assert_ne!(losses(&a), losses(&c));
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}

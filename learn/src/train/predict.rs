@@ -1,0 +1,255 @@
+//! Predicting with a trained run (§4.3.3) and the predictions file (`fixtures/README.md`,
+//! "Predictions"): one row per (interaction, shopkeeper turn, system). The proposed system's
+//! utterance is filled from the database given here, at prediction time — whatever the
+//! database was during training.
+
+use std::path::Path;
+
+use candle_core::Device;
+use serde::{Deserialize, Serialize};
+
+use super::error::TrainError;
+use super::run::Run;
+use crate::nets::decode::decode;
+use crate::nets::input::Sequence;
+use crate::nets::{InputBatch, System, fill_symbols};
+use crate::shop::{Attribute, Cell, Database};
+use crate::sim::action::{camera_code, parse_camera_code};
+use crate::sim::{Interaction, Location, SpatialFormation, StateTarget};
+
+/// One predicted shopkeeper action.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Prediction {
+    pub interaction_id: usize,
+    pub database_id: String,
+    pub turn: usize,
+    pub system: System,
+    pub fold: usize,
+    /// The speech head's class (0 = silence) and its tree-cut cluster id.
+    pub speech_class: u32,
+    pub speech_cluster: Option<usize>,
+    /// What the shopkeeper says, after the copy step (empty for silence).
+    pub utterance: String,
+    /// The cluster's medoid before filling.
+    pub template: String,
+    pub location: Location,
+    pub spatial_formation: SpatialFormation,
+    pub state_target: StateTarget,
+    /// Proposed only: the arg-max camera, the attributes above 0.5, the has-information
+    /// scalar, and the copied cells that were empty.
+    pub camera: Option<usize>,
+    pub attributes: Vec<Attribute>,
+    pub has_information: Option<f32>,
+    pub copied_empty: Vec<Cell>,
+}
+
+/// Interactions per forward pass.
+const BATCH: usize = 32;
+
+/// Predicts every shopkeeper turn of `interactions`; each interaction's database is looked up
+/// by id in `databases`.
+pub fn predict(
+    run: &Run,
+    interactions: &[&Interaction],
+    databases: &[Database],
+    device: &Device,
+) -> Result<Vec<Prediction>, TrainError> {
+    let mut out = Vec::new();
+    let input_dim = run.config.net.input_dim;
+    for chunk in interactions.chunks(BATCH) {
+        let mut inputs = Vec::with_capacity(chunk.len());
+        let mut dbs = Vec::with_capacity(chunk.len());
+        for interaction in chunk {
+            let db =
+                databases.iter().find(|db| db.id == interaction.database).ok_or_else(|| {
+                    TrainError::UnknownDatabase {
+                        interaction: interaction.id,
+                        database: interaction.database.clone(),
+                    }
+                })?;
+            inputs.push(run.vocabularies.inputs(interaction)?);
+            dbs.push((db, db.has_matrix()));
+        }
+        let kept: Vec<usize> = (0..chunk.len()).filter(|&k| !inputs[k].is_empty()).collect();
+        if kept.is_empty() {
+            continue;
+        }
+        let slices: Vec<Vec<&[u32]>> =
+            kept.iter().map(|&k| inputs[k].iter().map(Vec::as_slice).collect()).collect();
+        let sequences: Vec<Sequence<'_>> = kept
+            .iter()
+            .zip(&slices)
+            .map(|(&k, turns)| Sequence { turns, has: &dbs[k].1 })
+            .collect();
+        let batch = InputBatch::new(&sequences, input_dim, device)?;
+        let decoded = decode(&run.network.forward(&batch)?)?;
+        for (b, &k) in kept.iter().enumerate() {
+            let (interaction, db) = (chunk[k], dbs[k].0);
+            for (t, turn) in interaction.turns.iter().enumerate() {
+                let d = &decoded[b * batch.steps + t];
+                out.push(prediction(run, interaction, turn.index, d, db));
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn prediction(
+    run: &Run,
+    interaction: &Interaction,
+    turn: usize,
+    d: &crate::nets::Decoded,
+    db: &Database,
+) -> Prediction {
+    let class = run.speech.classes.get(d.speech);
+    let template = class.map(|c| c.medoid.clone()).unwrap_or_default();
+    let (utterance, copied_empty) = match &d.indices {
+        Some(indices) => {
+            let filled = fill_symbols(&template, indices.camera(), db);
+            (filled.text, filled.copied_empty)
+        }
+        None => (template.clone(), Vec::new()),
+    };
+    Prediction {
+        interaction_id: interaction.id,
+        database_id: interaction.database.clone(),
+        turn,
+        system: run.config.system,
+        fold: run.config.fold.index,
+        speech_class: d.speech as u32,
+        speech_cluster: class.and_then(|c| c.cluster),
+        utterance,
+        template,
+        location: Location::ALL[d.location],
+        spatial_formation: SpatialFormation::ALL[d.formation],
+        state_target: StateTarget::ALL[d.target],
+        camera: d.indices.as_ref().map(|i| i.camera()),
+        attributes: d.indices.as_ref().map(|i| i.selected_attributes()).unwrap_or_default(),
+        has_information: d.indices.as_ref().map(|i| i.has_information),
+        copied_empty,
+    }
+}
+
+/// The columns of a predictions file.
+pub const COLUMNS: [&str; 16] = [
+    "interaction_id",
+    "database_id",
+    "turn",
+    "system",
+    "fold",
+    "speech_class",
+    "speech_cluster",
+    "utterance",
+    "template",
+    "location",
+    "spatial_formation",
+    "state_target",
+    "camera",
+    "attributes",
+    "has_information",
+    "copied_empty",
+];
+
+fn cell_code(cell: &Cell) -> String {
+    format!("{}:{}", camera_code(cell.camera), cell.attribute)
+}
+
+/// Writes predictions as CSV.
+pub fn write_predictions(path: &Path, predictions: &[Prediction]) -> Result<(), TrainError> {
+    let fail = |e: csv::Error| TrainError::Write {
+        path: path.to_owned(),
+        source: std::io::Error::other(e.to_string()),
+    };
+    let mut writer = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_path(path)
+        .map_err(fail)?;
+    writer.write_record(COLUMNS).map_err(fail)?;
+    for p in predictions {
+        let join = |items: Vec<String>| items.join(";");
+        writer
+            .write_record([
+                p.interaction_id.to_string(),
+                p.database_id.clone(),
+                p.turn.to_string(),
+                p.system.to_string(),
+                p.fold.to_string(),
+                p.speech_class.to_string(),
+                p.speech_cluster.map(|c| c.to_string()).unwrap_or_default(),
+                p.utterance.clone(),
+                p.template.clone(),
+                p.location.to_string(),
+                p.spatial_formation.to_string(),
+                p.state_target.to_string(),
+                p.camera.map(camera_code).unwrap_or_default(),
+                join(p.attributes.iter().map(|a| a.column().to_owned()).collect()),
+                p.has_information.map(|h| format!("{h:.6}")).unwrap_or_default(),
+                join(p.copied_empty.iter().map(cell_code).collect()),
+            ])
+            .map_err(fail)?;
+    }
+    writer.flush().map_err(|source| TrainError::Write { path: path.to_owned(), source })
+}
+
+/// Reads a predictions file written by [`write_predictions`].
+pub fn read_predictions(path: &Path) -> Result<Vec<Prediction>, TrainError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| TrainError::Read { path: path.to_owned(), source })?;
+    let mut reader = csv::ReaderBuilder::new().from_reader(text.as_bytes());
+    let format =
+        |line: u64, message: String| TrainError::Format { path: path.to_owned(), line, message };
+    let header = reader.headers().map_err(|e| format(1, e.to_string()))?.clone();
+    if header.iter().ne(COLUMNS) {
+        return Err(format(1, format!("expected the header {}", COLUMNS.join(","))));
+    }
+    let mut out = Vec::new();
+    for (k, record) in reader.records().enumerate() {
+        let line = k as u64 + 2;
+        let r = record.map_err(|e| format(line, e.to_string()))?;
+        let get = |i: usize| r.get(i).unwrap_or("");
+        let bad = |i: usize, what: &str| {
+            format(line, format!("column {}: {what} {:?}", COLUMNS[i], get(i)))
+        };
+        let num = |i: usize| get(i).parse::<usize>().map_err(|_| bad(i, "not a number:"));
+        let opt = |i: usize| -> Result<Option<usize>, TrainError> {
+            if get(i).is_empty() { Ok(None) } else { num(i).map(Some) }
+        };
+        let attribute = |i: usize, a: &str| {
+            Attribute::from_column(a).ok_or_else(|| bad(i, "unknown attribute in"))
+        };
+        let cell = |s: &str| -> Result<Cell, TrainError> {
+            let (camera, attribute_name) =
+                s.split_once(':').ok_or_else(|| bad(15, "bad cell in"))?;
+            Ok(Cell {
+                camera: parse_camera_code(camera).ok_or_else(|| bad(15, "bad camera in"))?,
+                attribute: attribute(15, attribute_name)?,
+            })
+        };
+        let list = |i: usize| get(i).split(';').filter(|s| !s.is_empty()).collect::<Vec<_>>();
+        out.push(Prediction {
+            interaction_id: num(0)?,
+            database_id: get(1).to_owned(),
+            turn: num(2)?,
+            system: get(3).parse().map_err(|e: String| format(line, e))?,
+            fold: num(4)?,
+            speech_class: num(5)? as u32,
+            speech_cluster: opt(6)?,
+            utterance: get(7).to_owned(),
+            template: get(8).to_owned(),
+            location: get(9).parse().map_err(|_| bad(9, "unknown location"))?,
+            spatial_formation: get(10).parse().map_err(|_| bad(10, "unknown formation"))?,
+            state_target: get(11).parse().map_err(|_| bad(11, "unknown target"))?,
+            camera: match get(12) {
+                "" => None,
+                code => Some(parse_camera_code(code).ok_or_else(|| bad(12, "unknown camera"))?),
+            },
+            attributes: list(13).into_iter().map(|a| attribute(13, a)).collect::<Result<_, _>>()?,
+            has_information: match get(14) {
+                "" => None,
+                h => Some(h.parse().map_err(|_| bad(14, "not a number:"))?),
+            },
+            copied_empty: list(15).into_iter().map(cell).collect::<Result<_, _>>()?,
+        });
+    }
+    Ok(out)
+}

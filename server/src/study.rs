@@ -1,0 +1,120 @@
+//! Studies in the workbench database: an evaluation set (learn::evalset)
+//! stored as items and per-system outputs, written in one transaction so a
+//! failed import leaves nothing behind.
+
+use learn::evalset::{EvalSet, PAPER_ERROR_CATEGORIES};
+use sqlx::SqlitePool;
+
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error("a study named {0:?} already exists")]
+    Exists(String),
+    #[error("study name must not be empty")]
+    EmptyName,
+    #[error("the evaluation set has no items")]
+    NoItems,
+    #[error("item {interaction} turn {turn}: database {database} is not in the evaluation set")]
+    MissingDatabase { interaction: String, turn: u32, database: String },
+    #[error("database error: {0}")]
+    Sql(#[from] sqlx::Error),
+    #[error("cannot encode item as JSON: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+/// What an import wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Imported {
+    pub study_id: i64,
+    pub items: usize,
+    pub outputs: usize,
+    pub systems: Vec<String>,
+}
+
+/// Stores `set` as a new study called `name`.
+pub async fn import(
+    pool: &SqlitePool,
+    name: &str,
+    source_format: &str,
+    seed: i64,
+    set: &EvalSet,
+) -> Result<Imported, StudyError> {
+    let name = name.trim();
+    if name.is_empty() {
+        return Err(StudyError::EmptyName);
+    }
+    if set.items.is_empty() {
+        return Err(StudyError::NoItems);
+    }
+    let mut tx = pool.begin().await?;
+    let exists = sqlx::query_scalar!("SELECT COUNT(*) FROM studies WHERE name = ?", name)
+        .fetch_one(&mut *tx)
+        .await?;
+    if exists > 0 {
+        return Err(StudyError::Exists(name.to_owned()));
+    }
+    let categories = serde_json::to_string(&PAPER_ERROR_CATEGORIES)?;
+    let study_id = sqlx::query_scalar!(
+        r#"INSERT INTO studies (name, source_format, seed, error_categories)
+           VALUES (?, ?, ?, ?) RETURNING id AS "id!: i64""#,
+        name,
+        source_format,
+        seed,
+        categories
+    )
+    .fetch_one(&mut *tx)
+    .await?;
+    let mut outputs = 0;
+    for (position, item) in set.items.iter().enumerate() {
+        let database =
+            set.database(&item.database_id).ok_or_else(|| StudyError::MissingDatabase {
+                interaction: item.interaction_id.clone(),
+                turn: item.turn,
+                database: item.database_id.clone(),
+            })?;
+        let position = position as i64;
+        let turn = i64::from(item.turn);
+        let fold = item.fold.map(i64::from);
+        let subset = item.subset.code();
+        let context = serde_json::to_string(&item.context)?;
+        let database = serde_json::to_string(database)?;
+        let truth = serde_json::to_string(&item.truth)?;
+        let item_id = sqlx::query_scalar!(
+            r#"INSERT INTO items (study_id, position, interaction_id, turn, database_id, fold,
+                                  subset, context_json, database_json, truth_json)
+               VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
+            study_id,
+            position,
+            item.interaction_id,
+            turn,
+            item.database_id,
+            fold,
+            subset,
+            context,
+            database,
+            truth
+        )
+        .fetch_one(&mut *tx)
+        .await?;
+        for output in &item.outputs {
+            let action = &output.output;
+            let location = action.location.code();
+            let formation = action.spatial_formation.code();
+            let target = action.state_target.code();
+            sqlx::query!(
+                "INSERT INTO outputs (item_id, system, utterance, location, spatial_formation, state_target)
+                 VALUES (?, ?, ?, ?, ?, ?)",
+                item_id,
+                output.system,
+                action.utterance,
+                location,
+                formation,
+                target
+            )
+            .execute(&mut *tx)
+            .await?;
+            outputs += 1;
+        }
+    }
+    tx.commit().await?;
+    Ok(Imported { study_id, items: set.items.len(), outputs, systems: set.systems() })
+}
