@@ -10,9 +10,7 @@ use learn::clustering::files::{ClusterRow, read_clusters};
 use learn::clustering::{ClusteringConfig, adjusted_rand_index, cluster_utterances};
 use server::cli::cluster::{ClusterArgs, write};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use crate::root;
 
 /// A fresh scratch folder for one test.
 fn scratch(name: &str) -> PathBuf {
@@ -163,11 +161,7 @@ fn bad_input_is_handled() {
 
 #[test]
 fn clusters_resemble_the_authors() {
-    let original = root().join("../shared/original");
-    if !original.is_dir() {
-        println!("skipped: ../shared/original not found");
-        return;
-    }
+    let Some(original) = crate::original() else { return };
     // Every fifth utterance keeps the test quick in a debug build; the full comparison is the
     // `shopkeeper cluster --compare` command and `cargo bench -p learn --bench clustering`.
     // The floors sit about 0.1 below what the sample gave when this was written (0.57, 0.48).

@@ -1,19 +1,9 @@
 //! Importing evaluation studies into the workbench database: the authors'
 //! 458-turn set, and rollback when an import fails half-way.
 
-use std::path::Path;
-
 use learn::evalset::{EvalSet, doering2021};
 
-fn original() -> Option<&'static Path> {
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/original"));
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: ../shared/original not found");
-        None
-    }
-}
+use crate::original;
 
 async fn count(pool: &sqlx::SqlitePool, table: &str) -> i64 {
     sqlx::query_scalar::<_, i64>(&format!("SELECT COUNT(*) FROM {table}"))

@@ -12,9 +12,7 @@ use learn::shop::{Attribute, Database};
 use learn::text::{bag_tokens, match_tokens};
 use serde_json::Value;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use crate::root;
 
 fn fixture(name: &str) -> PathBuf {
     root().join("fixtures/matching").join(name)
@@ -35,16 +33,7 @@ fn spans(v: &Value) -> Vec<FuzzyMatch> {
     spans.iter().map(|m| FuzzyMatch { start: n(&m[0]), end: n(&m[1]), dist: n(&m[2]) }).collect()
 }
 
-/// The authors' data, or `None` with the skip message when it is absent.
-fn original() -> Option<PathBuf> {
-    let dir = root().join("../shared/original");
-    if dir.join("predictions-458.csv").exists() {
-        Some(dir)
-    } else {
-        println!("skipped: ../shared/original not found");
-        None
-    }
-}
+use crate::original;
 
 #[test]
 fn tokeniser_matches_nltk_on_the_fixtures() {

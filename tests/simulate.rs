@@ -17,9 +17,7 @@ use learn::sim::{
 use serde_json::Value;
 use server::cli::{Cli, Command};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use crate::root;
 
 /// A fresh, empty folder for one test.
 fn scratch(name: &str) -> PathBuf {
@@ -53,16 +51,7 @@ fn default_run() -> &'static (Value, Dataset) {
     })
 }
 
-/// The authors' data, or `None` with the skip message when it is absent.
-fn original() -> Option<PathBuf> {
-    let dir = root().join("../shared/original");
-    if dir.join("databases").is_dir() {
-        Some(dir)
-    } else {
-        println!("skipped: ../shared/original not found");
-        None
-    }
-}
+use crate::original;
 
 #[test]
 fn default_run_has_the_papers_figures() {

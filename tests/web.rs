@@ -69,11 +69,7 @@ async fn unknown_page_is_a_404_page() {
 /// names a system.
 #[tokio::test]
 async fn item_screen_is_blind() {
-    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/original"));
-    if !dir.is_dir() {
-        eprintln!("skipped: ../shared/original not found");
-        return;
-    }
+    let Some(dir) = crate::original() else { return };
     let set =
         learn::evalset::doering2021::read(&dir.join("predictions-458.csv"), &dir.join("databases"))
             .unwrap();
