@@ -98,3 +98,33 @@ impl InputBatch {
         t < self.lengths[b]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packs_padded_rows_and_refuses_bad_input() {
+        let has = vec![[1.0; ATTRIBUTES]; CAMERAS];
+        let (a, b): (Vec<&[u32]>, Vec<&[u32]>) = (vec![&[0, 3], &[], &[2]], vec![&[1]]);
+        let sequences = [Sequence { turns: &a, has: &has }, Sequence { turns: &b, has: &has }];
+        let batch = InputBatch::new(&sequences, 4, &Device::Cpu).unwrap();
+        assert_eq!((batch.batch, batch.steps, batch.rows()), (2, 3, 6));
+        assert_eq!(batch.indices.as_ref().unwrap().to_vec1::<u32>().unwrap(), [0, 3, 2, 1]);
+        assert_eq!(batch.index_rows.as_ref().unwrap().to_vec1::<u32>().unwrap(), [0, 0, 2, 3]);
+        let real: Vec<bool> = (0..6).map(|r| batch.is_real(r)).collect();
+        assert_eq!(real, [true, true, true, true, false, false]);
+
+        let err = InputBatch::new(&sequences, 3, &Device::Cpu).unwrap_err().to_string();
+        assert!(
+            err.contains("sequence 0, turn 0: input index 3 is out of range (expected below 3)"),
+            "{err}"
+        );
+        assert!(InputBatch::new(&[], 4, &Device::Cpu).is_err());
+        let short = vec![[1.0; ATTRIBUTES]; 2];
+        let err = InputBatch::new(&[Sequence { turns: &b, has: &short }], 4, &Device::Cpu)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("has 2 camera rows, expected 3"), "{err}");
+    }
+}

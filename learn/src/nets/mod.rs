@@ -102,11 +102,6 @@ impl NetConfig {
         NetConfig { input_dim, hidden: 100, speech_classes, leaky_slope: 0.2 }
     }
 
-    /// A small network for tests.
-    pub fn tiny(input_dim: usize, speech_classes: usize) -> NetConfig {
-        NetConfig { input_dim, hidden: 8, speech_classes, leaky_slope: 0.2 }
-    }
-
     /// Width of the input encoding: both GRU layers' outputs.
     pub fn encoding_dim(&self) -> usize {
         2 * self.hidden

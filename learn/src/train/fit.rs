@@ -54,9 +54,11 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
-    /// A usable model in minutes: fewer epochs at a higher learning rate.
+    /// A usable model in a minute or two: 10 epochs at learning rate 1e-3. (On the default
+    /// data the validation loss is lowest near epoch 5 at 1e-3, and near epoch 17 at the
+    /// authors' 3e-4, to a similar value; the 300 epochs then only overfit.)
     pub fn quick() -> TrainConfig {
-        TrainConfig { epochs: 30, learning_rate: 1e-3, ..TrainConfig::default() }
+        TrainConfig { epochs: 10, learning_rate: 1e-3, ..TrainConfig::default() }
     }
 }
 

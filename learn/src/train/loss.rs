@@ -9,7 +9,7 @@
 //! cross-entropy, which applies the sigmoid again; we apply it once, on the logits, in the
 //! numerically stable form `max(x, 0) − x y + log(1 + e^(−|x|))`.
 
-use candle_core::{D, Result, Tensor};
+use candle_core::{CpuStorage, CustomOp1, D, DType, Layout, Result, Shape, Tensor};
 
 use super::batch::TargetBatch;
 use crate::nets::Outputs;
@@ -34,8 +34,26 @@ pub struct LossTerms<T> {
     pub attribute: T,
 }
 
-/// `Σ_r w_r · (−log softmax(x_r)[y_r]) / n`.
+/// `Σ_r w_r · (−log softmax(x_r)[y_r]) / n`; on the CPU one op forward and one backward.
 pub fn weighted_cross_entropy(
+    logits: &Tensor,
+    targets: &Tensor,
+    weights: &Tensor,
+    n: usize,
+) -> Result<Tensor> {
+    if logits.device().is_cpu() && logits.dtype() == DType::F32 {
+        let op = CrossEntropy {
+            targets: targets.to_vec1::<u32>()?,
+            weights: weights.to_vec1::<f32>()?,
+            scale: 1.0 / n.max(1) as f32,
+        };
+        return logits.contiguous()?.apply_op1(op);
+    }
+    composed_cross_entropy(logits, targets, weights, n)
+}
+
+/// [`weighted_cross_entropy`] from candle ops (other devices, and the fused op's tests).
+fn composed_cross_entropy(
     logits: &Tensor,
     targets: &Tensor,
     weights: &Tensor,
@@ -44,6 +62,67 @@ pub fn weighted_cross_entropy(
     let log_p = candle_nn::ops::log_softmax(logits, D::Minus1)?;
     let picked = log_p.gather(&targets.unsqueeze(1)?, 1)?.squeeze(1)?;
     ((picked * weights)?.sum_all()? * (-1.0 / n.max(1) as f64))?.reshape(())
+}
+
+/// The fused weighted softmax cross-entropy of [`weighted_cross_entropy`].
+struct CrossEntropy {
+    targets: Vec<u32>,
+    weights: Vec<f32>,
+    scale: f32,
+}
+
+impl CrossEntropy {
+    /// `log Σ_c e^{x_c}` of a row, stably.
+    fn log_sum_exp(row: &[f32]) -> f32 {
+        let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        max + row.iter().map(|&x| (x - max).exp()).sum::<f32>().ln()
+    }
+}
+
+impl CustomOp1 for CrossEntropy {
+    fn name(&self) -> &'static str {
+        "weighted-cross-entropy"
+    }
+
+    fn cpu_fwd(&self, storage: &CpuStorage, layout: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (rows, classes) = layout.shape().dims2()?;
+        let Some((start, end)) = layout.contiguous_offsets() else {
+            candle_core::bail!("cross-entropy: the logits must be contiguous");
+        };
+        if self.targets.len() != rows || self.weights.len() != rows {
+            candle_core::bail!("cross-entropy: {rows} rows, {} targets", self.targets.len());
+        }
+        let xs = &storage.as_slice::<f32>()?[start..end];
+        let mut total = 0f64;
+        for (r, row) in xs.chunks_exact(classes).enumerate() {
+            let w = self.weights[r];
+            if w != 0.0 {
+                let y = self.targets[r] as usize;
+                total += f64::from(w * (CrossEntropy::log_sum_exp(row) - row[y]));
+            }
+        }
+        Ok((CpuStorage::F32(vec![total as f32 * self.scale]), Shape::from(())))
+    }
+
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
+        let (_, classes) = arg.dims2()?;
+        let g = grad.to_scalar::<f32>()? * self.scale;
+        let xs = arg.flatten_all()?.to_vec1::<f32>()?;
+        let mut out = vec![0f32; xs.len()];
+        for (r, (row, d)) in xs.chunks_exact(classes).zip(out.chunks_exact_mut(classes)).enumerate()
+        {
+            let w = self.weights[r] * g;
+            if w == 0.0 {
+                continue;
+            }
+            let lse = CrossEntropy::log_sum_exp(row);
+            for (d, &x) in d.iter_mut().zip(row) {
+                *d = w * (x - lse).exp();
+            }
+            d[self.targets[r] as usize] -= w;
+        }
+        Ok(Some(Tensor::from_vec(out, arg.shape(), arg.device())?))
+    }
 }
 
 /// `Σ w · BCE(σ(x), y) / n`, `weights` broadcast to `logits`' shape.
@@ -195,3 +274,33 @@ fn ratio(a: usize, b: usize) -> f64 {
     if b == 0 { 0.0 } else { a as f64 / b as f64 }
 }
 
+#[cfg(test)]
+mod tests {
+    use candle_core::{Device, Var};
+
+    use super::*;
+
+    #[test]
+    fn fused_cross_entropy_equals_the_composed_one() {
+        let d = Device::Cpu;
+        let values: Vec<f32> = (0..5 * 7).map(|i| ((i as f32) * 0.71).sin() * 3.0).collect();
+        let x = Var::from_vec(values, (5, 7), &d).unwrap();
+        let y = Tensor::from_vec(vec![0u32, 6, 3, 3, 1], 5, &d).unwrap();
+        let w = Tensor::from_vec(vec![1.0f32, 0.0, 2.5, 0.5, 1.0], 5, &d).unwrap();
+        let run = |fused: bool| {
+            let l = if fused {
+                weighted_cross_entropy(x.as_tensor(), &y, &w, 4).unwrap()
+            } else {
+                composed_cross_entropy(x.as_tensor(), &y, &w, 4).unwrap()
+            };
+            let g = l.backward().unwrap().get(x.as_tensor()).unwrap().flatten_all().unwrap();
+            (l.to_scalar::<f32>().unwrap(), g.to_vec1::<f32>().unwrap())
+        };
+        let ((a, ga), (b, gb)) = (run(true), run(false));
+        assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        for (p, q) in ga.iter().zip(&gb) {
+            assert!((p - q).abs() < 1e-6, "{ga:?} vs {gb:?}");
+        }
+        assert!(ga[7..14].iter().all(|&g| g == 0.0), "a row of weight 0 has no gradient");
+    }
+}

@@ -2,16 +2,20 @@
 //! defaults) on gradients clipped element-wise to ±1, as the authors trained
 //! (`tf.clip_by_value`, then `AdamOptimizer`). candle has no clipping.
 //!
-//! A key design decision: the update is one pass over each variable's values in plain Rust,
-//! with the equations of candle-nn's `AdamW` (a test checks they agree step for step). candle's
-//! `AdamW` spends ~13 tensor operations per variable and step, each a full pass over memory,
-//! which on the 330,000 weights of the paper's network was a third of the training time.
+//! A key design decision: on the CPU the update is one pass over each variable's values in plain
+//! Rust, with the equations of candle-nn's `AdamW` (a test checks they agree step for step).
+//! candle's `AdamW` spends ~13 tensor operations per variable and step, each a full pass over
+//! memory, which on the paper's network was a third of the training time. On other devices
+//! candle-nn's `AdamW` (weight decay 0) runs, after clipping the gradient store.
 
 use candle_core::backprop::GradStore;
-use candle_core::{Result, Tensor, Var};
+use candle_core::{DType, Result, Tensor, Var};
+use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
 
 /// Adam over a fixed set of variables, with element-wise gradient clipping.
 pub struct ClippedAdam {
+    /// candle-nn's Adam, for variables off the CPU.
+    device_adam: Option<AdamW>,
     vars: Vec<Var>,
     first: Vec<Vec<f32>>,
     second: Vec<Vec<f32>>,
@@ -36,9 +40,31 @@ pub fn clip_gradients(grads: &mut GradStore, vars: &[Var], clip: f64) -> Result<
 
 impl ClippedAdam {
     pub fn new(vars: Vec<Var>, learning_rate: f64, clip: f64) -> Result<ClippedAdam> {
-        let first = vars.iter().map(|v| vec![0f32; v.elem_count()]).collect();
-        let second = vars.iter().map(|v| vec![0f32; v.elem_count()]).collect();
-        Ok(ClippedAdam { vars, first, second, steps: 0, learning_rate, clip: clip as f32 })
+        let on_cpu = vars.iter().all(|v| v.device().is_cpu() && v.dtype() == DType::F32);
+        let device_adam = if on_cpu {
+            None
+        } else {
+            let params = ParamsAdamW {
+                lr: learning_rate,
+                beta1: BETA1,
+                beta2: BETA2,
+                eps: EPSILON,
+                weight_decay: 0.0,
+            };
+            Some(AdamW::new(vars.clone(), params)?)
+        };
+        let sizes = |v: &Var| if on_cpu { v.elem_count() } else { 0 };
+        let first = vars.iter().map(|v| vec![0f32; sizes(v)]).collect();
+        let second = vars.iter().map(|v| vec![0f32; sizes(v)]).collect();
+        Ok(ClippedAdam {
+            device_adam,
+            vars,
+            first,
+            second,
+            steps: 0,
+            learning_rate,
+            clip: clip as f32,
+        })
     }
 
     /// Back-propagates `loss` and takes one step.
@@ -49,6 +75,16 @@ impl ClippedAdam {
 
     /// One step on `grads`, each clipped to `[−clip, clip]` first.
     pub fn step(&mut self, grads: &GradStore) -> Result<()> {
+        if let Some(adam) = &mut self.device_adam {
+            let mut clipped = GradStore::default();
+            let clip = f64::from(self.clip);
+            for var in &self.vars {
+                if let Some(g) = grads.get(var.as_tensor()) {
+                    clipped.insert(var.as_tensor(), g.clamp(-clip, clip)?);
+                }
+            }
+            return adam.step(&clipped);
+        }
         self.steps += 1;
         let scale_m = 1.0 / (1.0 - BETA1.powi(self.steps));
         let scale_v = 1.0 / (1.0 - BETA2.powi(self.steps));
@@ -78,7 +114,6 @@ impl ClippedAdam {
 #[cfg(test)]
 mod tests {
     use candle_core::Device;
-    use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
 
     use super::*;
 

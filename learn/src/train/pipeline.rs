@@ -239,7 +239,12 @@ mod tests {
     }
 
     /// Trains `system` on fold 0 of `dataset` into `out`; returns the curve.
-    fn train(dataset: &Dataset, system: System, config: TrainConfig, out: &Path) -> Vec<EpochReport> {
+    fn train(
+        dataset: &Dataset,
+        system: System,
+        config: TrainConfig,
+        out: &Path,
+    ) -> Vec<EpochReport> {
         let request =
             FoldRequest { dataset, data_dir: None, system, fold: 0, config, hidden: 32, out };
         let mut curve = Vec::new();
@@ -270,10 +275,14 @@ mod tests {
             let prepared = prepare(&dataset, system, Fold::new(0, 4).unwrap(), None, &()).unwrap();
             let training = prepared.training();
             let net = &run.config.net;
-            let b = batches(&training, 8, &run.config.weights, net.input_dim, &Device::Cpu).unwrap();
+            let b =
+                batches(&training, 8, &run.config.weights, net.input_dim, &Device::Cpu).unwrap();
             let (_, hits) = evaluate(&run.network, &b, 2.5).unwrap();
             assert!(hits.speech_accuracy() >= 0.5, "{system}: speech {hits:?}");
-            assert!(hits.location as f64 >= 0.95 * hits.turns as f64, "{system}: location {hits:?}");
+            assert!(
+                hits.location as f64 >= 0.95 * hits.turns as f64,
+                "{system}: location {hits:?}"
+            );
         }
         std::fs::remove_dir_all(&out).unwrap();
     }
@@ -287,7 +296,8 @@ mod tests {
         let wa = weights();
         let b = train(&dataset, System::Proposed, config(3, 5), &out);
         assert_eq!(wa, weights(), "same seed, same weights, byte for byte");
-        let losses = |c: &[EpochReport]| c.iter().map(|r| (r.train, r.validation)).collect::<Vec<_>>();
+        let losses =
+            |c: &[EpochReport]| c.iter().map(|r| (r.train, r.validation)).collect::<Vec<_>>();
         assert_eq!(losses(&a), losses(&b));
         let c = train(&dataset, System::Proposed, config(3, 6), &out);
         assert_ne!(losses(&a), losses(&c));

@@ -268,11 +268,13 @@ fn cluster_labels(
     progress: &dyn Progress,
 ) -> Result<Labels, TrainError> {
     let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
-    if let Some(path) = cache.filter(|p| p.is_file()) {
-        let rows = read_clusters(path)?;
-        if rows.len() == texts.len() && rows.iter().zip(texts).all(|(r, t)| r.utterance == *t) {
-            return labels_from_rows(path, &rows, medoid_texts, silent);
-        }
+    // A cache that cannot be read, or was made from other utterances, is recomputed.
+    if let Some((path, rows)) =
+        cache.filter(|p| p.is_file()).and_then(|p| Some((p, read_clusters(p).ok()?)))
+        && rows.len() == texts.len()
+        && rows.iter().zip(texts).all(|(r, t)| r.utterance == *t)
+    {
+        return labels_from_rows(path, &rows, medoid_texts, silent);
     }
     let config = match system {
         System::Proposed => ClusteringConfig::default(),
@@ -286,8 +288,13 @@ fn cluster_labels(
         Err(_) => cluster_utterances(&refs, &config, progress)?,
     };
     if let Some(path) = cache {
-        // The cache is an optimisation: a folder we cannot write to only costs time.
-        let _ = write_clusters(path, &refs, &clustering);
+        // The cache is an optimisation: a folder we cannot write to only costs time. Written
+        // beside and renamed into place, so a concurrent run never reads half a file.
+        let partial = path.with_extension(format!("partial-{}", std::process::id()));
+        if write_clusters(&partial, &refs, &clustering).is_ok() {
+            let _ = std::fs::rename(&partial, path);
+        }
+        let _ = std::fs::remove_file(&partial);
     }
     let classes = SpeechClasses::new(&clustering, medoid_texts, silent);
     let per_utterance = clustering

@@ -36,10 +36,11 @@ pub struct TrainArgs {
     /// The cross-validation fold, 0 … n−1 for n databases (0 … 10 in the paper).
     #[arg(long, value_name = "K")]
     pub fold: usize,
-    /// Epochs (default 300, or 30 with --quick).
+    /// Epochs (default 300, or 10 with --quick).
     #[arg(long, value_name = "N")]
     pub epochs: Option<usize>,
-    /// A usable model in minutes: 30 epochs at learning rate 1e-3.
+    /// A usable model in a minute or two: 10 epochs at learning rate 1e-3 (the epoch with the
+    /// lowest validation loss is kept either way).
     #[arg(long)]
     pub quick: bool,
     /// Seed of the initial weights and of the batch order.
