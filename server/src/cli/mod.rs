@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod bench;
 pub mod cluster;
 pub mod import;
 pub mod matching;
@@ -27,6 +28,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Measure the speed figures of the README's benchmark section on this machine.
+    Bench(bench::BenchArgs),
     /// Cluster shopkeeper utterances into speech clusters with medoids (paper §4.2.4).
     #[command(long_about = cluster::LONG_ABOUT)]
     Cluster(cluster::ClusterArgs),
@@ -53,6 +56,7 @@ pub enum Command {
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
+            Command::Bench(args) => bench::run(args),
             Command::Cluster(args) => cluster::run(args),
             Command::Import(args) => import::run(args),
             Command::Match(args) => matching::run(args),
