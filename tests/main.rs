@@ -22,8 +22,12 @@ pub fn original() -> Option<PathBuf> {
 
 mod clustering;
 mod import;
+mod judge;
+mod labeling;
 mod matching;
 mod nets;
+mod reproduce;
+mod results;
 mod simulate;
 mod stats;
 mod web;

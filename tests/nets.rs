@@ -1,13 +1,15 @@
 //! The action predictors (learn::nets, learn::train) end to end: forward passes and losses
 //! against the numpy reference in fixtures/nets/ and gradients against finite differences
 //! (`reference`), the adaptation claim — the proposed system's speech follows the database
-//! given at prediction time, the baseline's does not (`adaptation`) — and `shopkeeper train` /
+//! given at prediction time, the baseline's does not (`adaptation`) — COREQA's words follow a
+//! changed database through its retrieve mode (`coreqa`) — and `shopkeeper train` /
 //! `shopkeeper predict`, the predictions file and their bad inputs (`cli`). Training itself
 //! (loss falls, accuracy reached, seeded reproducibility) is tested next to it in
 //! `learn::train::pipeline`.
 
 mod adaptation;
 mod cli;
+mod coreqa;
 mod reference;
 
 use std::path::{Path, PathBuf};

@@ -8,9 +8,15 @@ use leptos_router::{
     path,
 };
 
+use crate::auth::{Logout, current_viewer};
 use crate::error::{AppError, ErrorTemplate};
 use crate::pages::home::HomePage;
 use crate::pages::item::ItemPage;
+use crate::pages::login::{LoginPage, SetupPage};
+use crate::pages::people::PeoplePage;
+use crate::pages::results::ResultsPage;
+use crate::pages::study::StudyPage;
+use crate::pages::upload::UploadPage;
 
 /// The document around the app, rendered on the server only.
 pub fn shell(options: LeptosOptions) -> impl IntoView {
@@ -45,12 +51,19 @@ pub fn App() -> impl IntoView {
         <Router>
             <header class="topbar">
                 <a class="brand" href="/">"Shopkeeper workbench"</a>
+                <SignedIn/>
             </header>
             <main>
                 <Routes fallback=|| {
                     view! { <ErrorTemplate error=AppError::NotFound/> }
                 }>
                     <Route path=StaticSegment("") view=HomePage ssr=SsrMode::Async/>
+                    <Route path=StaticSegment("login") view=LoginPage ssr=SsrMode::Async/>
+                    <Route path=StaticSegment("setup") view=SetupPage ssr=SsrMode::Async/>
+                    <Route path=StaticSegment("people") view=PeoplePage ssr=SsrMode::Async/>
+                    <Route path=path!("/studies/new") view=UploadPage ssr=SsrMode::Async/>
+                    <Route path=path!("/studies/:study") view=StudyPage ssr=SsrMode::Async/>
+                    <Route path=path!("/studies/:study/results") view=ResultsPage ssr=SsrMode::Async/>
                     <Route
                         path=path!("/studies/:study/items/:position")
                         view=ItemPage
@@ -59,5 +72,30 @@ pub fn App() -> impl IntoView {
                 </Routes>
             </main>
         </Router>
+    }
+}
+
+/// Who is signed in, with a sign-out button; or a sign-in link.
+#[component]
+fn SignedIn() -> impl IntoView {
+    let logout = ServerAction::<Logout>::new();
+    // Asked again on every navigation, so signing in or out shows at once.
+    let location = leptos_router::hooks::use_location();
+    let viewer = Resource::new(move || location.pathname.get(), |_| current_viewer());
+    view! {
+        <Suspense fallback=|| ()>
+            {move || {
+                viewer.get().map(|v| match v {
+                    Ok(Some(v)) => view! {
+                        <span class="who-am-i" id="who-am-i">{format!("{} ({})", v.name, v.role.code())}</span>
+                        <ActionForm action=logout attr:class="logout">
+                            <input type="hidden" name="csrf" value=v.csrf/>
+                            <button type="submit">"Sign out"</button>
+                        </ActionForm>
+                    }.into_any(),
+                    _ => view! { <a href="/login" class="sign-in">"Sign in"</a> }.into_any(),
+                })
+            }}
+        </Suspense>
     }
 }

@@ -52,6 +52,17 @@ impl FromServerFnError for AppError {
     fn from_server_fn_error(value: ServerFnErrorErr) -> Self {
         AppError::ServerFn(value.to_string())
     }
+
+    /// Encodes the error for the browser and, on the server, gives the response the error's
+    /// HTTP status (a refused sign-in is a 400, a missing role a 403, not a generic 500).
+    fn ser(&self) -> leptos::server_fn::Bytes {
+        #[cfg(feature = "ssr")]
+        if let Some(response) = use_context::<leptos_axum::ResponseOptions>() {
+            response.set_status(self.status_code());
+        }
+        <Self::Encoder as leptos::server_fn::Encodes<Self>>::encode(self)
+            .unwrap_or_else(|e| leptos::server_fn::Bytes::from(format!("{{\"ServerFn\":\"{e}\"}}")))
+    }
 }
 
 #[cfg(feature = "ssr")]

@@ -7,6 +7,9 @@
 //! contains database, model or runtime code.
 
 pub mod app;
+pub mod auth;
+pub mod charts;
+pub mod client;
 pub mod error;
 pub mod pages;
 #[cfg(feature = "ssr")]

@@ -11,4 +11,14 @@ use sqlx::SqlitePool;
 pub struct AppState {
     pub leptos_options: LeptosOptions,
     pub pool: SqlitePool,
+    /// Whether session cookies carry `Secure` (on when served over HTTPS).
+    pub secure_cookies: bool,
+}
+
+impl AppState {
+    /// State for a workbench on plain HTTP (a local address or behind a proxy that
+    /// terminates TLS without `--secure-cookies`).
+    pub fn new(leptos_options: LeptosOptions, pool: SqlitePool) -> AppState {
+        AppState { leptos_options, pool, secure_cookies: false }
+    }
 }

@@ -11,8 +11,10 @@
 
 pub mod clustering;
 pub mod evalset;
+pub mod judge;
 pub mod matching;
 pub mod nets;
+pub mod reproduce;
 pub mod shop;
 pub mod sim;
 pub mod stats;

@@ -27,6 +27,9 @@ pub enum DbError {
 }
 
 /// Opens (creating if needed) and migrates the database at `url`.
+///
+/// Transactions that write start with `BEGIN IMMEDIATE` (`pool.begin_with`), so concurrent
+/// writers queue on the busy timeout instead of failing when a read lock cannot be upgraded.
 pub async fn connect(url: &str) -> Result<SqlitePool, DbError> {
     let options = SqliteConnectOptions::from_str(url)
         .map_err(|source| DbError::Url { url: url.to_owned(), source })?

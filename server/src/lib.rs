@@ -3,5 +3,7 @@
 
 pub mod cli;
 pub mod db;
+pub mod export;
 pub mod study;
+pub mod upload;
 pub mod web;

@@ -2,6 +2,7 @@
 //! stored as items and per-system outputs, written in one transaction so a
 //! failed import leaves nothing behind.
 
+use learn::evalset::overlap::{self, PAPER_OVERLAP_FRACTION};
 use learn::evalset::{EvalSet, PAPER_ERROR_CATEGORIES};
 use sqlx::SqlitePool;
 
@@ -15,6 +16,8 @@ pub enum StudyError {
     NoItems,
     #[error("item {interaction} turn {turn}: database {database} is not in the evaluation set")]
     MissingDatabase { interaction: String, turn: u32, database: String },
+    #[error("overlap fraction {0} is not between 0 and 1")]
+    OverlapFraction(f64),
     #[error("database error: {0}")]
     Sql(#[from] sqlx::Error),
     #[error("cannot encode item as JSON: {0}")]
@@ -26,11 +29,13 @@ pub enum StudyError {
 pub struct Imported {
     pub study_id: i64,
     pub items: usize,
+    /// Items in the overlap subset.
+    pub overlap: usize,
     pub outputs: usize,
     pub systems: Vec<String>,
 }
 
-/// Stores `set` as a new study called `name`.
+/// Stores `set` as a new study called `name` with the paper's 11 % overlap subset.
 pub async fn import(
     pool: &SqlitePool,
     name: &str,
@@ -38,6 +43,22 @@ pub async fn import(
     seed: i64,
     set: &EvalSet,
 ) -> Result<Imported, StudyError> {
+    import_with(pool, name, source_format, seed, PAPER_OVERLAP_FRACTION, set).await
+}
+
+/// Stores `set` as a new study called `name`; `overlap_fraction` of its items (seeded,
+/// stratified by database and subset) form the overlap subset second evaluators label.
+pub async fn import_with(
+    pool: &SqlitePool,
+    name: &str,
+    source_format: &str,
+    seed: i64,
+    overlap_fraction: f64,
+    set: &EvalSet,
+) -> Result<Imported, StudyError> {
+    if !(0.0..=1.0).contains(&overlap_fraction) {
+        return Err(StudyError::OverlapFraction(overlap_fraction));
+    }
     let name = name.trim();
     if name.is_empty() {
         return Err(StudyError::EmptyName);
@@ -45,7 +66,7 @@ pub async fn import(
     if set.items.is_empty() {
         return Err(StudyError::NoItems);
     }
-    let mut tx = pool.begin().await?;
+    let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
     let exists = sqlx::query_scalar!("SELECT COUNT(*) FROM studies WHERE name = ?", name)
         .fetch_one(&mut *tx)
         .await?;
@@ -54,17 +75,20 @@ pub async fn import(
     }
     let categories = serde_json::to_string(&PAPER_ERROR_CATEGORIES)?;
     let study_id = sqlx::query_scalar!(
-        r#"INSERT INTO studies (name, source_format, seed, error_categories)
-           VALUES (?, ?, ?, ?) RETURNING id AS "id!: i64""#,
+        r#"INSERT INTO studies (name, source_format, seed, overlap_fraction, error_categories)
+           VALUES (?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
         name,
         source_format,
         seed,
+        overlap_fraction,
         categories
     )
     .fetch_one(&mut *tx)
     .await?;
+    let sample = overlap::sample(&set.items, overlap_fraction, seed as u64);
     let mut outputs = 0;
     for (position, item) in set.items.iter().enumerate() {
+        let in_overlap = i64::from(sample.binary_search(&position).is_ok());
         let database =
             set.database(&item.database_id).ok_or_else(|| StudyError::MissingDatabase {
                 interaction: item.interaction_id.clone(),
@@ -80,8 +104,8 @@ pub async fn import(
         let truth = serde_json::to_string(&item.truth)?;
         let item_id = sqlx::query_scalar!(
             r#"INSERT INTO items (study_id, position, interaction_id, turn, database_id, fold,
-                                  subset, context_json, database_json, truth_json)
-               VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
+                                  subset, context_json, database_json, truth_json, overlap)
+               VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
             study_id,
             position,
             item.interaction_id,
@@ -91,7 +115,8 @@ pub async fn import(
             subset,
             context,
             database,
-            truth
+            truth,
+            in_overlap
         )
         .fetch_one(&mut *tx)
         .await?;
@@ -100,15 +125,25 @@ pub async fn import(
             let location = action.location.code();
             let formation = action.spatial_formation.code();
             let target = action.state_target.code();
+            // The judge's "cannot judge" is stored as no verdict (the column allows two).
+            let judge_label = output
+                .judgement
+                .as_ref()
+                .and_then(|j| j.verdict.judged())
+                .map(|correct| if correct { "correct" } else { "incorrect" });
+            let judge_category = output.judgement.as_ref().and_then(|j| j.category.clone());
             sqlx::query!(
-                "INSERT INTO outputs (item_id, system, utterance, location, spatial_formation, state_target)
-                 VALUES (?, ?, ?, ?, ?, ?)",
+                "INSERT INTO outputs (item_id, system, utterance, location, spatial_formation,
+                                      state_target, judge_label, judge_category)
+                 VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
                 item_id,
                 output.system,
                 action.utterance,
                 location,
                 formation,
-                target
+                target,
+                judge_label,
+                judge_category
             )
             .execute(&mut *tx)
             .await?;
@@ -116,5 +151,11 @@ pub async fn import(
         }
     }
     tx.commit().await?;
-    Ok(Imported { study_id, items: set.items.len(), outputs, systems: set.systems() })
+    Ok(Imported {
+        study_id,
+        items: set.items.len(),
+        overlap: sample.len(),
+        outputs,
+        systems: set.systems(),
+    })
 }

@@ -96,14 +96,14 @@ fn fails_with(result: anyhow::Result<()>, expect: &str) {
     assert!(err.contains(expect), "expected {expect:?} in {err:?}");
 }
 
-/// `train` both systems for two epochs and `predict` the fold; then the bad inputs.
+/// `train` the three systems for two epochs and `predict` the fold; then the bad inputs.
 #[test]
 fn train_and_predict_a_fold_and_refuse_bad_input() {
     let dir = scratch("cli");
     let data = dir.join("data");
     tiny(6).write(&data).unwrap();
     let models = dir.join("models");
-    for system in ["proposed", "baseline"] {
+    for system in ["proposed", "baseline", "coreqa"] {
         let out = models.join(format!("{system}-fold-1"));
         let mut printed = Vec::new();
         train_cli(&train_args(&data, system, 1, &out), &mut printed).unwrap();
@@ -136,7 +136,13 @@ fn train_and_predict_a_fold_and_refuse_bad_input() {
         dataset.interactions.iter().filter(|i| &i.database == test_db).map(|i| i.turns.len()).sum();
     assert_eq!(summary["rows"]["proposed"], turns);
     assert_eq!(summary["rows"]["baseline"], turns);
-    assert_eq!(rows.len(), 2 * turns);
+    assert_eq!(summary["rows"]["coreqa"], turns);
+    assert_eq!(rows.len(), 3 * turns);
+    // COREQA's rows: generated text, no cluster or template.
+    let coreqa: Vec<&Prediction> = rows.iter().filter(|p| p.system == System::Coreqa).collect();
+    assert!(coreqa.iter().all(|p| p.speech_cluster.is_none() && p.template.is_empty()));
+    let vocabularies = std::fs::read_to_string(models.join("coreqa-fold-1/vocabularies.json"));
+    assert!(vocabularies.unwrap().contains("\"words\": [\n    \"<end>\",\n    \"<unk>\""));
     assert!(rows.iter().all(|p| &p.database_id == test_db && p.fold == 1));
 
     // Bad input: a fold outside 0–3, a model directory missing a file, a database with

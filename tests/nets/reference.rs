@@ -67,6 +67,8 @@ fn examples(r: &Value) -> (Vec<SequenceExample>, ClassWeights) {
         .enumerate()
         .map(|(b, turns)| SequenceExample {
             interaction: b,
+            database: 0,
+            words: vec![],
             has: r["has"][b]
                 .as_array()
                 .unwrap()
@@ -144,7 +146,7 @@ fn outputs_of(system: System, r: &Value, vb: VarBuilder) -> (Outputs, Batch, Ten
 #[test]
 fn forward_passes_and_losses_match_numpy() {
     let r = reference();
-    for system in System::ALL {
+    for system in System::CLUSTERING {
         let s = &r["systems"][system.name()];
         let vb = VarBuilder::from_tensors(weights(s), DType::F32, &Device::Cpu);
         let (outputs, batch, encoding) = outputs_of(system, &r, vb);
@@ -196,7 +198,7 @@ fn forward_passes_and_losses_match_numpy() {
 #[test]
 fn gradients_match_finite_differences() {
     let r = reference();
-    for system in System::ALL {
+    for system in System::CLUSTERING {
         let s = &r["systems"][system.name()];
         let varmap = VarMap::new();
         {

@@ -39,10 +39,32 @@ pub struct StudySummary {
     pub created_at: String,
 }
 
+/// A study assigned to the signed-in evaluator, with where to continue.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Assignment {
+    pub study_id: i64,
+    pub name: String,
+    /// `primary` (every item) or `second` (the overlap subset).
+    pub role: String,
+    pub done: i64,
+    pub assigned: i64,
+    pub resume: Option<i64>,
+}
+
+/// Every study (researchers only).
 #[server(endpoint = "studies")]
 pub async fn list_studies() -> Result<Vec<StudySummary>, AppError> {
     let state = expect_context::<crate::state::AppState>();
+    crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
     ssr::studies(&state.pool).await
+}
+
+/// The signed-in evaluator's studies.
+#[server(endpoint = "assignments")]
+pub async fn my_assignments() -> Result<Vec<Assignment>, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Evaluator)).await?;
+    ssr::assignments(&state.pool, viewer.id).await
 }
 
 #[server(endpoint = "status")]
@@ -53,9 +75,36 @@ pub async fn get_status() -> Result<Status, AppError> {
 
 #[cfg(feature = "ssr")]
 mod ssr {
-    use super::{Status, StudySummary, TableCount};
+    use super::{Assignment, Status, StudySummary, TableCount};
     use crate::error::AppError;
+    use crate::pages::item::{Access, done_items, resume_position};
     use sqlx::SqlitePool;
+
+    pub async fn assignments(pool: &SqlitePool, user: i64) -> Result<Vec<Assignment>, AppError> {
+        let rows = sqlx::query!(
+            r#"SELECT s.id AS "id!: i64", s.name, a.role,
+                      (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id
+                         AND (a.role = 'primary' OR i.overlap = 1)) AS "assigned!: i64"
+               FROM assignments a JOIN studies s ON s.id = a.study_id
+               WHERE a.user_id = ? ORDER BY s.id"#,
+            user
+        )
+        .fetch_all(pool)
+        .await?;
+        let mut list = Vec::with_capacity(rows.len());
+        for row in rows {
+            let access = if row.role == "primary" { Access::Primary } else { Access::Second };
+            list.push(Assignment {
+                study_id: row.id,
+                name: row.name,
+                role: row.role,
+                done: done_items(pool, row.id, access, user).await?,
+                assigned: row.assigned,
+                resume: resume_position(pool, row.id, access, user).await?,
+            });
+        }
+        Ok(list)
+    }
 
     pub async fn studies(pool: &SqlitePool) -> Result<Vec<StudySummary>, AppError> {
         let studies = sqlx::query_as!(
@@ -152,12 +201,72 @@ pub fn HomePage() -> impl IntoView {
     }
 }
 
-/// The studies in the database, or how to create the first one.
+/// What the signed-in person works on: every study for researchers, their assignments for
+/// evaluators, a sign-in prompt otherwise.
 #[component]
 fn StudyList() -> impl IntoView {
+    let viewer = Resource::new(|| (), |_| crate::auth::current_viewer());
+    view! {
+        <Suspense fallback=|| ()>
+            {move || {
+                viewer.get().map(|v| match v {
+                    Ok(Some(v)) if v.role == crate::auth::Role::Researcher => view! { <ResearcherStudies/> }.into_any(),
+                    Ok(Some(_)) => view! { <EvaluatorStudies/> }.into_any(),
+                    Ok(None) => view! {
+                        <p id="sign-in-prompt">
+                            <a href="/login">"Sign in"</a>
+                            " to label or to manage studies."
+                        </p>
+                    }.into_any(),
+                    Err(e) => view! { <p class="error" role="alert">{e.to_string()}</p> }.into_any(),
+                })
+            }}
+        </Suspense>
+    }
+}
+
+#[component]
+fn EvaluatorStudies() -> impl IntoView {
+    let list = Resource::new(|| (), |_| my_assignments());
+    view! {
+        <h2>"Your studies"</h2>
+        <Suspense fallback=|| ()>
+            {move || list.get().map(|result| match result {
+                Ok(list) if list.is_empty() => view! {
+                    <p class="muted" id="no-assignments">"No study is assigned to you yet."</p>
+                }.into_any(),
+                Ok(list) => view! {
+                    <ul class="assignments" id="assignments">
+                        {list.into_iter().map(|a| {
+                            let href = a.resume.map(|p| format!("/studies/{}/items/{p}", a.study_id));
+                            view! {
+                                <li>
+                                    <strong>{a.name}</strong>
+                                    " "
+                                    <progress max=a.assigned value=a.done></progress>
+                                    {format!(" {} of {} items labelled ", a.done, a.assigned)}
+                                    {href.map(|href| view! { <a class="continue" href=href>"Continue labeling"</a> })}
+                                </li>
+                            }
+                        }).collect_view()}
+                    </ul>
+                }.into_any(),
+                Err(e) => view! { <p class="error" role="alert">{e.to_string()}</p> }.into_any(),
+            })}
+        </Suspense>
+    }
+}
+
+#[component]
+fn ResearcherStudies() -> impl IntoView {
     let studies = Resource::new(|| (), |_| list_studies());
     view! {
         <h2>"Studies"</h2>
+        <p class="actions">
+            <a href="/studies/new">"Import a study"</a>
+            " · "
+            <a href="/people">"People"</a>
+        </p>
         <Suspense fallback=|| ()>
             {move || {
                 studies
@@ -166,9 +275,9 @@ fn StudyList() -> impl IntoView {
                         Ok(list) if list.is_empty() => {
                             view! {
                                 <p class="muted" id="no-studies">
-                                    "No study yet: "
+                                    "No study yet: import one here or with "
                                     <code>"shopkeeper import --study NAME --predictions FILE"</code>
-                                    " creates one."
+                                    "."
                                 </p>
                             }
                                 .into_any()
@@ -192,10 +301,7 @@ fn StudyList() -> impl IntoView {
                                                 view! {
                                                     <tr>
                                                         <td>
-                                                            <a href=format!(
-                                                                "/studies/{}/items/0",
-                                                                s.id,
-                                                            )>{s.name}</a>
+                                                            <a href=format!("/studies/{}", s.id)>{s.name}</a>
                                                         </td>
                                                         <td>{s.source_format}</td>
                                                         <td class="num">{s.items}</td>

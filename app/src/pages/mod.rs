@@ -2,3 +2,8 @@
 
 pub mod home;
 pub mod item;
+pub mod login;
+pub mod people;
+pub mod results;
+pub mod study;
+pub mod upload;

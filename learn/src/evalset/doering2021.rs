@@ -181,6 +181,7 @@ pub fn parse(text: &str, path: &Path, databases: &Path) -> Result<EvalSet, Doeri
                     spatial_formation: formation(&column("OUTPUT_SPATIAL_STATE"))?,
                     state_target: target(&column("OUTPUT_STATE_TARGET"))?,
                 },
+                judgement: None,
             });
         }
         rows.push(Row {

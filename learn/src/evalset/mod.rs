@@ -8,6 +8,8 @@
 //! (`doering2021` for the authors' `predictions-458.csv`).
 
 pub mod doering2021;
+pub mod ours;
+pub mod overlap;
 
 use serde::{Deserialize, Serialize};
 
@@ -104,6 +106,19 @@ pub struct SystemOutput {
     /// `proposed`, `baseline` or `coreqa` (never shown to evaluators).
     pub system: String,
     pub output: ActionOutput,
+    /// The automatic judge's verdict (`learn::judge`), when the set was judged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub judgement: Option<Judgement>,
+}
+
+/// A verdict on one system output: the label and, for an incorrect one, the error category
+/// (one of [`PAPER_ERROR_CATEGORIES`]).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Judgement {
+    pub verdict: crate::stats::Verdict,
+    pub category: Option<String>,
+    /// Which of the judge's rules decided (a short name, for reading disagreements).
+    pub rule: String,
 }
 
 /// One (interaction, shopkeeper turn) to judge.

@@ -78,11 +78,14 @@ impl CustomOp3 for Recurrence {
         let mut out = vec![0f32; steps * batch * h];
         let mut gates = vec![0f32; steps * batch * 4 * h];
         for t in 0..steps {
-            let gh: Vec<f32> = if t == 0 {
+            // Rows past the last one still running at step t need no product (callers that
+            // sort their rows by length, longest first, skip most padding this way).
+            let active = self.lengths.iter().rposition(|&l| l > t).map_or(0, |i| i + 1);
+            let gh: Vec<f32> = if t == 0 || active == 0 {
                 vec![0f32; batch * 3 * h]
             } else {
-                let prev = &out[(t - 1) * batch * h..t * batch * h];
-                Tensor::from_slice(prev, (batch, h), &device)?
+                let prev = &out[(t - 1) * batch * h..((t - 1) * batch + active) * h];
+                Tensor::from_slice(prev, (active, h), &device)?
                     .matmul(&wt)?
                     .flatten_all()?
                     .to_vec1()?
@@ -170,13 +173,17 @@ impl CustomOp3 for Recurrence {
             if t == 0 {
                 break;
             }
-            // ∂/∂h_{t−1} = z ⊙ ∂h_t + (∂ gh_t) W_hh
-            let step = &d_gh[t * batch * 3 * h..(t + 1) * batch * 3 * h];
-            let through = Tensor::from_slice(step, (batch, 3 * h), &Device::Cpu)?.matmul(&w)?;
-            for (c, (d, v)) in
-                carry.iter_mut().zip(direct.iter().zip(through.flatten_all()?.to_vec1::<f32>()?))
-            {
-                *c = d + v;
+            // ∂/∂h_{t−1} = z ⊙ ∂h_t + (∂ gh_t) W_hh; rows past the last running one have
+            // ∂ gh_t = 0.
+            let active = self.lengths.iter().rposition(|&l| l > t).map_or(0, |i| i + 1);
+            carry.copy_from_slice(&direct);
+            if active > 0 {
+                let step = &d_gh[t * batch * 3 * h..(t * batch + active) * 3 * h];
+                let through =
+                    Tensor::from_slice(step, (active, 3 * h), &Device::Cpu)?.matmul(&w)?;
+                for (c, v) in carry.iter_mut().zip(through.flatten_all()?.to_vec1::<f32>()?) {
+                    *c += v;
+                }
             }
         }
         let device = gi.device();

@@ -81,6 +81,49 @@ impl Gru {
             .contiguous()
     }
 
+    /// `W_ih (3H, in)` and `b_ih (3H)`, for callers that project parts of the input
+    /// separately (COREQA's decoder, whose inputs are mostly sparse or repeated).
+    pub fn input_weights(&self) -> (&Tensor, &Tensor) {
+        (&self.w_ih, &self.b_ih)
+    }
+
+    /// [`Gru::forward`] on inputs already projected, `gi = W_ih x + b_ih` of shape
+    /// `(batch, steps, 3H)`.
+    pub fn recur(&self, gi: &Tensor, lengths: &[usize]) -> Result<Tensor> {
+        let gi = gi.transpose(0, 1)?.contiguous()?;
+        if gi.device().is_cpu() && gi.dtype() == DType::F32 {
+            let op = Recurrence::new(self.hidden, lengths.to_vec());
+            let hs = gi.apply_op3(&self.w_hh.contiguous()?, &self.b_hh, op)?;
+            return hs.transpose(0, 1)?.contiguous();
+        }
+        let (steps, batch, _) = gi.dims3()?;
+        let mut h = Tensor::zeros((batch, self.hidden), gi.dtype(), gi.device())?;
+        let mut outputs = Vec::with_capacity(steps);
+        for t in 0..steps {
+            h = self.step_projected(&gi.get(t)?, &h)?;
+            outputs.push(h.clone());
+        }
+        Tensor::stack(&outputs, 1)
+    }
+
+    /// One step from state `h (rows, hidden)` on input `x (rows, in)`: the next state (used
+    /// where the next input depends on the last output, as in greedy decoding).
+    pub fn step(&self, x: &Tensor, h: &Tensor) -> Result<Tensor> {
+        let gi = x.matmul(&self.w_ih.t()?)?.broadcast_add(&self.b_ih)?;
+        self.step_projected(&gi, h)
+    }
+
+    /// [`Gru::step`] on an input already projected, `gi = W_ih x + b_ih (rows, 3H)`.
+    pub fn step_projected(&self, gi: &Tensor, h: &Tensor) -> Result<Tensor> {
+        let h2 = 2 * self.hidden;
+        let gh = h.matmul(&self.w_hh.t()?)?.broadcast_add(&self.b_hh)?;
+        let rz = candle_nn::ops::sigmoid(&(gi.narrow(1, 0, h2)? + gh.narrow(1, 0, h2)?)?)?;
+        let r = rz.narrow(1, 0, self.hidden)?;
+        let z = rz.narrow(1, self.hidden, self.hidden)?;
+        let n = (gi.narrow(1, h2, self.hidden)? + (r * gh.narrow(1, h2, self.hidden)?)?)?.tanh()?;
+        &n + (z * (h - &n)?)?
+    }
+
     /// The same as [`Gru::forward`] built from candle tensor ops, one time step at a time
     /// (any device; padded steps are computed like real ones).
     pub fn forward_stepped(&self, xs: &Tensor) -> Result<Tensor> {

@@ -1,7 +1,8 @@
 //! The action predictors of paper §4.3 and §5.1 in candle: the *proposed* network, which
 //! addresses the product database with camera and attribute indices, and the *baseline*, the same
 //! network without them. Both read an abstract per-turn input (sparse indices into the input
-//! layout of §4.2.2) and output the next shopkeeper action's heads.
+//! layout of §4.2.2) and output the next shopkeeper action's heads. The third system, COREQA
+//! (`coreqa`), shares the input encoder and generates the utterance word by word instead.
 //!
 //! A key design decision is that one forward pass runs each interaction through the GRU once:
 //! the GRU is causal, so the hidden states at step t are exactly the encoding the paper's
@@ -17,6 +18,7 @@
 //! default) before the softmax, and the index heads are sigmoids.
 
 pub mod baseline;
+pub mod coreqa;
 pub mod decode;
 pub mod dense;
 pub mod encoder;
@@ -32,6 +34,7 @@ use candle_nn::VarBuilder;
 use serde::{Deserialize, Serialize};
 
 pub use baseline::Baseline;
+pub use coreqa::{Coreqa, CoreqaConfig};
 pub use decode::{Decoded, fill_symbols};
 pub use encoder::Encoder;
 pub use gru::{Gru, GruStack};
@@ -46,22 +49,34 @@ pub use proposed::Proposed;
 pub enum System {
     Proposed,
     Baseline,
+    /// He et al.'s generation model with the retrieve mode (§5.1, `coreqa`).
+    Coreqa,
 }
 
 impl System {
-    pub const ALL: [System; 2] = [System::Proposed, System::Baseline];
+    pub const ALL: [System; 3] = [System::Proposed, System::Baseline, System::Coreqa];
+
+    /// The systems that output a speech cluster (proposed and baseline).
+    pub const CLUSTERING: [System; 2] = [System::Proposed, System::Baseline];
 
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
         match self {
             System::Proposed => "proposed",
             System::Baseline => "baseline",
+            System::Coreqa => "coreqa",
         }
     }
 
-    /// Whether the system addresses the database (index heads, has-information scalar, copy).
+    /// Whether the system addresses the database with index heads, the has-information scalar
+    /// and the copy step (the proposed system; COREQA reads it through its facts).
     pub fn uses_database(self) -> bool {
         self == System::Proposed
+    }
+
+    /// Whether the system says utterances word by word (COREQA) rather than a cluster's medoid.
+    pub fn generates(self) -> bool {
+        self == System::Coreqa
     }
 }
 
@@ -78,7 +93,10 @@ impl std::str::FromStr for System {
         match s {
             "proposed" => Ok(System::Proposed),
             "baseline" => Ok(System::Baseline),
-            other => Err(format!("unknown system {other:?} (expected proposed or baseline)")),
+            "coreqa" => Ok(System::Coreqa),
+            other => {
+                Err(format!("unknown system {other:?} (expected proposed, baseline or coreqa)"))
+            }
         }
     }
 }
@@ -131,19 +149,35 @@ pub struct Addressing {
     pub has_information: Tensor,
 }
 
-/// Either system's network, as loaded from a run directory.
+/// Any system's network, as loaded from a run directory.
 #[derive(Clone, Debug)]
 pub enum Network {
     Proposed(Proposed),
     Baseline(Baseline),
+    Coreqa(Coreqa),
 }
 
 impl Network {
-    /// Builds the network of `system`, pulling its weights from `vb`.
+    /// Builds the network of `system`, pulling its weights from `vb`. COREQA needs its decoder
+    /// shape: use [`Network::build`].
     pub fn new(system: System, config: &NetConfig, vb: VarBuilder) -> candle_core::Result<Network> {
+        Network::build(system, config, None, vb)
+    }
+
+    /// Builds any system's network; `coreqa` is required for COREQA and ignored otherwise.
+    pub fn build(
+        system: System,
+        config: &NetConfig,
+        coreqa: Option<&CoreqaConfig>,
+        vb: VarBuilder,
+    ) -> candle_core::Result<Network> {
         Ok(match system {
             System::Proposed => Network::Proposed(Proposed::new(config, vb)?),
             System::Baseline => Network::Baseline(Baseline::new(config, vb)?),
+            System::Coreqa => match coreqa {
+                Some(c) => Network::Coreqa(Coreqa::new(config, c, vb)?),
+                None => candle_core::bail!("coreqa needs its decoder configuration"),
+            },
         })
     }
 
@@ -151,13 +185,19 @@ impl Network {
         match self {
             Network::Proposed(_) => System::Proposed,
             Network::Baseline(_) => System::Baseline,
+            Network::Coreqa(_) => System::Coreqa,
         }
     }
 
+    /// The speech-cluster systems' outputs. COREQA's depend on the database facts and the
+    /// words said so far: see [`Coreqa::teacher`] and [`Coreqa::greedy`].
     pub fn forward(&self, batch: &InputBatch) -> candle_core::Result<Outputs> {
         match self {
             Network::Proposed(net) => net.forward(batch),
             Network::Baseline(net) => net.forward(batch),
+            Network::Coreqa(_) => {
+                candle_core::bail!("coreqa decodes with its database facts, not `forward`")
+            }
         }
     }
 }

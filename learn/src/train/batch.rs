@@ -4,6 +4,7 @@
 
 use candle_core::{Device, Result, Tensor};
 
+use super::coreqa::{CoreqaData, CoreqaTargets};
 use super::examples::SequenceExample;
 use super::weights::ClassWeights;
 use crate::nets::InputBatch;
@@ -41,9 +42,27 @@ pub struct TargetBatch {
 pub struct Batch {
     pub input: InputBatch,
     pub targets: TargetBatch,
+    /// COREQA's utterance tokens and facts (`train::coreqa`); `None` for the other systems.
+    pub coreqa: Option<CoreqaTargets>,
 }
 
 impl Batch {
+    /// A batch (or shard) of `sequences` with COREQA's part when `coreqa` is given.
+    pub fn build(
+        sequences: &[&SequenceExample],
+        batch_turns: usize,
+        weights: &ClassWeights,
+        coreqa: Option<&CoreqaData<'_>>,
+        input_dim: usize,
+        device: &Device,
+    ) -> Result<Batch> {
+        let mut batch = Batch::shard(sequences, batch_turns, weights, input_dim, device)?;
+        if let Some(data) = coreqa {
+            batch.coreqa = Some(CoreqaTargets::new(sequences, batch.input.steps, data));
+        }
+        Ok(batch)
+    }
+
     pub fn new(
         sequences: &[&SequenceExample],
         weights: &ClassWeights,
@@ -129,6 +148,6 @@ impl Batch {
             real,
             denominator: batch_turns,
         };
-        Ok(Batch { input, targets })
+        Ok(Batch { input, targets, coreqa: None })
     }
 }

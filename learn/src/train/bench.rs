@@ -1,7 +1,8 @@
 //! The networks' benchmark (issue 6), for `shopkeeper bench --json`: seconds per training
 //! epoch of the proposed network on one fold of the default simulated data, with the shape it
 //! had, and milliseconds to predict one turn — one forward pass over the interaction so far,
-//! as a live robot without cached GRU state would run it — as p50 / p95.
+//! as a live robot without cached GRU state would run it — as p50 / p95; and the same two
+//! figures for COREQA (issue 7), whose epoch is the slowest of the three systems.
 
 use std::path::Path;
 use std::time::Instant;
@@ -15,11 +16,12 @@ use serde::Serialize;
 use super::error::TrainError;
 use super::fit::{TrainConfig, TrainingData, fit};
 use super::folds::Fold;
-use super::pipeline::{Shape, net_config};
+use super::pipeline::{Shape, coreqa_data, net_config};
 use super::prepare::prepare;
 use super::weights::ClassWeights;
+use crate::nets::coreqa::CoreqaBatch;
 use crate::nets::input::Sequence;
-use crate::nets::{InputBatch, System, decode::decode};
+use crate::nets::{InputBatch, Network, System, decode::decode};
 use crate::sim::{Dataset, SimConfig, fixtures, simulate};
 
 /// What the benchmark measured.
@@ -44,6 +46,103 @@ pub struct NetBenchmark {
 pub struct Percentiles {
     pub p50: f64,
     pub p95: f64,
+}
+
+/// What the COREQA benchmark measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct CoreqaBenchmark {
+    pub fold: usize,
+    pub shape: Shape,
+    /// Output vocabulary, specials included.
+    pub words: usize,
+    /// Retrieve candidates (value tokens) per database: mean and most.
+    pub mean_candidates: f64,
+    pub max_candidates: usize,
+    /// Epochs timed (the first included: COREQA has no warm-up epoch, an epoch is long).
+    pub epochs: usize,
+    /// Mean wall-clock seconds of one training epoch (training batches and validation).
+    pub epoch_seconds: f64,
+    /// Greedy decoding of one turn (the interaction so far, then up to 83 words).
+    pub predict_turn_ms: Percentiles,
+    pub predicted_turns: usize,
+    /// Mean words said per predicted turn.
+    pub mean_words: f64,
+}
+
+/// Times `epochs` COREQA training epochs on `fold` of `dataset` (hidden 100, the paper's
+/// settings), then `turns` single-turn greedy predictions on the fold's test interactions.
+pub fn coreqa_benchmark(
+    dataset: &Dataset,
+    fold: usize,
+    epochs: usize,
+    turns: usize,
+    workers: usize,
+    device: &Device,
+) -> Result<CoreqaBenchmark, TrainError> {
+    let system = System::Coreqa;
+    let fold = Fold::new(fold, dataset.databases.len())?;
+    let prepared = prepare(dataset, system, fold, None, &())?;
+    let net = net_config(&prepared, 100);
+    let config = TrainConfig { epochs: epochs.max(1), workers, ..TrainConfig::default() };
+    let training = prepared.training();
+    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
+    let coreqa = coreqa_data(&prepared, 100);
+    let words = coreqa.as_ref().map(|c| c.words.clone());
+    let coreqa_config = coreqa.as_ref().map(|c| c.config);
+    let data =
+        TrainingData { training, validation: prepared.validation(), weights: &weights, coreqa };
+    let trained = fit(system, &net, &config, &data, device, |_| {})?;
+    let epoch_seconds =
+        trained.curve.iter().map(|r| r.seconds).sum::<f64>() / trained.curve.len().max(1) as f64;
+    let (Some(words), Some(_), Network::Coreqa(model)) = (words, coreqa_config, &trained.network)
+    else {
+        return Err(TrainError::Data("coreqa was not built".to_owned()));
+    };
+    let candidates: Vec<usize> = prepared.facts.iter().map(|f| f.candidates.len()).collect();
+    let test = prepared.test();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let (mut samples, mut said) = (Vec::with_capacity(turns), 0usize);
+    for _ in 0..turns {
+        let Some(sequence) = test.choose(&mut rng) else { break };
+        let t = rand::Rng::random_range(&mut rng, 0..sequence.turns.len());
+        let prefix: Vec<&[u32]> = sequence.turns[..=t].iter().map(|x| x.input.as_slice()).collect();
+        let clock = Instant::now();
+        let batch = InputBatch::new(
+            &[Sequence { turns: &prefix, has: &sequence.has }],
+            net.input_dim,
+            device,
+        )?;
+        let view = CoreqaBatch {
+            input: &batch,
+            databases: vec![&prepared.facts[sequence.database]],
+            rows: vec![t],
+            row_database: vec![0],
+        };
+        let (_, generated) = model.greedy(&view, &words)?;
+        said += generated[0].words.len();
+        samples.push(clock.elapsed().as_secs_f64() * 1000.0);
+    }
+    let predicted = samples.len();
+    Ok(CoreqaBenchmark {
+        fold: prepared.fold.index,
+        shape: Shape::of(&prepared, &net, &config),
+        words: words.len(),
+        mean_candidates: candidates.iter().sum::<usize>() as f64 / candidates.len().max(1) as f64,
+        max_candidates: candidates.iter().copied().max().unwrap_or(0),
+        epochs: trained.curve.len(),
+        epoch_seconds,
+        predict_turn_ms: percentiles(samples),
+        predicted_turns: predicted,
+        mean_words: said as f64 / predicted.max(1) as f64,
+    })
+}
+
+fn percentiles(mut samples: Vec<f64>) -> Percentiles {
+    samples.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        samples.get(((samples.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0.0)
+    };
+    Percentiles { p50: at(0.5), p95: at(0.95) }
 }
 
 /// The default simulated dataset: the project's databases and utterances, `SimConfig::default()`.
@@ -82,7 +181,12 @@ pub fn benchmark(
     let config = TrainConfig { epochs: epochs + 1, workers, ..TrainConfig::default() };
     let training = prepared.training();
     let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
-    let data = TrainingData { training, validation: prepared.validation(), weights: &weights };
+    let data = TrainingData {
+        training,
+        validation: prepared.validation(),
+        weights: &weights,
+        coreqa: None,
+    };
     let trained = fit(system, &net, &config, &data, device, |_| {})?;
     let timed = &trained.curve[1..];
     let train_epoch_seconds =

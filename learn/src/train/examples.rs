@@ -37,6 +37,13 @@ pub struct SequenceExample {
     /// `H` of the interaction's database (`Database::has_matrix`).
     pub has: Vec<[f32; ATTRIBUTES]>,
     pub turns: Vec<TurnExample>,
+    /// The position of the interaction's database in its dataset.
+    #[serde(default)]
+    pub database: usize,
+    /// COREQA: each turn's shopkeeper utterance as tokens (`coreqa::words::tokens`); empty
+    /// for the other systems.
+    #[serde(default)]
+    pub words: Vec<Vec<String>>,
 }
 
 impl SequenceExample {

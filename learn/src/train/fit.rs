@@ -15,8 +15,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::batch::Batch;
+use super::coreqa::{CoreqaData, coreqa_loss};
 use super::examples::SequenceExample;
-use super::loss::{Hits, LossTerms, loss};
+use super::loss::{Hits, Loss, LossTerms, loss};
 use super::optim::ClippedAdam;
 use super::weights::ClassWeights;
 use crate::nets::{NetConfig, Network, SeededInit, System};
@@ -92,6 +93,8 @@ pub struct TrainingData<'a> {
     pub training: Vec<&'a SequenceExample>,
     pub validation: Vec<&'a SequenceExample>,
     pub weights: &'a ClassWeights,
+    /// COREQA's vocabulary, facts and decoder shape; `None` for the other systems.
+    pub coreqa: Option<CoreqaData<'a>>,
 }
 
 /// Trains a fresh `system` network; `observe` sees every epoch as it ends.
@@ -110,10 +113,12 @@ pub fn fit(
         candle_core::bail!("the batch size must be at least 1");
     }
     let init = SeededInit::new(config.seed);
-    let network = Network::new(system, net, init.var_builder(device))?;
+    let coreqa = data.coreqa.as_ref();
+    let network = Network::build(system, net, coreqa.map(|c| &c.config), init.var_builder(device))?;
     let vars = init.varmap().all_vars();
     let mut optimizer = ClippedAdam::new(vars.clone(), config.learning_rate, config.clip)?;
-    let validation = batches(&data.validation, 32, data.weights, net.input_dim, device)?;
+    let validation =
+        batches_with(&data.validation, 32, data.weights, coreqa, net.input_dim, device)?;
     let mut order: Vec<usize> = (0..data.training.len()).collect();
     let mut curve = Vec::with_capacity(config.epochs);
     let mut best: Option<(f64, usize, HashMap<String, Tensor>)> = None;
@@ -178,9 +183,9 @@ fn gradients(
         .map(|w| sequences.iter().skip(w).step_by(workers).copied().collect())
         .collect();
     let run = |shard: &[&SequenceExample]| -> Result<(GradStore, LossTerms<f64>)> {
-        let batch = Batch::shard(shard, turns, data.weights, net.input_dim, device)?;
-        let outputs = network.forward(&batch.input)?;
-        let l = loss(&outputs, &batch.targets, config.attribute_loss_weight)?;
+        let batch =
+            Batch::build(shard, turns, data.weights, data.coreqa.as_ref(), net.input_dim, device)?;
+        let l = batch_loss(network, &batch, config.attribute_loss_weight)?.0;
         Ok((l.total.backward()?, l.values()?))
     };
     let mut results = if workers == 1 {
@@ -246,7 +251,44 @@ pub fn batches(
     input_dim: usize,
     device: &Device,
 ) -> Result<Vec<Batch>> {
-    sequences.chunks(size.max(1)).map(|c| Batch::new(c, weights, input_dim, device)).collect()
+    batches_with(sequences, size, weights, None, input_dim, device)
+}
+
+/// [`batches`] with COREQA's part when `coreqa` is given.
+pub fn batches_with(
+    sequences: &[&SequenceExample],
+    size: usize,
+    weights: &ClassWeights,
+    coreqa: Option<&CoreqaData<'_>>,
+    input_dim: usize,
+    device: &Device,
+) -> Result<Vec<Batch>> {
+    sequences
+        .chunks(size.max(1))
+        .map(|c| {
+            let turns = c.iter().map(|s| s.turns.len()).sum();
+            Batch::build(c, turns, weights, coreqa, input_dim, device)
+        })
+        .collect()
+}
+
+/// The loss of `network` on `batch`, with the hits when the system computes them on the way
+/// (COREQA).
+pub fn batch_loss(
+    network: &Network,
+    batch: &Batch,
+    attribute_loss_weight: f64,
+) -> Result<(Loss, Option<Hits>)> {
+    match network {
+        Network::Coreqa(net) => {
+            let (l, hits) = coreqa_loss(net, batch)?;
+            Ok((l, Some(hits)))
+        }
+        _ => Ok((
+            loss(&network.forward(&batch.input)?, &batch.targets, attribute_loss_weight)?,
+            None,
+        )),
+    }
 }
 
 /// Per-turn loss and hits of `network` on `batches`.
@@ -259,10 +301,18 @@ pub fn evaluate(
     let mut terms = LossTerms::default();
     let mut hits = Hits::default();
     for batch in batches {
-        let outputs = network.forward(&batch.input)?;
-        let l = loss(&outputs, &batch.targets, attribute_loss_weight)?;
+        let (l, batch_hits) = match network {
+            Network::Coreqa(_) => batch_loss(network, batch, attribute_loss_weight)?,
+            _ => {
+                let outputs = network.forward(&batch.input)?;
+                let l = loss(&outputs, &batch.targets, attribute_loss_weight)?;
+                (l, Some(Hits::of(&outputs, &batch.targets)?))
+            }
+        };
         terms.add_scaled(&l.values()?, batch.targets.real as f64 / turns.max(1) as f64);
-        hits.add(&Hits::of(&outputs, &batch.targets)?);
+        if let Some(h) = batch_hits {
+            hits.add(&h);
+        }
     }
     Ok((terms, hits))
 }

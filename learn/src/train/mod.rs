@@ -6,6 +6,7 @@
 pub mod batch;
 pub mod bench;
 pub mod clusters;
+pub mod coreqa;
 pub mod error;
 pub mod examples;
 pub mod fit;

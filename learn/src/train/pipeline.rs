@@ -3,10 +3,12 @@
 //! later find the fold's runs in a models directory and predict its test interactions.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use candle_core::Device;
 use serde::Serialize;
 
+use super::coreqa::CoreqaData;
 use super::error::{RUN_FILES, TrainError};
 use super::fit::{EpochReport, TrainConfig, TrainingData, fit};
 use super::folds::Fold;
@@ -15,7 +17,7 @@ use super::prepare::{Prepared, cluster_cache, prepare};
 use super::run::{CurveWriter, FORMAT, Run, RunConfig, save_run};
 use super::weights::ClassWeights;
 use crate::clustering::Progress;
-use crate::nets::{NetConfig, System};
+use crate::nets::{CoreqaConfig, NetConfig, System};
 use crate::sim::{Dataset, Interaction};
 
 /// The shape of one fold's training problem (what the benchmark reports beside its times).
@@ -79,6 +81,16 @@ pub fn net_config(prepared: &Prepared, hidden: usize) -> NetConfig {
     }
 }
 
+/// COREQA's training data of a prepared fold (`None` for the other systems): its vocabulary,
+/// the dataset's facts and the decoder shape (embeddings and fact BiGRU as wide as `hidden`,
+/// 83 steps).
+pub fn coreqa_data(prepared: &Prepared, hidden: usize) -> Option<CoreqaData<'_>> {
+    let words = prepared.vocabularies.words.clone()?;
+    let config =
+        CoreqaConfig { embedding: hidden, fact_hidden: hidden, ..CoreqaConfig::paper(words.len()) };
+    Some(CoreqaData { config, words: Arc::new(words), facts: &prepared.facts })
+}
+
 /// Trains `request.system` on one fold and writes its run directory to `request.out`.
 pub fn train_fold(
     request: &FoldRequest<'_>,
@@ -94,7 +106,10 @@ pub fn train_fold(
     observe(Event::Prepared(&shape));
     let training = prepared.training();
     let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
-    let data = TrainingData { training, validation: prepared.validation(), weights: &weights };
+    let coreqa = coreqa_data(&prepared, request.hidden);
+    let coreqa_config = coreqa.as_ref().map(|c| c.config);
+    let data =
+        TrainingData { training, validation: prepared.validation(), weights: &weights, coreqa };
     let mut curve = CurveWriter::create(request.out)?;
     let mut curve_error = None;
     let trained = fit(request.system, &net, &request.config, &data, device, |report| {
@@ -118,6 +133,7 @@ pub fn train_fold(
         fold: prepared.fold.clone(),
         attributes: RunConfig::attribute_columns(),
         net,
+        coreqa: coreqa_config,
         train: request.config,
         best_epoch: trained.best_epoch,
         epochs_run: trained.curve.len(),
@@ -257,14 +273,14 @@ mod tests {
         curve
     }
 
-    /// Both systems, 30 epochs on 30 training interactions (~560 turns): the loss falls below a
+    /// Both speech-cluster systems (COREQA's run is tested in `coreqa_tests`), 30 epochs on 30 training interactions (~560 turns): the loss falls below a
     /// fifth of the first epoch's, and the selected model gets at least 50 % of its training
     /// turns' speech clusters and 95 % of their locations right (chance: under 5 % and 17 %).
     #[test]
     fn a_short_run_learns_the_tiny_fixture() {
         let dataset = tiny(15);
         let out = scratch("tiny");
-        for system in System::ALL {
+        for system in System::CLUSTERING {
             let curve = train(&dataset, system, config(30, 1), &out);
             let first = curve[0].train.total();
             let last = curve.last().unwrap().train.total();
@@ -284,6 +300,69 @@ mod tests {
                 "{system}: location {hits:?}"
             );
         }
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+
+    /// COREQA on a small fixture, 30 epochs: the loss falls below half the first epoch's,
+    /// and with every price of the databases replaced by one never seen in training, on the
+    /// training turns whose utterance said their database's price the greedy decoder says the
+    /// new price at least three times — which only the retrieve mode can do (measured: 9 of 45;
+    /// on four databases, two to train on, 0: the generate mode recalls their prices instead).
+    #[test]
+    fn coreqa_learns_to_say_the_database_price() {
+        use crate::nets::coreqa::words::tokens;
+        use crate::shop::{Attribute, Cell};
+        // Eight databases (six to train on), so prices vary more than a generator can recall.
+        let databases: Vec<_> = fixtures::databases().unwrap().into_iter().take(8).collect();
+        let bank = fixtures::utterances().unwrap();
+        let sim = SimConfig { interactions_per_database: 8, ..SimConfig::default() };
+        let interactions = simulate(&databases, &bank, &sim, |_, _| {}).unwrap();
+        let dataset = Dataset::new(databases, interactions, sim, "test", "test");
+        let out = scratch("coreqa");
+        let settings = TrainConfig { learning_rate: 1e-2, ..config(30, 1) };
+        let curve = train(&dataset, System::Coreqa, settings, &out);
+        let (first, last) = (curve[0].train.total(), curve.last().unwrap().train.total());
+        assert!(last < first / 2.0, "coreqa: loss {first} → {last}");
+        let run = Run::load(&out, &Device::Cpu).unwrap();
+        assert_eq!(run.config.system, System::Coreqa);
+        let training: Vec<&crate::sim::Interaction> = dataset
+            .interactions
+            .iter()
+            .filter(|i| run.config.train_databases.contains(&i.database))
+            .collect();
+        // Every price replaced by one never seen in training: only the retrieve mode can say it.
+        let mut databases = dataset.databases.clone();
+        for (d, db) in databases.iter_mut().enumerate() {
+            for camera in 0..3 {
+                let slot = &mut db.rows[camera][Attribute::Price.index()];
+                if slot.is_some() {
+                    *slot = Some(format!("${}", 7001 + 10 * d + camera));
+                }
+            }
+        }
+        let predictions = crate::train::predict(&run, &training, &databases, &Device::Cpu).unwrap();
+        let turns = training.iter().flat_map(|i| i.turns.iter().map(move |t| (*i, t)));
+        let (mut asked, mut said, mut retrieved) = (0, 0, 0);
+        for (p, (interaction, turn)) in predictions.iter().zip(turns) {
+            assert_eq!((p.interaction_id, p.turn), (interaction.id, turn.index));
+            let d = dataset.databases.iter().position(|d| d.id == interaction.database).unwrap();
+            let spoken = tokens(&turn.shopkeeper.utterance);
+            for camera in 0..3 {
+                let cell = Cell { camera, attribute: Attribute::Price };
+                let Some(price) = dataset.databases[d].value(cell) else { continue };
+                let number = tokens(databases[d].value(cell).unwrap()).pop().unwrap();
+                if spoken.contains(&tokens(price).pop().unwrap()) {
+                    asked += 1;
+                    if tokens(&p.utterance).contains(&number) {
+                        said += 1;
+                        retrieved += usize::from(p.attributes.contains(&Attribute::Price));
+                    }
+                }
+            }
+        }
+        assert!(asked >= 10, "the fixture speaks of prices: {asked}");
+        assert!(said >= 3, "said {said} of {asked} prices");
+        assert_eq!(retrieved, said, "a new price can only be retrieved");
         std::fs::remove_dir_all(&out).unwrap();
     }
 

@@ -1,18 +1,22 @@
 //! Predicting with a trained run (§4.3.3) and the predictions file (`fixtures/README.md`,
 //! "Predictions"): one row per (interaction, shopkeeper turn, system). The proposed system's
 //! utterance is filled from the database given here, at prediction time — whatever the
-//! database was during training.
+//! database was during training. COREQA says what it generates word by word, retrieving
+//! from the facts of that same database (`predict_coreqa`).
 
 use std::path::Path;
 
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
+use super::clusters::detokenize;
 use super::error::TrainError;
 use super::run::Run;
+use crate::nets::coreqa::facts::cell_of;
+use crate::nets::coreqa::{CoreqaBatch, DatabaseFacts, Source};
 use crate::nets::decode::decode;
 use crate::nets::input::Sequence;
-use crate::nets::{InputBatch, System, fill_symbols};
+use crate::nets::{Coreqa, InputBatch, Network, System, fill_symbols};
 use crate::shop::{Attribute, Cell, Database};
 use crate::sim::action::{camera_code, parse_camera_code};
 use crate::sim::{Interaction, Location, SpatialFormation, StateTarget};
@@ -54,6 +58,9 @@ pub fn predict(
     databases: &[Database],
     device: &Device,
 ) -> Result<Vec<Prediction>, TrainError> {
+    if let Network::Coreqa(net) = &run.network {
+        return predict_coreqa(run, net, interactions, databases, device);
+    }
     let mut out = Vec::new();
     let input_dim = run.config.net.input_dim;
     for chunk in interactions.chunks(BATCH) {
@@ -88,6 +95,124 @@ pub fn predict(
             for (t, turn) in interaction.turns.iter().enumerate() {
                 let d = &decoded[b * batch.steps + t];
                 out.push(prediction(run, interaction, turn.index, d, db));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Interactions per COREQA decoding batch (its per-row candidate tensors are the widest).
+const COREQA_BATCH: usize = 8;
+
+/// COREQA's predictions: greedy decoding with the facts of each interaction's database as
+/// given now. The row's `utterance` is the generated words, detokenised; `speech_class` is 0,
+/// `speech_cluster` and `template` are empty; `camera` and `attributes` name the cells its
+/// retrieved words came from (the first one's camera), `has_information` is empty.
+fn predict_coreqa(
+    run: &Run,
+    net: &Coreqa,
+    interactions: &[&Interaction],
+    databases: &[Database],
+    device: &Device,
+) -> Result<Vec<Prediction>, TrainError> {
+    let words = run.vocabularies.words.as_ref().ok_or_else(|| TrainError::Incompatible {
+        path: run.dir.join("vocabularies.json"),
+        message: "a coreqa run needs its output vocabulary (\"words\")".to_owned(),
+    })?;
+    let input_dim = run.config.net.input_dim;
+    let mut out = Vec::new();
+    for chunk in interactions.chunks(COREQA_BATCH) {
+        let mut inputs = Vec::with_capacity(chunk.len());
+        let mut dbs: Vec<(&Database, Vec<[f32; crate::shop::ATTRIBUTES]>)> = Vec::new();
+        for interaction in chunk {
+            let db =
+                databases.iter().find(|db| db.id == interaction.database).ok_or_else(|| {
+                    TrainError::UnknownDatabase {
+                        interaction: interaction.id,
+                        database: interaction.database.clone(),
+                    }
+                })?;
+            inputs.push(run.vocabularies.inputs(interaction)?);
+            dbs.push((db, db.has_matrix()));
+        }
+        let kept: Vec<usize> = (0..chunk.len()).filter(|&k| !inputs[k].is_empty()).collect();
+        if kept.is_empty() {
+            continue;
+        }
+        let slices: Vec<Vec<&[u32]>> =
+            kept.iter().map(|&k| inputs[k].iter().map(Vec::as_slice).collect()).collect();
+        let sequences: Vec<Sequence<'_>> = kept
+            .iter()
+            .zip(&slices)
+            .map(|(&k, turns)| Sequence { turns, has: &dbs[k].1 })
+            .collect();
+        let batch = InputBatch::new(&sequences, input_dim, device)?;
+        // The distinct databases of the chunk, as facts.
+        let mut ids: Vec<&str> = Vec::new();
+        let mut facts: Vec<DatabaseFacts> = Vec::new();
+        let (mut rows, mut row_database) = (Vec::new(), Vec::new());
+        for (b, &k) in kept.iter().enumerate() {
+            let db = dbs[k].0;
+            let slot = match ids.iter().position(|&id| id == db.id) {
+                Some(slot) => slot,
+                None => {
+                    ids.push(&db.id);
+                    facts.push(DatabaseFacts::new(db));
+                    ids.len() - 1
+                }
+            };
+            for t in 0..inputs[k].len() {
+                rows.push(b * batch.steps + t);
+                row_database.push(slot);
+            }
+        }
+        let view =
+            CoreqaBatch { input: &batch, databases: facts.iter().collect(), rows, row_database };
+        let (heads, generated) = net.greedy(&view, words)?;
+        let argmax = |t: &candle_core::Tensor| -> Result<Vec<usize>, TrainError> {
+            let v = t.argmax(candle_core::D::Minus1)?.to_vec1::<u32>()?;
+            Ok(v.into_iter().map(|i| i as usize).collect())
+        };
+        let (location, formation, target) =
+            (argmax(&heads.location)?, argmax(&heads.formation)?, argmax(&heads.target)?);
+        let mut g = generated.iter();
+        for (b, &k) in kept.iter().enumerate() {
+            let interaction = chunk[k];
+            for (t, turn) in interaction.turns.iter().enumerate() {
+                let row = b * batch.steps + t;
+                let said = g.next().expect("one generation per decoded row");
+                let cells: Vec<Cell> = said
+                    .sources
+                    .iter()
+                    .filter_map(|s| match s {
+                        Source::Fact { fact, .. } => Some(cell_of(*fact)),
+                        Source::Vocabulary => None,
+                    })
+                    .collect();
+                let mut attributes: Vec<Attribute> = Vec::new();
+                for c in &cells {
+                    if !attributes.contains(&c.attribute) {
+                        attributes.push(c.attribute);
+                    }
+                }
+                out.push(Prediction {
+                    interaction_id: interaction.id,
+                    database_id: interaction.database.clone(),
+                    turn: turn.index,
+                    system: run.config.system,
+                    fold: run.config.fold.index,
+                    speech_class: 0,
+                    speech_cluster: None,
+                    utterance: detokenize(&said.words),
+                    template: String::new(),
+                    location: Location::ALL[location[row]],
+                    spatial_formation: SpatialFormation::ALL[formation[row]],
+                    state_target: StateTarget::ALL[target[row]],
+                    camera: cells.first().map(|c| c.camera),
+                    attributes,
+                    has_information: None,
+                    copied_empty: Vec::new(),
+                });
             }
         }
     }

@@ -14,6 +14,11 @@
 //!   paper's all-zero s₋₁), the formation and target as the customer's action leaves them, the
 //!   customer's utterance and location.
 //! - The proposed system's medoids are the matcher's tokens with symbols, detokenised.
+//! - COREQA is not clustered (it says words, not medoids): its speech classes are silence
+//!   alone, its targets' `speech` is unused, and each turn keeps its utterance's tokens and
+//!   the interaction its database position, whose facts `Prepared::facts` holds. Its output
+//!   vocabulary (`Vocabularies::words`) is every token of the training databases' shopkeeper
+//!   utterances.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -28,6 +33,8 @@ use crate::clustering::files::{read_clusters, write_clusters};
 use crate::clustering::{ClusteringConfig, Progress, cluster_utterances};
 use crate::matching::Matcher;
 use crate::nets::System;
+use crate::nets::coreqa::words::tokens;
+use crate::nets::coreqa::{DatabaseFacts, Words};
 use crate::shop::{ATTRIBUTES, CAMERAS, Database};
 use crate::sim::{Dataset, Interaction};
 use crate::text::{SparseVector, TurnInput, TurnLayout, Vocabulary, VocabularyPreset};
@@ -37,6 +44,9 @@ use crate::text::{SparseVector, TurnInput, TurnLayout, Vocabulary, VocabularyPre
 pub struct Vocabularies {
     pub customer: Vocabulary,
     pub shopkeeper: Vocabulary,
+    /// COREQA's output vocabulary; absent for the other systems.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub words: Option<Words>,
 }
 
 impl Vocabularies {
@@ -52,7 +62,16 @@ impl Vocabularies {
                 turns().map(|t| t.shopkeeper.utterance.as_str()),
                 VocabularyPreset::Shopkeeper,
             ),
+            words: None,
         }
+    }
+
+    /// [`Vocabularies::build`] plus COREQA's output vocabulary of the same interactions.
+    pub fn build_with_words(training: &[&Interaction]) -> Vocabularies {
+        let words = Words::build(
+            training.iter().flat_map(|i| &i.turns).map(|t| t.shopkeeper.utterance.as_str()),
+        );
+        Vocabularies { words: Some(words), ..Vocabularies::build(training) }
     }
 
     pub fn layout(&self) -> TurnLayout {
@@ -112,6 +131,8 @@ pub struct Prepared {
     pub sequences: Vec<SequenceExample>,
     /// The position of each sequence's database in the dataset.
     pub database_of: Vec<usize>,
+    /// COREQA: the facts of every database of the dataset, in its order; empty otherwise.
+    pub facts: Vec<DatabaseFacts>,
 }
 
 impl Prepared {
@@ -139,10 +160,11 @@ impl Prepared {
 }
 
 /// The cache file of a system's clustering in a data folder.
+/// COREQA is not clustered; its name is the baseline's file, which it never reads.
 pub fn cluster_cache(data: &Path, system: System) -> PathBuf {
     data.join(match system {
         System::Proposed => "speech_clusters_symbols.csv",
-        System::Baseline => "speech_clusters_no_symbols.csv",
+        System::Baseline | System::Coreqa => "speech_clusters_no_symbols.csv",
     })
 }
 
@@ -181,7 +203,11 @@ pub fn prepare(
     if training.is_empty() {
         return Err(TrainError::Data(format!("fold {} has no training interactions", fold.index)));
     }
-    let vocabularies = Vocabularies::build(&training);
+    let vocabularies = if system.generates() {
+        Vocabularies::build_with_words(&training)
+    } else {
+        Vocabularies::build(&training)
+    };
 
     // The string search (proposed) and the texts to cluster, one per spoken shopkeeper turn.
     let matchers: Vec<Option<Matcher>> = dataset
@@ -213,7 +239,19 @@ pub fn prepare(
         }
         mentions.push(cells_of_turns);
     }
-    let labels = cluster_labels(&texts, &medoid_texts, silent, system, cache, progress)?;
+    let labels = if system.generates() {
+        Labels {
+            per_utterance: vec![0; texts.len()],
+            classes: SpeechClasses::from_classes(vec![SpeechClass {
+                cluster: None,
+                junk: false,
+                size: silent,
+                medoid: String::new(),
+            }]),
+        }
+    } else {
+        cluster_labels(&texts, &medoid_texts, silent, system, cache, progress)?
+    };
 
     let mut sequences = Vec::with_capacity(dataset.interactions.len());
     let mut spoken = 0;
@@ -244,13 +282,33 @@ pub fn prepare(
             }
             turns.push(TurnExample { input, target });
         }
+        let words = if system.generates() {
+            interaction.turns.iter().map(|t| tokens(&t.shopkeeper.utterance)).collect()
+        } else {
+            Vec::new()
+        };
         sequences.push(SequenceExample {
             interaction: interaction.id,
             has: dataset.databases[d].has_matrix(),
             turns,
+            database: d,
+            words,
         });
     }
-    Ok(Prepared { system, fold, vocabularies, speech: labels.classes, sequences, database_of })
+    let facts = if system.generates() {
+        dataset.databases.iter().map(DatabaseFacts::new).collect()
+    } else {
+        Vec::new()
+    };
+    Ok(Prepared {
+        system,
+        fold,
+        vocabularies,
+        speech: labels.classes,
+        sequences,
+        database_of,
+        facts,
+    })
 }
 
 /// The class of every clustered utterance and the classes themselves.
@@ -278,7 +336,7 @@ fn cluster_labels(
     }
     let config = match system {
         System::Proposed => ClusteringConfig::default(),
-        System::Baseline => ClusteringConfig::without_symbols(),
+        System::Baseline | System::Coreqa => ClusteringConfig::without_symbols(),
     };
     // The clustering's own thread pool, as wide as the machine: training runs with
     // RAYON_NUM_THREADS=1 (see `fit`), which would otherwise make this single-threaded.

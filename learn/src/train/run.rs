@@ -16,7 +16,7 @@ use super::fit::{EpochReport, TrainConfig};
 use super::folds::Fold;
 use super::prepare::Vocabularies;
 use super::weights::ClassWeights;
-use crate::nets::{NetConfig, Network, System};
+use crate::nets::{CoreqaConfig, NetConfig, Network, System};
 use crate::shop::Attribute;
 
 /// The format tag of `config.json`.
@@ -35,6 +35,9 @@ pub struct RunConfig {
     /// The attribute columns the model was trained with.
     pub attributes: Vec<String>,
     pub net: NetConfig,
+    /// COREQA's decoder shape (its output vocabulary is `vocabularies.json`'s `words`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coreqa: Option<CoreqaConfig>,
     pub train: TrainConfig,
     /// The epoch whose weights were kept (lowest validation loss), 1-based.
     pub best_epoch: usize,
@@ -140,10 +143,22 @@ impl Run {
         let tensors = candle_core::safetensors::load(&weights_path, device).map_err(|e| {
             TrainError::Incompatible { path: weights_path.clone(), message: e.to_string() }
         })?;
+        if let Some(c) = &config.coreqa {
+            let words = vocabularies.words.as_ref().map_or(0, |w| w.len());
+            if words != c.words {
+                return Err(incompatible(format!(
+                    "the decoder says {} words but vocabularies.json lists {words}",
+                    c.words
+                )));
+            }
+        } else if config.system == System::Coreqa {
+            return Err(incompatible("a coreqa run needs its \"coreqa\" settings".to_owned()));
+        }
         let vb = VarBuilder::from_tensors(tensors, DType::F32, device);
-        let network = Network::new(config.system, &config.net, vb).map_err(|e| {
-            TrainError::Incompatible { path: weights_path.clone(), message: e.to_string() }
-        })?;
+        let network =
+            Network::build(config.system, &config.net, config.coreqa.as_ref(), vb).map_err(
+                |e| TrainError::Incompatible { path: weights_path.clone(), message: e.to_string() },
+            )?;
         Ok(Run { dir: dir.to_owned(), config, network, vocabularies, speech })
     }
 }

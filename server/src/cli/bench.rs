@@ -1,12 +1,13 @@
 //! `shopkeeper bench`: the speed figures the README reports, measured in one
 //! run on this machine — the full default simulation, and one fold's training
-//! epoch and single-turn inference of the proposed network.
+//! epoch and single-turn inference of the proposed network, and the same for COREQA (its
+//! epoch, the slowest of the three systems, also gives the estimate of the 11-fold run).
 
 use anyhow::Context;
 use clap::Args;
 use learn::nets::default_device;
 use learn::train::TrainConfig;
-use learn::train::bench::{benchmark, default_dataset};
+use learn::train::bench::{benchmark, coreqa_benchmark, default_dataset};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -16,14 +17,20 @@ pub struct BenchArgs {
     /// Single-turn predictions to time for the percentiles.
     #[arg(long, default_value_t = 500)]
     pub turns: usize,
+    /// COREQA training epochs to time (no warm-up: one epoch takes minutes).
+    #[arg(long, default_value_t = 1)]
+    pub coreqa_epochs: usize,
+    /// COREQA single-turn greedy decodings to time.
+    #[arg(long, default_value_t = 100)]
+    pub coreqa_turns: usize,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
-    if args.epochs == 0 || args.turns == 0 {
-        anyhow::bail!("--epochs and --turns must be at least 1");
+    if args.epochs == 0 || args.turns == 0 || args.coreqa_epochs == 0 || args.coreqa_turns == 0 {
+        anyhow::bail!("--epochs, --turns, --coreqa-epochs and --coreqa-turns must be at least 1");
     }
     super::train::single_threaded_matrix_products();
     eprintln!("[bench] simulating the default dataset");
@@ -44,6 +51,19 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         &default_device(),
     )
     .context("network benchmark")?;
+    eprintln!("[bench] training {} epoch(s) of COREQA on fold 0", args.coreqa_epochs);
+    let coreqa = coreqa_benchmark(
+        &dataset,
+        0,
+        args.coreqa_epochs,
+        args.coreqa_turns,
+        TrainConfig::default().workers,
+        &default_device(),
+    )
+    .context("coreqa benchmark")?;
+    // The paper's settings: 300 epochs on each of 11 folds.
+    let epochs = TrainConfig::default().epochs as f64;
+    let coreqa_cv_hours = coreqa.epoch_seconds * epochs * 11.0 / 3600.0;
     if args.json {
         let report = serde_json::json!({
             "simulate_seconds": simulate.simulate_ms / 1e3,
@@ -51,6 +71,10 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             "train_epoch_seconds": nets.train_epoch_seconds,
             "predict_turn_ms": nets.predict_turn_ms,
             "nets": nets,
+            "coreqa_epoch_seconds": coreqa.epoch_seconds,
+            "coreqa_predict_turn_ms": coreqa.predict_turn_ms,
+            "coreqa_cross_validation_hours": coreqa_cv_hours,
+            "coreqa": coreqa,
         });
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -63,6 +87,15 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         println!(
             "proposed network, fold 0: {:.2} s per training epoch; one-turn inference p50 {:.2} ms, p95 {:.2} ms",
             nets.train_epoch_seconds, nets.predict_turn_ms.p50, nets.predict_turn_ms.p95
+        );
+        println!(
+            "coreqa, fold 0: {:.1} s per training epoch ({} words, {:.0} candidates per database); \
+             one-turn greedy decoding p50 {:.1} ms, p95 {:.1} ms; 11 folds × {epochs} epochs ≈ {coreqa_cv_hours:.1} h",
+            coreqa.epoch_seconds,
+            coreqa.words,
+            coreqa.mean_candidates,
+            coreqa.predict_turn_ms.p50,
+            coreqa.predict_turn_ms.p95
         );
     }
     Ok(())

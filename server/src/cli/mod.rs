@@ -6,12 +6,15 @@ use clap::{Parser, Subcommand};
 pub mod bench;
 pub mod cluster;
 pub mod import;
+pub mod judge;
 pub mod matching;
 pub mod predict;
+pub mod reproduce;
 pub mod serve;
 pub mod simulate;
 pub mod stats;
 pub mod train;
+pub mod user;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -35,12 +38,18 @@ pub enum Command {
     Cluster(cluster::ClusterArgs),
     /// Load an evaluation study (items and each system's outputs) into the workbench database.
     Import(import::ImportArgs),
+    /// Judge every system's predicted action automatically (paper §5.3 criterion, §5.5 errors).
+    #[command(long_about = judge::LONG_ABOUT)]
+    Judge(judge::JudgeArgs),
     /// Mark database contents in shopkeeper utterances with attribute symbols (paper §4.2.3).
     #[command(long_about = matching::LONG_ABOUT)]
     Match(matching::MatchArgs),
     /// Predict the shopkeeper's actions on a fold's test interactions with trained systems.
     #[command(long_about = predict::LONG_ABOUT)]
     Predict(predict::PredictArgs),
+    /// Reproduce Table 4 in one command: simulate, train all systems, predict, judge, report.
+    #[command(long_about = reproduce::LONG_ABOUT)]
+    Reproduce(reproduce::ReproduceArgs),
     /// Run the evaluation workbench (web app) on a local address.
     Serve(serve::ServeArgs),
     /// Simulate the camera shop: product databases and interactions with ground truth (paper §3).
@@ -51,6 +60,8 @@ pub enum Command {
     /// Train the proposed or baseline action predictor on one cross-validation fold (paper §5.2).
     #[command(long_about = train::LONG_ABOUT)]
     Train(train::TrainArgs),
+    /// Workbench accounts and study assignments: add, list, assign.
+    User(user::UserArgs),
 }
 
 impl Cli {
@@ -59,12 +70,15 @@ impl Cli {
             Command::Bench(args) => bench::run(args),
             Command::Cluster(args) => cluster::run(args),
             Command::Import(args) => import::run(args),
+            Command::Judge(args) => judge::run(args),
             Command::Match(args) => matching::run(args),
             Command::Predict(args) => predict::run(args),
+            Command::Reproduce(args) => reproduce::run(args),
             Command::Serve(args) => serve::run(args),
             Command::Simulate(args) => simulate::run(args),
             Command::Stats(args) => stats::run(args),
             Command::Train(args) => train::run(args),
+            Command::User(args) => user::run(args),
         }
     }
 }

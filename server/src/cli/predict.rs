@@ -21,7 +21,8 @@ pub const LONG_ABOUT: &str = "Predict the next shopkeeper action at every turn o
     when it is a run directory written by `shopkeeper train`, otherwise its \
     subdirectories). The proposed system's utterances are filled from the \
     databases of --data as they are now, so editing a database changes what it \
-    says. Writes one CSV row per (interaction, turn, system): speech class and \
+    says; COREQA generates its utterances word by word, retrieving words from the \
+    facts of those same databases. Writes one CSV row per (interaction, turn, system): speech class and \
     cluster, utterance, template, location, spatial formation, state target, \
     camera, attributes, has-information scalar, copied empty cells.";
 

@@ -21,6 +21,10 @@ pub struct ServeArgs {
     /// defaults to `target/site` beside the binary's build folder.
     #[arg(long, env = "LEPTOS_SITE_ROOT")]
     pub site_root: Option<PathBuf>,
+    /// Mark session cookies `Secure` (use when the workbench is reached over HTTPS,
+    /// e.g. behind a TLS-terminating proxy).
+    #[arg(long)]
+    pub secure_cookies: bool,
 }
 
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
@@ -47,12 +51,20 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     options.site_addr = args.addr;
 
     let pool = db::connect(&args.database).await?;
-    let state = AppState { leptos_options: options, pool };
+    let state = AppState { secure_cookies: args.secure_cookies, ..AppState::new(options, pool) };
+    let accounts = sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&state.pool).await?;
     let listener = tokio::net::TcpListener::bind(args.addr)
         .await
         .with_context(|| format!("cannot listen on {}", args.addr))?;
     tracing::info!("workbench at http://{}", args.addr);
     println!("shopkeeper workbench listening on http://{}", args.addr);
+    if accounts == 0 {
+        println!(
+            "no accounts yet: open http://{}/setup to create the first researcher \
+             (or run `shopkeeper user add --role researcher --name NAME`)",
+            args.addr
+        );
+    }
     axum::serve(listener, crate::web::app(state))
         .with_graceful_shutdown(async {
             let _ = tokio::signal::ctrl_c().await;

@@ -1,4 +1,4 @@
-//! `shopkeeper train`: trains the proposed or baseline action predictor on one fold of the
+//! `shopkeeper train`: trains the proposed, baseline or COREQA action predictor on one fold of the
 //! cross-validation (paper §5.2) and writes its run directory. The work is `learn::train`'s;
 //! this file parses arguments and shows progress.
 
@@ -19,7 +19,9 @@ pub const LONG_ABOUT: &str = "Train one of the paper's action predictors on one 
     databases K … K+n−3, validates on K+n−2 and tests on K+n−1 (mod n). Prepares \
     the data (vocabularies of the training databases, attribute symbols for the \
     proposed system, speech clustering of all the data's shopkeeper utterances, \
-    kept in DIR/speech_clusters_*.csv for the next run), trains with the authors' \
+    kept in DIR/speech_clusters_*.csv for the next run; COREQA instead gets an \
+    output vocabulary of the training utterances' tokens and the databases' 45 \
+    facts each, and generates words), trains with the authors' \
     settings (batch 8 interactions, Adam 3e-4, gradients clipped to ±1, 300 \
     epochs) and keeps the epoch with the lowest validation loss. Writes OUT/ \
     config.json, model.safetensors, vocabularies.json, speech_clusters.csv and \
@@ -31,7 +33,7 @@ pub struct TrainArgs {
     #[arg(long, value_name = "DIR")]
     pub data: PathBuf,
     /// Which system to train.
-    #[arg(long, value_parser = ["proposed", "baseline"])]
+    #[arg(long, value_parser = ["proposed", "baseline", "coreqa"])]
     pub system: String,
     /// The cross-validation fold, 0 … n−1 for n databases (0 … 10 in the paper).
     #[arg(long, value_name = "K")]

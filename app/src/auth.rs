@@ -1,0 +1,339 @@
+//! Who is asking: accounts, sign-in sessions and roles.
+//!
+//! A session is a random token in an `HttpOnly`, `SameSite=Strict` cookie; the database keeps
+//! only its SHA-256. Passwords are hashed with Argon2id. Every mutating server function takes
+//! the session's CSRF token as an argument and checks it ([`ssr::check_csrf`]); the router also
+//! refuses cross-origin posts. Pages and server functions ask [`ssr::require`] for the role
+//! they need, so a missing check is visible in the code of the function itself.
+
+use leptos::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::AppError;
+
+/// What an account may do: researchers manage studies and read results; evaluators label.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    Researcher,
+    Evaluator,
+}
+
+impl Role {
+    pub fn code(self) -> &'static str {
+        match self {
+            Role::Researcher => "researcher",
+            Role::Evaluator => "evaluator",
+        }
+    }
+
+    pub fn from_code(code: &str) -> Option<Role> {
+        match code {
+            "researcher" => Some(Role::Researcher),
+            "evaluator" => Some(Role::Evaluator),
+            _ => None,
+        }
+    }
+}
+
+/// The signed-in account as pages see it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Viewer {
+    pub id: i64,
+    pub name: String,
+    pub role: Role,
+    /// The session's CSRF token, sent back with every change.
+    pub csrf: String,
+}
+
+/// The signed-in account, if any.
+#[server(endpoint = "me")]
+pub async fn current_viewer() -> Result<Option<Viewer>, AppError> {
+    ssr::viewer().await
+}
+
+/// Whether the workbench still needs its first researcher account.
+#[server(endpoint = "needs_setup")]
+pub async fn needs_setup() -> Result<bool, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    Ok(sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&state.pool).await? == 0)
+}
+
+/// Signs in and sends the browser to `next` (a local path) or the home page.
+#[server(endpoint = "login")]
+pub async fn login(name: String, password: String, next: Option<String>) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let user = ssr::authenticate(&state.pool, name.trim(), &password).await?;
+    ssr::start_session(&state, user).await?;
+    leptos_axum::redirect(&ssr::local_path(next.as_deref()));
+    Ok(())
+}
+
+/// Ends the current session.
+#[server(endpoint = "logout")]
+pub async fn logout(csrf: String) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = ssr::require(None).await?;
+    ssr::check_csrf(&viewer, &csrf)?;
+    ssr::end_session(&state).await?;
+    leptos_axum::redirect("/login");
+    Ok(())
+}
+
+/// Creates the first researcher account; refused once any account exists.
+#[server(endpoint = "setup")]
+pub async fn setup(name: String, password: String, confirm: String) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    if password != confirm {
+        return Err(AppError::BadRequest("the two passwords differ".into()));
+    }
+    let mut tx = state.pool.begin_with("BEGIN IMMEDIATE").await?;
+    if sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&mut *tx).await? > 0 {
+        return Err(AppError::Forbidden);
+    }
+    let id = ssr::insert_user(&mut tx, &name, Role::Researcher, &password).await?;
+    tx.commit().await?;
+    ssr::start_session(&state, id).await?;
+    leptos_axum::redirect("/");
+    Ok(())
+}
+
+#[cfg(feature = "ssr")]
+pub mod ssr {
+    use super::{Role, Viewer};
+    use crate::error::AppError;
+    use crate::state::AppState;
+    use argon2::Argon2;
+    use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
+    use http::header::{COOKIE, HeaderValue, SET_COOKIE};
+    use leptos::prelude::*;
+    use rand::RngCore;
+    use sha2::{Digest, Sha256};
+    use sqlx::SqlitePool;
+
+    /// Name of the session cookie.
+    pub const SESSION_COOKIE: &str = "shopkeeper_session";
+    /// How long a sign-in lasts.
+    pub const SESSION_DAYS: i64 = 14;
+    /// Shortest password accepted for a new account.
+    pub const MIN_PASSWORD: usize = 8;
+
+    /// A random 256-bit token, hex encoded.
+    pub fn random_token() -> String {
+        let mut bytes = [0_u8; 32];
+        rand::rng().fill_bytes(&mut bytes);
+        bytes.iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    fn token_hash(token: &str) -> String {
+        Sha256::digest(token.as_bytes()).iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    pub fn hash_password(password: &str) -> Result<String, AppError> {
+        let mut bytes = [0_u8; 16];
+        rand::rng().fill_bytes(&mut bytes);
+        let salt = SaltString::encode_b64(&bytes).map_err(|e| AppError::internal("salt", e))?;
+        Argon2::default()
+            .hash_password(password.as_bytes(), &salt)
+            .map(|hash| hash.to_string())
+            .map_err(|e| AppError::internal("password hashing", e))
+    }
+
+    fn verify_password(password: &str, stored: &str) -> bool {
+        PasswordHash::new(stored)
+            .is_ok_and(|hash| Argon2::default().verify_password(password.as_bytes(), &hash).is_ok())
+    }
+
+    /// Checks a new account's name and password, the one place these rules live.
+    pub fn validate_account(name: &str, password: &str) -> Result<(), AppError> {
+        let name = name.trim();
+        if name.is_empty() || name.chars().count() > 64 {
+            return Err(AppError::BadRequest("a name needs 1 to 64 characters".into()));
+        }
+        if name.chars().any(|c| c.is_control() || c == ',') {
+            return Err(AppError::BadRequest(format!(
+                "name {name:?} may not contain commas or control characters"
+            )));
+        }
+        if password.chars().count() < MIN_PASSWORD {
+            return Err(AppError::BadRequest(format!(
+                "a password needs at least {MIN_PASSWORD} characters"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Inserts an account; a taken name is a one-line bad request.
+    pub async fn insert_user(
+        conn: &mut sqlx::SqliteConnection,
+        name: &str,
+        role: Role,
+        password: &str,
+    ) -> Result<i64, AppError> {
+        validate_account(name, password)?;
+        let name = name.trim();
+        let hash = hash_password(password)?;
+        let role = role.code();
+        let inserted = sqlx::query_scalar!(
+            r#"INSERT INTO users (name, role, password_hash) VALUES (?, ?, ?)
+               ON CONFLICT (name) DO NOTHING RETURNING id AS "id!: i64""#,
+            name,
+            role,
+            hash
+        )
+        .fetch_optional(&mut *conn)
+        .await?;
+        inserted.ok_or_else(|| AppError::BadRequest(format!("the name {name:?} is taken")))
+    }
+
+    /// The account `name` if `password` is its password.
+    pub async fn authenticate(
+        pool: &SqlitePool,
+        name: &str,
+        password: &str,
+    ) -> Result<i64, AppError> {
+        let user = sqlx::query!(
+            r#"SELECT id AS "id!: i64", password_hash FROM users WHERE name = ?"#,
+            name
+        )
+        .fetch_optional(pool)
+        .await?;
+        match user {
+            Some(user)
+                if user.password_hash.as_deref().is_some_and(|h| verify_password(password, h)) =>
+            {
+                Ok(user.id)
+            }
+            _ => Err(AppError::BadRequest("unknown name or wrong password".into())),
+        }
+    }
+
+    fn set_cookie(value: String) {
+        if let (Some(response), Ok(value)) =
+            (use_context::<leptos_axum::ResponseOptions>(), HeaderValue::from_str(&value))
+        {
+            response.append_header(SET_COOKIE, value);
+        }
+    }
+
+    /// Opens a session for `user` and sets its cookie on the response.
+    pub async fn start_session(state: &AppState, user: i64) -> Result<(), AppError> {
+        let token = random_token();
+        let hash = token_hash(&token);
+        let csrf = random_token();
+        let days = format!("+{SESSION_DAYS} days");
+        sqlx::query!(
+            "INSERT INTO sessions (token_hash, user_id, csrf_token, expires_at)
+             VALUES (?, ?, ?, strftime('%Y-%m-%dT%H:%M:%fZ', 'now', ?))",
+            hash,
+            user,
+            csrf,
+            days
+        )
+        .execute(&state.pool)
+        .await?;
+        sqlx::query!(
+            "DELETE FROM sessions WHERE expires_at < strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"
+        )
+        .execute(&state.pool)
+        .await?;
+        let secure = if state.secure_cookies { "; Secure" } else { "" };
+        set_cookie(format!(
+            "{SESSION_COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict; Max-Age={}{secure}",
+            SESSION_DAYS * 24 * 3600
+        ));
+        Ok(())
+    }
+
+    /// Deletes the current session and clears its cookie.
+    pub async fn end_session(state: &AppState) -> Result<(), AppError> {
+        if let Some(token) = session_token() {
+            let hash = token_hash(&token);
+            sqlx::query!("DELETE FROM sessions WHERE token_hash = ?", hash)
+                .execute(&state.pool)
+                .await?;
+        }
+        set_cookie(format!("{SESSION_COOKIE}=; Path=/; HttpOnly; SameSite=Strict; Max-Age=0"));
+        Ok(())
+    }
+
+    /// The session token of the request being answered.
+    fn session_token() -> Option<String> {
+        let parts = use_context::<http::request::Parts>()?;
+        session_token_in(&parts.headers)
+    }
+
+    /// The session token in a request's `Cookie` headers.
+    pub fn session_token_in(headers: &http::HeaderMap) -> Option<String> {
+        headers
+            .get_all(COOKIE)
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .flat_map(cookie::Cookie::split_parse)
+            .filter_map(Result::ok)
+            .find(|c| c.name() == SESSION_COOKIE)
+            .map(|c| c.value().to_owned())
+            .filter(|v| !v.is_empty())
+    }
+
+    /// The account of a session token, if the session is live.
+    pub async fn viewer_of(pool: &SqlitePool, token: &str) -> Result<Option<Viewer>, AppError> {
+        let hash = token_hash(token);
+        let row = sqlx::query!(
+            r#"SELECT u.id AS "id!: i64", u.name, u.role, s.csrf_token
+               FROM sessions s JOIN users u ON u.id = s.user_id
+               WHERE s.token_hash = ? AND s.expires_at > strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"#,
+            hash
+        )
+        .fetch_optional(pool)
+        .await?;
+        row.map(|r| {
+            let role =
+                Role::from_code(&r.role).ok_or_else(|| AppError::internal("role", &r.role))?;
+            Ok(Viewer { id: r.id, name: r.name, role, csrf: r.csrf_token })
+        })
+        .transpose()
+    }
+
+    /// The signed-in account of the request being answered.
+    pub async fn viewer() -> Result<Option<Viewer>, AppError> {
+        let state = expect_context::<AppState>();
+        match session_token() {
+            Some(token) => viewer_of(&state.pool, &token).await,
+            None => Ok(None),
+        }
+    }
+
+    /// The signed-in account, which must have `role` when one is given.
+    pub async fn require(role: Option<Role>) -> Result<Viewer, AppError> {
+        let viewer = viewer().await?.ok_or(AppError::Unauthorized)?;
+        match role {
+            Some(role) if viewer.role != role => Err(AppError::Forbidden),
+            _ => Ok(viewer),
+        }
+    }
+
+    /// Refuses a change whose CSRF token is not the session's.
+    pub fn check_csrf(viewer: &Viewer, token: &str) -> Result<(), AppError> {
+        let (a, b) = (viewer.csrf.as_bytes(), token.as_bytes());
+        let same =
+            a.len() == b.len() && a.iter().zip(b).fold(0_u8, |acc, (x, y)| acc | (x ^ y)) == 0;
+        if same {
+            Ok(())
+        } else {
+            Err(AppError::BadRequest("the form has expired; reload the page".into()))
+        }
+    }
+
+    /// `next` if it is a path on this site, else `/` (no open redirects).
+    pub fn local_path(next: Option<&str>) -> String {
+        match next {
+            Some(path)
+                if path.starts_with('/') && !path.starts_with("//") && !path.contains('\\') =>
+            {
+                path.to_owned()
+            }
+            _ => "/".to_owned(),
+        }
+    }
+}

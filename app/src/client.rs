@@ -1,0 +1,51 @@
+//! The few browser facilities the labeling screen needs (a clock, unique ids, focus), with
+//! server-side stand-ins so components compile and render for `ssr` too: these are only
+//! called from event handlers and effects, which never run on the server.
+
+/// Milliseconds on the page's monotonic clock (0 on the server).
+pub fn now_ms() -> f64 {
+    #[cfg(feature = "hydrate")]
+    {
+        if let Some(performance) = web_sys::window().and_then(|w| w.performance()) {
+            return performance.now();
+        }
+    }
+    0.0
+}
+
+/// A fresh random id (UUID v4) for one label change, so a retried submit is recognised.
+pub fn random_id() -> String {
+    #[cfg(feature = "hydrate")]
+    {
+        if let Some(crypto) = web_sys::window().and_then(|w| w.crypto().ok()) {
+            return crypto.random_uuid();
+        }
+    }
+    format!("fallback-{}", now_ms())
+}
+
+/// Moves keyboard focus to the element with `id`, if there is one.
+pub fn focus(id: &str) {
+    #[cfg(feature = "hydrate")]
+    {
+        use wasm_bindgen::JsCast;
+        if let Some(element) = web_sys::window()
+            .and_then(|w| w.document())
+            .and_then(|d| d.get_element_by_id(id))
+            .and_then(|e| e.dyn_into::<web_sys::HtmlElement>().ok())
+        {
+            let _ = element.focus();
+        }
+    }
+    #[cfg(not(feature = "hydrate"))]
+    let _ = id;
+}
+
+/// Whether a key event comes from a text field (where letters are text, not shortcuts).
+pub fn typing_in_field(event: &leptos::web_sys::KeyboardEvent) -> bool {
+    use leptos::wasm_bindgen::JsCast;
+    event
+        .target()
+        .and_then(|t| t.dyn_into::<leptos::web_sys::Element>().ok())
+        .is_some_and(|e| matches!(e.tag_name().as_str(), "INPUT" | "TEXTAREA" | "SELECT"))
+}

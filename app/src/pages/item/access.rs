@@ -1,0 +1,207 @@
+//! Server side of the item screen: who may see which items of a study, the order of each
+//! evaluator's queue, and the mapping from an on-screen position ("Output 2") to the stored
+//! output — which is how a label reaches the right system without the browser ever holding
+//! an output id or a system name.
+
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use sqlx::SqlitePool;
+
+use crate::auth::{Role, Viewer};
+use crate::error::AppError;
+
+/// How a viewer relates to a study.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    /// A researcher: sees every item, labels nothing (a blind preview).
+    Preview,
+    /// The primary evaluator: labels every item.
+    Primary,
+    /// A second evaluator: labels the overlap subset only.
+    Second,
+}
+
+impl Access {
+    /// Whether this viewer labels (and so sees the labels they gave).
+    pub fn labels(self) -> bool {
+        self != Access::Preview
+    }
+
+    /// 1 when only overlap items are in the queue, for SQL `(? = 0 OR overlap = 1)`.
+    pub fn overlap_only(self) -> i64 {
+        i64::from(self == Access::Second)
+    }
+}
+
+/// The viewer's access to `study`: researchers preview, evaluators need an assignment.
+pub async fn access(pool: &SqlitePool, viewer: &Viewer, study: i64) -> Result<Access, AppError> {
+    let exists = sqlx::query_scalar!("SELECT COUNT(*) FROM studies WHERE id = ?", study)
+        .fetch_one(pool)
+        .await?;
+    if exists == 0 {
+        return Err(AppError::NotFound);
+    }
+    if viewer.role == Role::Researcher {
+        return Ok(Access::Preview);
+    }
+    let role = sqlx::query_scalar!(
+        "SELECT role FROM assignments WHERE study_id = ? AND user_id = ?",
+        study,
+        viewer.id
+    )
+    .fetch_optional(pool)
+    .await?;
+    match role.as_deref() {
+        Some("primary") => Ok(Access::Primary),
+        Some("second") => Ok(Access::Second),
+        _ => Err(AppError::Forbidden),
+    }
+}
+
+/// An item as the labeling code needs it.
+pub struct QueuedItem {
+    pub id: i64,
+    pub seed: i64,
+}
+
+/// The item at `position` if it is in the viewer's queue (a second evaluator asking for an item
+/// outside the overlap gets "not found", like any position that does not exist).
+pub async fn queued_item(
+    pool: &SqlitePool,
+    study: i64,
+    position: i64,
+    access: Access,
+) -> Result<QueuedItem, AppError> {
+    let overlap_only = access.overlap_only();
+    let row = sqlx::query!(
+        r#"SELECT i.id AS "id!: i64", s.seed FROM items i JOIN studies s ON s.id = i.study_id
+           WHERE i.study_id = ? AND i.position = ? AND (? = 0 OR i.overlap = 1)"#,
+        study,
+        position,
+        overlap_only
+    )
+    .fetch_optional(pool)
+    .await?
+    .ok_or(AppError::NotFound)?;
+    Ok(QueuedItem { id: row.id, seed: row.seed })
+}
+
+/// The stored output ids of an item in the order `viewer` sees them: a shuffle seeded by
+/// (study seed, item, viewer), so each evaluator has their own order and it never changes.
+pub async fn display_order(
+    pool: &SqlitePool,
+    item: &QueuedItem,
+    viewer: i64,
+) -> Result<Vec<i64>, AppError> {
+    let mut ids = sqlx::query_scalar!(
+        r#"SELECT id AS "id!: i64" FROM outputs WHERE item_id = ? ORDER BY id"#,
+        item.id
+    )
+    .fetch_all(pool)
+    .await?;
+    let seed =
+        (item.seed as u64) ^ (item.id as u64).rotate_left(21) ^ (viewer as u64).rotate_left(42);
+    ids.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+    Ok(ids)
+}
+
+/// Where the viewer is in their queue.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct QueuePlace {
+    /// 0-based index of the current item in the queue.
+    pub index: i64,
+    pub length: i64,
+    /// Items of the queue with every output labelled.
+    pub done: i64,
+    pub previous: Option<i64>,
+    pub next: Option<i64>,
+}
+
+pub async fn queue_place(
+    pool: &SqlitePool,
+    study: i64,
+    position: i64,
+    access: Access,
+    viewer: i64,
+) -> Result<QueuePlace, AppError> {
+    let overlap_only = access.overlap_only();
+    let row = sqlx::query!(
+        r#"SELECT
+             (SELECT COUNT(*) FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)
+                AND position < ?3) AS "index!: i64",
+             (SELECT COUNT(*) FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1))
+                AS "length!: i64",
+             (SELECT MAX(position) FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)
+                AND position < ?3) AS "previous: i64",
+             (SELECT MIN(position) FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)
+                AND position > ?3) AS "next: i64""#,
+        study,
+        overlap_only,
+        position
+    )
+    .fetch_one(pool)
+    .await?;
+    let done = done_items(pool, study, access, viewer).await?;
+    Ok(QueuePlace {
+        index: row.index,
+        length: row.length,
+        done,
+        previous: row.previous,
+        next: row.next,
+    })
+}
+
+/// Items of the viewer's queue whose every output carries one of their labels.
+pub async fn done_items(
+    pool: &SqlitePool,
+    study: i64,
+    access: Access,
+    viewer: i64,
+) -> Result<i64, AppError> {
+    let overlap_only = access.overlap_only();
+    Ok(sqlx::query_scalar!(
+        r#"SELECT COUNT(*) AS "n!: i64" FROM items i
+           WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1)
+             AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
+               = (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+                  WHERE o.item_id = i.id AND l.evaluator_id = ?3)"#,
+        study,
+        overlap_only,
+        viewer
+    )
+    .fetch_one(pool)
+    .await?)
+}
+
+/// The first item of the viewer's queue that still lacks a label (where "continue" resumes),
+/// or the first item when all are done; `None` for an empty queue.
+pub async fn resume_position(
+    pool: &SqlitePool,
+    study: i64,
+    access: Access,
+    viewer: i64,
+) -> Result<Option<i64>, AppError> {
+    let overlap_only = access.overlap_only();
+    let open = sqlx::query_scalar!(
+        r#"SELECT MIN(i.position) AS "p: i64" FROM items i
+           WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1)
+             AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
+               > (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+                  WHERE o.item_id = i.id AND l.evaluator_id = ?3)"#,
+        study,
+        overlap_only,
+        viewer
+    )
+    .fetch_one(pool)
+    .await?;
+    if open.is_some() {
+        return Ok(open);
+    }
+    Ok(sqlx::query_scalar!(
+        r#"SELECT MIN(position) AS "p: i64" FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)"#,
+        study,
+        overlap_only
+    )
+    .fetch_one(pool)
+    .await?)
+}

@@ -1,0 +1,374 @@
+//! Labeling one item: a card per output with correct / incorrect / cannot judge, an error
+//! category when incorrect and a comment; autosave on every change with a visible saving /
+//! saved / failed state and retries; undo; keyboard shortcuts for everything.
+//!
+//! No label is lost or doubled: each change gets a fresh client id and the next revision of
+//! that output's label; a card sends one request at a time and then its newest state, and the
+//! server keeps a label only if its revision is newer than the stored one (see `store.rs`).
+
+// `save_label` takes the label's fields as flat form fields (what a plain form post or a script
+// sends), and the client function `#[server]` generates for it cannot carry an attribute.
+#![allow(clippy::too_many_arguments)]
+
+use std::time::Duration;
+
+use leptos::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::OutputView;
+use crate::client;
+use crate::error::AppError;
+
+/// The three judgements of §5.3, in file codes.
+pub const LABELS: [(&str, &str, &str); 3] = [
+    ("correct", "Correct", "c"),
+    ("incorrect", "Incorrect", "i"),
+    ("cannot_judge", "Cannot judge", "u"),
+];
+
+/// One evaluator's label of one output as the browser holds it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LabelState {
+    /// `correct`, `incorrect`, `cannot_judge`, or `None` when unlabelled.
+    pub label: Option<String>,
+    pub category: Option<String>,
+    pub comment: String,
+    /// The revision the server holds (0 = never saved).
+    pub revision: i64,
+}
+
+/// Stores a label; answers the revision the server now holds.
+#[server(endpoint = "save_label")]
+pub async fn save_label(
+    csrf: String,
+    study: i64,
+    position: i64,
+    display: usize,
+    client_id: String,
+    revision: i64,
+    label: String,
+    category: Option<String>,
+    comment: String,
+    duration_ms: i64,
+) -> Result<i64, AppError> {
+    let change =
+        super::store::Change { client_id, revision, label, category, comment, duration_ms };
+    super::store::save(csrf, study, position, display, change).await
+}
+
+/// Removes a label (undo back to "unlabelled").
+#[server(endpoint = "clear_label")]
+pub async fn clear_label(
+    csrf: String,
+    study: i64,
+    position: i64,
+    display: usize,
+    revision: i64,
+) -> Result<(), AppError> {
+    super::store::clear(csrf, study, position, display, revision).await
+}
+
+/// Records the total time the evaluator has spent on an item.
+#[server(endpoint = "record_time")]
+pub async fn record_time(
+    csrf: String,
+    study: i64,
+    position: i64,
+    duration_ms: i64,
+) -> Result<(), AppError> {
+    super::store::record_time(csrf, study, position, duration_ms).await
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum SaveStatus {
+    Idle,
+    Saving,
+    Saved,
+    Failed(String),
+}
+
+/// What every card shares: where the item is and the session's token.
+#[derive(Clone, Copy)]
+pub struct Context {
+    pub study: i64,
+    pub position: i64,
+    pub csrf: StoredValue<String>,
+    /// Time spent on the item before this visit.
+    pub spent_ms: i64,
+    /// When this visit started, on the page clock.
+    pub started: StoredValue<f64>,
+}
+
+impl Context {
+    pub fn duration_ms(&self) -> i64 {
+        let started = self.started.get_value();
+        let now = client::now_ms();
+        self.spent_ms + if now > started { (now - started) as i64 } else { 0 }
+    }
+
+    /// Sends the time on item (fire and forget; the next visit sends it again).
+    pub fn send_time(&self) {
+        let (csrf, study, position, duration) =
+            (self.csrf.get_value(), self.study, self.position, self.duration_ms());
+        leptos::task::spawn_local(async move {
+            let _ = record_time(csrf, study, position, duration).await;
+        });
+    }
+}
+
+#[derive(Clone, Default)]
+struct Sync {
+    in_flight: bool,
+    dirty: bool,
+    failures: u32,
+    client_id: String,
+}
+
+/// One output's label, its save state and its request queue.
+#[derive(Clone, Copy)]
+pub struct Card {
+    pub display: usize,
+    pub state: RwSignal<LabelState>,
+    pub status: RwSignal<SaveStatus>,
+    sync: StoredValue<Sync>,
+}
+
+impl Card {
+    pub fn new(display: usize, initial: LabelState) -> Card {
+        Card {
+            display,
+            state: RwSignal::new(initial),
+            status: RwSignal::new(SaveStatus::Idle),
+            sync: StoredValue::new(Sync::default()),
+        }
+    }
+
+    /// Applies a change locally and schedules its save; returns the state before it.
+    pub fn change(&self, ctx: Context, edit: impl FnOnce(&mut LabelState)) -> LabelState {
+        let before = self.state.get_untracked();
+        let mut next = before.clone();
+        edit(&mut next);
+        if next.label.as_deref() != Some("incorrect") {
+            next.category = None;
+        }
+        if next == before {
+            return before;
+        }
+        next.revision = before.revision + 1;
+        self.state.set(next);
+        self.sync.update_value(|s| s.client_id = client::random_id());
+        self.push(ctx);
+        before
+    }
+
+    /// Sends the newest state unless a request is already under way.
+    fn push(self, ctx: Context) {
+        let busy = self.sync.with_value(|s| s.in_flight);
+        if busy {
+            self.sync.update_value(|s| s.dirty = true);
+            return;
+        }
+        self.sync.update_value(|s| {
+            s.in_flight = true;
+            s.dirty = false;
+        });
+        self.status.set(SaveStatus::Saving);
+        let state = self.state.get_untracked();
+        let client_id = self.sync.with_value(|s| s.client_id.clone());
+        let (csrf, display) = (ctx.csrf.get_value(), self.display);
+        let duration = ctx.duration_ms();
+        leptos::task::spawn_local(async move {
+            let result = match state.label.clone() {
+                Some(label) => save_label(
+                    csrf,
+                    ctx.study,
+                    ctx.position,
+                    display,
+                    client_id,
+                    state.revision,
+                    label,
+                    state.category.clone(),
+                    state.comment.clone(),
+                    duration,
+                )
+                .await
+                .map(|_| ()),
+                None => clear_label(csrf, ctx.study, ctx.position, display, state.revision).await,
+            };
+            self.sync.update_value(|s| s.in_flight = false);
+            match result {
+                Ok(()) => {
+                    self.sync.update_value(|s| s.failures = 0);
+                    if self.sync.with_value(|s| s.dirty) {
+                        self.push(ctx);
+                    } else {
+                        self.status.set(SaveStatus::Saved);
+                    }
+                }
+                Err(error) => {
+                    let failures = self.sync.with_value(|s| s.failures) + 1;
+                    self.sync.update_value(|s| s.failures = failures);
+                    self.status.set(SaveStatus::Failed(error.to_string()));
+                    // Bad requests will not succeed by retrying; everything else is retried
+                    // with a growing pause (1 s, 2 s, 4 s … at most 30 s).
+                    if !matches!(error, AppError::BadRequest(_) | AppError::Forbidden) {
+                        let pause = Duration::from_secs((1_u64 << failures.min(5)).min(30));
+                        set_timeout(move || self.push(ctx), pause);
+                    }
+                }
+            }
+        });
+    }
+
+    pub fn complete(&self) -> bool {
+        self.state.with(|s| s.label.is_some())
+    }
+}
+
+/// One output with its label controls.
+#[component]
+pub fn OutputCard(
+    output: OutputView,
+    card: Card,
+    ctx: Context,
+    categories: Vec<String>,
+    selected: RwSignal<usize>,
+    picking: RwSignal<bool>,
+    undo: StoredValue<Vec<(usize, LabelState)>>,
+    can_label: bool,
+) -> impl IntoView {
+    let display = output.display;
+    let is_selected = move || selected.get() == display;
+    let set_label = move |code: &'static str| {
+        let before = card.change(ctx, |s| s.label = Some(code.to_owned()));
+        undo.update_value(|u| u.push((display, before)));
+        selected.set(display);
+        picking.set(code == "incorrect");
+    };
+    let comment_id = format!("comment-{display}");
+    let category_name = format!("category-{display}");
+    view! {
+        <article
+            class="output"
+            class:selected=is_selected
+            data-display=display
+            aria-current=move || is_selected().then_some("true")
+            on:click=move |_| selected.set(display)
+        >
+            <h3>{format!("Output {display}")} <kbd>{display}</kbd></h3>
+            <p class="utterance">
+                <super::Speech text=output.utterance/>
+            </p>
+            <dl class="facts">
+                <dt>"Location"</dt>
+                <dd>{output.location}</dd>
+                <dt>"Spatial formation"</dt>
+                <dd>{output.formation}</dd>
+                <dt>"Target"</dt>
+                <dd>{output.target}</dd>
+            </dl>
+            {can_label
+                .then(|| {
+                    view! {
+                        <div class="judge" role="group" aria-label=format!("Label output {display}")>
+                            {LABELS
+                                .iter()
+                                .map(|&(code, text, key)| {
+                                    view! {
+                                        <button
+                                            type="button"
+                                            class=format!("label {code}")
+                                            data-label=code
+                                            aria-pressed=move || {
+                                                (card.state.with(|s| s.label.as_deref() == Some(code)))
+                                                    .to_string()
+                                            }
+                                            on:click=move |_| set_label(code)
+                                        >
+                                            {text}
+                                            " "
+                                            <kbd>{key}</kbd>
+                                        </button>
+                                    }
+                                })
+                                .collect_view()}
+                        </div>
+                        <fieldset
+                            class="categories"
+                            class:picking=move || picking.get() && is_selected()
+                            hidden=move || card.state.with(|s| s.label.as_deref() != Some("incorrect"))
+                        >
+                            <legend>"Error category"</legend>
+                            {categories
+                                .iter()
+                                .enumerate()
+                                .map(|(i, category)| {
+                                    let code = category.clone();
+                                    let checked_code = category.clone();
+                                    let name = category_name.clone();
+                                    view! {
+                                        <label>
+                                            <input
+                                                type="radio"
+                                                name=name
+                                                value=category.clone()
+                                                prop:checked=move || {
+                                                    card.state.with(|s| s.category.as_deref() == Some(&checked_code))
+                                                }
+                                                on:change=move |_| {
+                                                    let code = code.clone();
+                                                    let before = card.change(ctx, |s| s.category = Some(code));
+                                                    undo.update_value(|u| u.push((display, before)));
+                                                    picking.set(false);
+                                                }
+                                            />
+                                            <kbd>{i + 1}</kbd>
+                                            " "
+                                            {category.replace('_', " ")}
+                                        </label>
+                                    }
+                                })
+                                .collect_view()}
+                        </fieldset>
+                        <label class="comment" for=comment_id.clone()>
+                            "Comment " <kbd>"m"</kbd>
+                        </label>
+                        <textarea
+                            id=comment_id
+                            rows="2"
+                            maxlength="2000"
+                            prop:value=move || card.state.with(|s| s.comment.clone())
+                            on:change=move |ev| {
+                                let text = event_target_value(&ev);
+                                let before = card.change(ctx, |s| s.comment = text);
+                                undo.update_value(|u| u.push((display, before)));
+                            }
+                        ></textarea>
+                        <p class="save" aria-live="polite" data-status=move || status_code(&card.status.get())>
+                            {move || status_text(&card.status.get())}
+                        </p>
+                    }
+                    .into_any()
+                })}
+        </article>
+    }
+    .into_any()
+}
+
+fn status_code(status: &SaveStatus) -> &'static str {
+    match status {
+        SaveStatus::Idle => "idle",
+        SaveStatus::Saving => "saving",
+        SaveStatus::Saved => "saved",
+        SaveStatus::Failed(_) => "failed",
+    }
+}
+
+fn status_text(status: &SaveStatus) -> String {
+    match status {
+        SaveStatus::Idle => String::new(),
+        SaveStatus::Saving => "saving…".into(),
+        SaveStatus::Saved => "saved".into(),
+        SaveStatus::Failed(why) => format!("not saved ({why}); retrying"),
+    }
+}

@@ -1,0 +1,304 @@
+//! The item screen: one moment of an interaction — the transcript so far,
+//! the product database of that interaction, the hidden ground truth — and
+//! every system's candidate next action, labelled only "Output 1 / 2 / 3".
+//!
+//! Blinding: the server function returns no system name or output id; the
+//! display order is a seeded shuffle of (study seed, item, viewer), so the
+//! position carries no information about the system either.
+
+use leptos::prelude::*;
+use leptos_router::hooks::use_params_map;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{AppError, ErrorTemplate};
+use labeling::LabelState;
+
+#[cfg(feature = "ssr")]
+mod access;
+mod keyboard;
+mod labeling;
+#[cfg(feature = "ssr")]
+mod load;
+#[cfg(feature = "ssr")]
+mod store;
+
+#[cfg(feature = "ssr")]
+pub use access::{Access, access as study_access, done_items, resume_position};
+
+/// A transcript line as shown.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TurnView {
+    pub actor: String,
+    pub action: String,
+    pub utterance: String,
+    pub location: String,
+    pub formation: String,
+    pub target: String,
+}
+
+/// One output to judge; `display` is its 1-based position on screen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OutputView {
+    pub display: usize,
+    pub utterance: String,
+    pub location: String,
+    pub formation: String,
+    pub target: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ItemView {
+    pub study_id: i64,
+    pub study: String,
+    pub position: i64,
+    pub interaction_id: String,
+    pub turn: i64,
+    pub subset: String,
+    pub transcript: Vec<TurnView>,
+    pub columns: Vec<String>,
+    pub database: Vec<Vec<Option<String>>>,
+    pub truth: TurnView,
+    pub outputs: Vec<OutputView>,
+    /// Whether the viewer labels this item (evaluators) or previews it (researchers).
+    pub can_label: bool,
+    /// The viewer's own labels, one per output in display order.
+    pub labels: Vec<LabelState>,
+    pub categories: Vec<String>,
+    /// Where the item sits in the viewer's queue.
+    pub queue_index: i64,
+    pub queue_length: i64,
+    pub queue_done: i64,
+    pub previous: Option<i64>,
+    pub next: Option<i64>,
+    /// Time the viewer has already spent on the item.
+    pub spent_ms: i64,
+    pub csrf: String,
+}
+
+#[server(endpoint = "item")]
+pub async fn get_item(study: i64, position: i64) -> Result<ItemView, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(None).await?;
+    load::item(&state.pool, &viewer, study, position).await
+}
+
+#[component]
+pub fn ItemPage() -> impl IntoView {
+    let params = use_params_map();
+    let key = move || {
+        let p = params.read();
+        let number = |k: &str| p.get(k).and_then(|v| v.parse::<i64>().ok());
+        (number("study"), number("position"))
+    };
+    let item = Resource::new(key, |(study, position)| async move {
+        match (study, position) {
+            (Some(study), Some(position)) => get_item(study, position).await,
+            _ => Err(AppError::NotFound),
+        }
+    });
+    view! {
+        <Suspense fallback=|| view! { <p class="muted">"Loading the item…"</p> }>
+            {move || {
+                item.get()
+                    .map(|result| match result {
+                        Ok(view) => view! { <ItemScreen item=view/> }.into_any(),
+                        Err(error) => view! { <ErrorTemplate error/> }.into_any(),
+                    })
+            }}
+        </Suspense>
+    }
+}
+
+#[component]
+fn ItemScreen(item: ItemView) -> impl IntoView {
+    let base = format!("/studies/{}/items", item.study_id);
+    let prev = item.previous.map(|p| format!("{base}/{p}"));
+    let next = item.next.map(|p| format!("{base}/{p}"));
+    let ctx = labeling::Context {
+        study: item.study_id,
+        position: item.position,
+        csrf: StoredValue::new(item.csrf.clone()),
+        spent_ms: item.spent_ms,
+        started: StoredValue::new(0.0),
+    };
+    // The visit starts when the page is live in the browser (effects run only there).
+    let hydrated = RwSignal::new(false);
+    Effect::new(move |_| {
+        ctx.started.set_value(crate::client::now_ms());
+        hydrated.set(true);
+    });
+    let cards: Vec<labeling::Card> = item
+        .labels
+        .iter()
+        .enumerate()
+        .map(|(i, state)| labeling::Card::new(i + 1, state.clone()))
+        .collect();
+    let selected = RwSignal::new(1_usize);
+    let picking = RwSignal::new(false);
+    let undo = StoredValue::new(Vec::<(usize, LabelState)>::new());
+    let was_complete =
+        !cards.is_empty() && cards.iter().all(|c| c.state.get_untracked().label.is_some());
+    let done_elsewhere = item.queue_done - i64::from(was_complete);
+    let live_cards = cards.clone();
+    let done = Signal::derive(move || {
+        done_elsewhere
+            + i64::from(!live_cards.is_empty() && live_cards.iter().all(|c| c.complete()))
+    });
+    let length = item.queue_length;
+    let can_label = item.can_label;
+
+    if can_label {
+        keyboard::install(keyboard::Shortcuts {
+            ctx,
+            cards: cards.clone(),
+            categories: item.categories.clone(),
+            selected,
+            picking,
+            undo,
+            previous: prev.clone(),
+            next: next.clone(),
+        });
+    }
+    let leave = move |_| {
+        if can_label {
+            ctx.send_time();
+        }
+    };
+    let outputs = item.outputs.clone();
+    let categories = item.categories.clone();
+    view! {
+        <section
+            class="panel item"
+            data-position=item.position
+            data-hydrated=move || hydrated.get().to_string()
+        >
+            <nav class="item-nav" aria-label="Items">
+                <span>
+                    {format!("{} · item {} of {}", item.study, item.queue_index + 1, item.queue_length)}
+                </span>
+                {prev.clone().map(|href| view! { <a href=href rel="prev" on:click=leave>"← previous " <kbd>"p"</kbd></a> })}
+                {next.clone().map(|href| view! { <a href=href rel="next" on:click=leave>"next " <kbd>"n"</kbd> " →"</a> })}
+            </nav>
+            {can_label.then(|| view! {
+                <div class="progress">
+                    <progress id="progress" max=length value=move || done.get()></progress>
+                    <span id="progress-text">
+                        {move || format!("{} of {} items labelled", done.get(), length)}
+                    </span>
+                </div>
+            })}
+            {(!can_label).then(|| view! {
+                <p class="notice">"Preview: researchers see items as evaluators do, without labeling."</p>
+            })}
+            <h1>{format!("Interaction {}, turn {}", item.interaction_id, item.turn)}</h1>
+            <div class="item-columns">
+                <div class="context">
+                    <h2>"The interaction so far"</h2>
+                    {view! { <Transcript turns=item.transcript.clone()/> }.into_any()}
+                    <details class="truth">
+                        <summary>"Show what the shopkeeper really did"</summary>
+                        <p>
+                            <span class="action">{item.truth.action.clone()}</span>
+                            " "
+                            <Speech text=item.truth.utterance.clone()/>
+                        </p>
+                    </details>
+                    <h2>"Product database of this interaction"</h2>
+                    {view! { <DatabaseTable columns=item.columns.clone() rows=item.database.clone()/> }.into_any()}
+                </div>
+                <div class="candidates">
+                    <h2>"Candidate next shopkeeper actions"</h2>
+                    <div class="outputs">
+                        {outputs
+                            .into_iter()
+                            .zip(cards)
+                            .map(|(output, card)| {
+                                view! {
+                                    <labeling::OutputCard
+                                        output
+                                        card
+                                        ctx
+                                        categories=categories.clone()
+                                        selected
+                                        picking
+                                        undo
+                                        can_label
+                                    />
+                                }
+                            })
+                            .collect_view()}
+                    </div>
+                    {can_label.then(keyboard::Help)}
+                </div>
+            </div>
+        </section>
+    }
+    .into_any()
+}
+
+/// The interaction so far, one line per turn.
+#[component]
+fn Transcript(turns: Vec<TurnView>) -> impl IntoView {
+    view! {
+        <ol class="transcript">
+            {turns
+                .into_iter()
+                .map(|t| {
+                    let class = format!("turn {}", t.actor);
+                    view! {
+                        <li class=class>
+                            <span class="who">{t.actor}</span>
+                            <span class="action">{t.action}</span>
+                            <Speech text=t.utterance/>
+                            <span class="stance muted">
+                                {format!("{} · {} · {}", t.location, t.formation, t.target)}
+                            </span>
+                        </li>
+                    }
+                })
+                .collect_view()}
+        </ol>
+    }
+}
+
+/// The product database snapshot, empty cells shown as such.
+#[component]
+fn DatabaseTable(columns: Vec<String>, rows: Vec<Vec<Option<String>>>) -> impl IntoView {
+    view! {
+        <div class="scroll">
+            <table class="database">
+                <thead>
+                    <tr>{columns.into_iter().map(|c| view! { <th scope="col">{c}</th> }).collect_view()}</tr>
+                </thead>
+                <tbody>
+                    {rows
+                        .into_iter()
+                        .map(|row| {
+                            view! {
+                                <tr>
+                                    {row
+                                        .into_iter()
+                                        .map(|cell| match cell {
+                                            Some(v) => view! { <td>{v}</td> }.into_any(),
+                                            None => view! { <td class="empty">"(no information)"</td> }.into_any(),
+                                        })
+                                        .collect_view()}
+                                </tr>
+                            }
+                        })
+                        .collect_view()}
+                </tbody>
+            </table>
+        </div>
+    }
+}
+
+/// An utterance in quotes, or a visible note that nothing was said.
+#[component]
+fn Speech(text: String) -> impl IntoView {
+    if text.trim().is_empty() {
+        view! { <span class="muted">"(no speech)"</span> }.into_any()
+    } else {
+        view! { <q>{text}</q> }.into_any()
+    }
+}

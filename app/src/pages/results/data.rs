@@ -1,0 +1,172 @@
+//! Server side of the results page and the exports: the study's stored labels as a
+//! `learn::stats::LabelSet`, the report computed from it, and what the report does not hold
+//! (the judge's verdicts beside the human labels, customer turns with ASR noise, disagreeing
+//! units with the items they belong to). Nothing here caches: every call reads the labels anew.
+
+use std::collections::BTreeMap;
+
+use learn::evalset::ContextTurn;
+use learn::stats::{self, Label, LabelSet, Subset, Verdict};
+use sqlx::SqlitePool;
+
+use crate::error::AppError;
+
+/// One stored label with what the exports and the page need beside it.
+#[derive(Clone, Debug)]
+pub struct StoredLabel {
+    pub item_id: i64,
+    pub position: i64,
+    pub interaction_id: String,
+    pub turn: i64,
+    pub database_id: String,
+    pub fold: Option<i64>,
+    pub subset: String,
+    pub system: String,
+    pub display_position: i64,
+    pub evaluator: String,
+    pub label: String,
+    pub error_category: Option<String>,
+    pub comment: String,
+    pub created_at: String,
+    pub updated_at: String,
+    pub duration_ms: i64,
+    pub judge_label: Option<String>,
+    /// Whether the customer turn the shopkeeper answers carries ASR noise.
+    pub asr_noise: Option<bool>,
+}
+
+/// Every label of `study`, ordered by item, system and evaluator (the export order).
+pub async fn stored_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
+    let rows = sqlx::query!(
+        r#"SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
+                  i.fold, i.subset, i.context_json, o.system, o.judge_label,
+                  l.display_position, u.name AS evaluator, l.label, l.error_category, l.comment,
+                  l.created_at, l.updated_at, l.duration_ms
+           FROM labels l
+           JOIN outputs o ON o.id = l.output_id
+           JOIN items i ON i.id = o.item_id
+           JOIN users u ON u.id = l.evaluator_id
+           WHERE i.study_id = ?
+           ORDER BY i.position, o.system, u.name"#,
+        study
+    )
+    .fetch_all(pool)
+    .await?;
+    rows.into_iter()
+        .map(|r| {
+            let context: Vec<ContextTurn> = serde_json::from_str(&r.context_json)
+                .map_err(|e| AppError::internal("stored context", e))?;
+            Ok(StoredLabel {
+                item_id: r.item_id,
+                position: r.position,
+                interaction_id: r.interaction_id,
+                turn: r.turn,
+                database_id: r.database_id,
+                fold: r.fold,
+                subset: r.subset,
+                system: r.system,
+                display_position: r.display_position,
+                evaluator: r.evaluator,
+                label: r.label,
+                error_category: r.error_category,
+                comment: r.comment,
+                created_at: r.created_at,
+                updated_at: r.updated_at,
+                duration_ms: r.duration_ms,
+                judge_label: r.judge_label,
+                asr_noise: context.last().and_then(|t| t.asr_noise),
+            })
+        })
+        .collect()
+}
+
+/// The labels as the statistics engine reads them (item ids are the stored item ids).
+pub fn label_set(labels: &[StoredLabel]) -> Result<LabelSet, AppError> {
+    let labels = labels
+        .iter()
+        .map(|l| {
+            Ok(Label {
+                item_id: l.item_id.to_string(),
+                subset: Subset::from_label(&l.subset)
+                    .ok_or_else(|| AppError::internal("stored subset", &l.subset))?,
+                system: l.system.clone(),
+                evaluator: l.evaluator.clone(),
+                verdict: Verdict::from_name(&l.label)
+                    .ok_or_else(|| AppError::internal("stored label", &l.label))?,
+                error_category: l.error_category.clone(),
+            })
+        })
+        .collect::<Result<Vec<_>, AppError>>()?;
+    LabelSet::from_labels(labels).map_err(|e| AppError::internal("stored labels", e))
+}
+
+/// The statistics report of the labels, for `evaluator` (default: the one with most labels).
+pub fn report(
+    labels: &[StoredLabel],
+    evaluator: Option<&str>,
+) -> Result<Option<stats::Report>, AppError> {
+    if labels.is_empty() {
+        return Ok(None);
+    }
+    let set = label_set(labels)?;
+    match stats::analyse(&set, evaluator) {
+        Ok(report) => Ok(Some(report)),
+        Err(e) => Err(AppError::BadRequest(e.to_string())),
+    }
+}
+
+/// Human × judge counts for one evaluator: `[human correct?][judge correct?]`, per system.
+pub fn judge_confusion(labels: &[StoredLabel], evaluator: &str) -> BTreeMap<String, [[u64; 2]; 2]> {
+    let mut tables: BTreeMap<String, [[u64; 2]; 2]> = BTreeMap::new();
+    for l in labels.iter().filter(|l| l.evaluator == evaluator) {
+        let human = Verdict::from_name(&l.label).and_then(Verdict::judged);
+        let judge = l.judge_label.as_deref().and_then(Verdict::from_name).and_then(Verdict::judged);
+        if let (Some(human), Some(judge)) = (human, judge) {
+            tables.entry(l.system.clone()).or_default()[usize::from(!human)]
+                [usize::from(!judge)] += 1;
+        }
+    }
+    tables
+}
+
+/// Correct / judged per system on items whose customer turn carried ASR noise.
+pub fn asr_accuracy(labels: &[StoredLabel], evaluator: &str) -> BTreeMap<String, (u64, u64)> {
+    let mut rates: BTreeMap<String, (u64, u64)> = BTreeMap::new();
+    for l in labels.iter().filter(|l| l.evaluator == evaluator && l.asr_noise == Some(true)) {
+        if let Some(correct) = Verdict::from_name(&l.label).and_then(Verdict::judged) {
+            let entry = rates.entry(l.system.clone()).or_default();
+            entry.0 += u64::from(correct);
+            entry.1 += 1;
+        }
+    }
+    rates
+}
+
+/// A unit (item, system) that two evaluators labelled differently.
+#[derive(Clone, Debug)]
+pub struct Disagreement {
+    pub position: i64,
+    pub interaction_id: String,
+    pub turn: i64,
+    pub system: String,
+    /// (evaluator, label) for every evaluator of the unit.
+    pub labels: Vec<(String, String)>,
+}
+
+pub fn disagreements(labels: &[StoredLabel]) -> Vec<Disagreement> {
+    let mut units: BTreeMap<(i64, String), Vec<&StoredLabel>> = BTreeMap::new();
+    for l in labels {
+        units.entry((l.position, l.system.clone())).or_default().push(l);
+    }
+    units
+        .into_values()
+        .filter(|ls| ls.len() > 1 && ls.iter().any(|l| l.label != ls[0].label))
+        .map(|ls| Disagreement {
+            position: ls[0].position,
+            interaction_id: ls[0].interaction_id.clone(),
+            turn: ls[0].turn,
+            system: ls[0].system.clone(),
+            labels: ls.iter().map(|l| (l.evaluator.clone(), l.label.clone())).collect(),
+        })
+        .collect()
+}

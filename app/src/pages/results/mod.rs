@@ -1,0 +1,375 @@
+//! The results page (researchers only): the paper's Table 4 computed live from the stored labels
+//! by `learn::stats`, its tests, the equation (2) decomposition, agreement between evaluators
+//! with the disagreeing units, error breakdowns, the automatic judge beside the human labels,
+//! accuracy on customer turns with ASR noise, and the exports.
+//!
+//! The server turns `learn::stats::Report` into the display model below (the browser bundle
+//! holds no `learn`); no number is computed in the browser.
+
+use leptos::prelude::*;
+use leptos_router::hooks::{use_params_map, use_query_map};
+use serde::{Deserialize, Serialize};
+
+use crate::charts::{Bar, BarChart, Heatmap};
+use crate::error::{AppError, ErrorTemplate};
+
+#[cfg(feature = "ssr")]
+pub mod data;
+#[cfg(feature = "ssr")]
+mod model;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RateView {
+    pub system: String,
+    pub subset: String,
+    pub correct: u64,
+    pub judged: u64,
+    pub rate: Option<f64>,
+    pub low: Option<f64>,
+    pub high: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TestView {
+    pub what: String,
+    pub apa: String,
+    pub p_holm: Option<f64>,
+    pub mcnemar: String,
+    pub phi: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DecompositionView {
+    pub system: String,
+    pub share_information: f64,
+    pub rate_information: f64,
+    pub share_other: f64,
+    pub rate_other: f64,
+    pub overall: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AgreementView {
+    pub pair: String,
+    pub units: u64,
+    pub kappa: String,
+    pub interval: String,
+    pub band: String,
+    pub note: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DisagreementView {
+    pub position: i64,
+    pub unit: String,
+    pub labels: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ErrorView {
+    pub system: String,
+    pub category: String,
+    pub count: u64,
+    pub share: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JudgeView {
+    pub system: String,
+    /// `[human correct?][judge correct?]` counts.
+    pub counts: [[u64; 2]; 2],
+    pub kappa: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResultsView {
+    pub study_id: i64,
+    pub study: String,
+    pub evaluator: Option<String>,
+    pub evaluators: Vec<String>,
+    pub labels: u64,
+    pub cannot_judge: u64,
+    pub rates: Vec<RateView>,
+    pub tests: Vec<TestView>,
+    pub cochran: Vec<String>,
+    pub decomposition: Vec<DecompositionView>,
+    pub agreement: Vec<AgreementView>,
+    pub many_raters: Vec<String>,
+    pub disagreements: Vec<DisagreementView>,
+    pub errors: Vec<ErrorView>,
+    pub judge: Vec<JudgeView>,
+    pub asr: Vec<RateView>,
+    pub warnings: Vec<String>,
+    pub methods: Vec<(String, String)>,
+}
+
+#[server(endpoint = "results")]
+pub async fn get_results(study: i64, evaluator: Option<String>) -> Result<ResultsView, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
+    model::results(&state.pool, study, evaluator.filter(|e| !e.is_empty())).await
+}
+
+#[component]
+pub fn ResultsPage() -> impl IntoView {
+    let params = use_params_map();
+    let query = use_query_map();
+    let key = move || {
+        (
+            params.read().get("study").and_then(|v| v.parse::<i64>().ok()),
+            query.read().get("evaluator"),
+        )
+    };
+    let results = Resource::new(key, |(study, evaluator)| async move {
+        match study {
+            Some(study) => get_results(study, evaluator).await,
+            None => Err(AppError::NotFound),
+        }
+    });
+    view! {
+        <Suspense fallback=|| view! { <p class="muted">"Computing the results…"</p> }>
+            {move || {
+                results.get().map(|r| match r {
+                    Ok(r) => view! { <Results results=r/> }.into_any(),
+                    Err(error) => view! { <ErrorTemplate error/> }.into_any(),
+                })
+            }}
+        </Suspense>
+    }
+}
+
+fn percent(rate: Option<f64>) -> String {
+    rate.map(|r| format!("{:.1} %", r * 100.0)).unwrap_or_else(|| "–".into())
+}
+
+fn subset_title(subset: &str) -> &'static str {
+    match subset {
+        "overall" => "Overall",
+        "provides_information" => "Provides information",
+        _ => "Other",
+    }
+}
+
+#[component]
+fn Results(results: ResultsView) -> impl IntoView {
+    let id = results.study_id;
+    let exports = format!("/studies/{id}/export");
+    let evaluator_query =
+        results.evaluator.clone().map(|e| format!("?evaluator={e}")).unwrap_or_default();
+    let bars: Vec<Bar> = results
+        .rates
+        .iter()
+        .filter(|r| r.rate.is_some())
+        .map(|r| Bar {
+            label: format!("{} · {}", r.system, subset_title(&r.subset)),
+            value: r.rate.unwrap_or(0.0),
+            interval: r.low.zip(r.high),
+            text: format!("{} / {} = {}", r.correct, r.judged, percent(r.rate)),
+        })
+        .collect();
+    let error_bars: Vec<Bar> = results
+        .errors
+        .iter()
+        .map(|e| Bar {
+            label: format!("{} · {}", e.system, e.category.replace('_', " ")),
+            value: e.share,
+            interval: None,
+            text: format!("{} ({:.0} %)", e.count, e.share * 100.0),
+        })
+        .collect();
+    view! {
+        <section class="panel results">
+            <h1>{format!("Results · {}", results.study)}</h1>
+            <form method="get" class="actions" id="evaluator-form">
+                <label>
+                    "Labels of "
+                    <select name="evaluator" id="evaluator">
+                        {results.evaluators.iter().map(|e| {
+                            let selected = results.evaluator.as_deref() == Some(e.as_str());
+                            view! { <option value=e.clone() selected=selected>{e.clone()}</option> }
+                        }).collect_view()}
+                    </select>
+                </label>
+                <button type="submit">"Show"</button>
+                <span class="muted">{format!("{} labels, {} cannot judge (excluded)", results.labels, results.cannot_judge)}</span>
+            </form>
+            <p class="actions exports">
+                "Export: "
+                <a href=format!("{exports}/labels.csv") download>"labels (CSV, long)"</a>
+                <a href=format!("{exports}/overlap.csv") download>"overlap subset (CSV, wide)"</a>
+                <a href=format!("{exports}/stats.json{evaluator_query}") download>"statistics (JSON)"</a>
+            </p>
+            {results.warnings.iter().map(|w| view! { <p class="notice">{w.clone()}</p> }).collect_view()}
+
+            <h2>"Table 4: correct actions"</h2>
+            <table id="table4">
+                <thead>
+                    <tr>
+                        <th scope="col">"System"</th>
+                        <th scope="col">"Subset"</th>
+                        <th scope="col" class="num">"Correct"</th>
+                        <th scope="col" class="num">"Judged"</th>
+                        <th scope="col" class="num">"Rate"</th>
+                        <th scope="col" class="num">"Wilson 95 % CI"</th>
+                    </tr>
+                </thead>
+                <tbody>
+                    {results.rates.iter().map(|r| view! {
+                        <tr data-system=r.system.clone() data-subset=r.subset.clone()>
+                            <td>{r.system.clone()}</td>
+                            <td>{subset_title(&r.subset)}</td>
+                            <td class="num correct">{r.correct}</td>
+                            <td class="num judged">{r.judged}</td>
+                            <td class="num rate">{percent(r.rate)}</td>
+                            <td class="num">{match (r.low, r.high) {
+                                (Some(l), Some(h)) => format!("{:.1} – {:.1} %", l * 100.0, h * 100.0),
+                                _ => "–".into(),
+                            }}</td>
+                        </tr>
+                    }).collect_view()}
+                </tbody>
+            </table>
+            <BarChart title="Share of correct actions with Wilson 95 % intervals".to_owned() bars/>
+
+            <h2>"Tests"</h2>
+            <table id="tests">
+                <thead>
+                    <tr>
+                        <th scope="col">"Comparison"</th>
+                        <th scope="col">"Pearson χ² (no correction, as in the paper)"</th>
+                        <th scope="col" class="num">"Holm p"</th>
+                        <th scope="col">"McNemar (paired)"</th>
+                        <th scope="col" class="num">"φ"</th>
+                    </tr>
+                </thead>
+                <tbody>
+                    {results.tests.iter().map(|t| view! {
+                        <tr>
+                            <td>{t.what.clone()}</td>
+                            <td class="apa">{t.apa.clone()}</td>
+                            <td class="num">{t.p_holm.map(|p| format!("{p:.4}")).unwrap_or_else(|| "–".into())}</td>
+                            <td>{t.mcnemar.clone()}</td>
+                            <td class="num">{t.phi.map(|p| format!("{p:.2}")).unwrap_or_else(|| "–".into())}</td>
+                        </tr>
+                    }).collect_view()}
+                </tbody>
+            </table>
+            <ul class="cochran">{results.cochran.iter().map(|c| view! { <li>{c.clone()}</li> }).collect_view()}</ul>
+
+            <h2>"Overall correctness from its two subsets (equation 2)"</h2>
+            <ul class="decomposition" id="decomposition">
+                {results.decomposition.iter().map(|d| view! {
+                    <li>
+                        <strong>{d.system.clone()}</strong>
+                        {format!(
+                            ": {:.3} × {:.1} % + {:.3} × {:.1} % = {:.1} %",
+                            d.share_information, d.rate_information * 100.0,
+                            d.share_other, d.rate_other * 100.0, d.overall * 100.0
+                        )}
+                    </li>
+                }).collect_view()}
+            </ul>
+
+            <h2>"Agreement between evaluators"</h2>
+            {if results.agreement.is_empty() {
+                view! { <p class="muted">"Agreement needs a second evaluator's labels on the overlap subset."</p> }.into_any()
+            } else {
+                view! {
+                    <table id="agreement">
+                        <thead>
+                            <tr>
+                                <th scope="col">"Evaluators"</th>
+                                <th scope="col" class="num">"Units"</th>
+                                <th scope="col" class="num">"Cohen's κ"</th>
+                                <th scope="col">"95 % CI"</th>
+                                <th scope="col">"Landis & Koch"</th>
+                                <th scope="col">"Note"</th>
+                            </tr>
+                        </thead>
+                        <tbody>
+                            {results.agreement.iter().map(|a| view! {
+                                <tr>
+                                    <td>{a.pair.clone()}</td>
+                                    <td class="num">{a.units}</td>
+                                    <td class="num kappa">{a.kappa.clone()}</td>
+                                    <td>{a.interval.clone()}</td>
+                                    <td>{a.band.clone()}</td>
+                                    <td class="muted">{a.note.clone()}</td>
+                                </tr>
+                            }).collect_view()}
+                        </tbody>
+                    </table>
+                }.into_any()
+            }}
+            <ul>{results.many_raters.iter().map(|m| view! { <li>{m.clone()}</li> }).collect_view()}</ul>
+            {(!results.disagreements.is_empty()).then(|| view! {
+                <details open>
+                    <summary>{format!("{} disagreeing units", results.disagreements.len())}</summary>
+                    <ul class="disagreements" id="disagreements">
+                        {results.disagreements.iter().map(|d| view! {
+                            <li>
+                                <a href=format!("/studies/{id}/items/{}", d.position)>{d.unit.clone()}</a>
+                                ": " {d.labels.clone()}
+                            </li>
+                        }).collect_view()}
+                    </ul>
+                </details>
+            })}
+
+            <h2>"Errors by category"</h2>
+            {if results.errors.is_empty() {
+                view! { <p class="muted">"No incorrect label yet."</p> }.into_any()
+            } else {
+                view! { <BarChart title="Share of each system's incorrect actions per error category".to_owned() bars=error_bars/> }.into_any()
+            }}
+            <table id="errors">
+                <thead><tr><th scope="col">"System"</th><th scope="col">"Category"</th><th scope="col" class="num">"Count"</th><th scope="col" class="num">"Share"</th></tr></thead>
+                <tbody>
+                    {results.errors.iter().map(|e| view! {
+                        <tr><td>{e.system.clone()}</td><td>{e.category.replace('_', " ")}</td><td class="num">{e.count}</td><td class="num">{format!("{:.1} %", e.share * 100.0)}</td></tr>
+                    }).collect_view()}
+                </tbody>
+            </table>
+
+            <h2>"The automatic judge beside the human labels"</h2>
+            {if results.judge.is_empty() {
+                view! { <p class="muted">"This study has no automatic verdicts (import it with the judge's verdicts to compare)."</p> }.into_any()
+            } else {
+                results.judge.iter().map(|j| view! {
+                    <figure class="judge-confusion">
+                        <Heatmap
+                            title=format!("{}: human label × judge verdict", j.system)
+                            row_title="human".to_owned()
+                            column_title="judge".to_owned()
+                            rows=vec!["correct".to_owned(), "incorrect".to_owned()]
+                            columns=vec!["correct".to_owned(), "incorrect".to_owned()]
+                            counts=j.counts.iter().map(|r| r.to_vec()).collect()
+                        />
+                        <figcaption>{format!("{}: {}", j.system, j.kappa)}</figcaption>
+                    </figure>
+                }).collect_view().into_any()
+            }}
+
+            <h2>"Customer turns with speech-recognition noise"</h2>
+            {if results.asr.is_empty() {
+                view! { <p class="muted">"No labelled item answers a customer turn marked as noisy."</p> }.into_any()
+            } else {
+                view! {
+                    <table id="asr">
+                        <thead><tr><th scope="col">"System"</th><th scope="col" class="num">"Correct"</th><th scope="col" class="num">"Judged"</th><th scope="col" class="num">"Rate"</th></tr></thead>
+                        <tbody>
+                            {results.asr.iter().map(|r| view! {
+                                <tr><td>{r.system.clone()}</td><td class="num">{r.correct}</td><td class="num">{r.judged}</td><td class="num">{percent(r.rate)}</td></tr>
+                            }).collect_view()}
+                        </tbody>
+                    </table>
+                }.into_any()
+            }}
+            <details class="methods">
+                <summary>"Methods"</summary>
+                <dl>{results.methods.iter().map(|(k, v)| view! { <dt>{k.clone()}</dt><dd>{v.clone()}</dd> }).collect_view()}</dl>
+            </details>
+        </section>
+    }
+    .into_any()
+}

@@ -1,0 +1,259 @@
+//! From `learn::stats::Report` (and the extra breakdowns of `data.rs`) to the results page's
+//! display model: formatting and arrangement only, no statistics.
+
+use learn::stats::{Report, Subset, agreement, rates};
+use sqlx::SqlitePool;
+
+use super::data::{self, StoredLabel};
+use super::{
+    AgreementView, DecompositionView, DisagreementView, ErrorView, JudgeView, RateView,
+    ResultsView, TestView,
+};
+use crate::error::AppError;
+
+pub async fn results(
+    pool: &SqlitePool,
+    study: i64,
+    evaluator: Option<String>,
+) -> Result<ResultsView, AppError> {
+    let name = sqlx::query_scalar!("SELECT name FROM studies WHERE id = ?", study)
+        .fetch_optional(pool)
+        .await?
+        .ok_or(AppError::NotFound)?;
+    let labels = data::stored_labels(pool, study).await?;
+    let mut evaluators: Vec<String> = labels.iter().map(|l| l.evaluator.clone()).collect();
+    evaluators.sort();
+    evaluators.dedup();
+    if let Some(e) = &evaluator
+        && !evaluators.contains(e)
+    {
+        return Err(AppError::BadRequest(format!("{e:?} has no labels in this study")));
+    }
+    let report = data::report(&labels, evaluator.as_deref())?;
+    let Some(report) = report else {
+        return Ok(ResultsView {
+            study_id: study,
+            study: name,
+            evaluator: None,
+            evaluators,
+            labels: 0,
+            cannot_judge: 0,
+            rates: Vec::new(),
+            tests: Vec::new(),
+            cochran: Vec::new(),
+            decomposition: Vec::new(),
+            agreement: Vec::new(),
+            many_raters: Vec::new(),
+            disagreements: Vec::new(),
+            errors: Vec::new(),
+            judge: Vec::new(),
+            asr: Vec::new(),
+            warnings: vec!["No labels yet: the results appear as evaluators label.".into()],
+            methods: Vec::new(),
+        });
+    };
+    let primary = report.primary_evaluator.clone();
+    Ok(ResultsView {
+        study_id: study,
+        study: name,
+        evaluator: Some(primary.clone()),
+        evaluators,
+        labels: report.labels,
+        cannot_judge: report.cannot_judge,
+        rates: rates_of(&report),
+        tests: tests_of(&report),
+        cochran: report
+            .cochran_q
+            .iter()
+            .map(|c| {
+                let subset = c.subset.name().replace('_', " ");
+                match &c.apa {
+                    Some(apa) => format!("Cochran's Q ({subset}, {} items): {apa}", c.items),
+                    None => {
+                        format!("Cochran's Q ({subset}): {}", c.reason.clone().unwrap_or_default())
+                    }
+                }
+            })
+            .collect(),
+        decomposition: decomposition_of(&report),
+        agreement: agreement_of(&report),
+        many_raters: many_raters(&report),
+        disagreements: data::disagreements(&labels)
+            .into_iter()
+            .map(|d| DisagreementView {
+                position: d.position,
+                unit: format!("{} turn {} · {}", d.interaction_id, d.turn, d.system),
+                labels: d
+                    .labels
+                    .iter()
+                    .map(|(e, l)| format!("{e}: {}", l.replace('_', " ")))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+            .collect(),
+        errors: report
+            .errors
+            .iter()
+            .map(|e| ErrorView {
+                system: e.system.clone(),
+                category: e.category.clone(),
+                count: e.count,
+                share: e.share,
+            })
+            .collect(),
+        judge: judge_of(&labels, &primary),
+        asr: data::asr_accuracy(&labels, &primary)
+            .into_iter()
+            .map(|(system, (correct, judged))| {
+                let rate = rates::wilson(correct, judged, rates::z_95()).ok();
+                RateView {
+                    system,
+                    subset: "asr_noise".into(),
+                    correct,
+                    judged,
+                    rate: rate.as_ref().map(|r| r.rate),
+                    low: rate.as_ref().map(|r| r.low),
+                    high: rate.as_ref().map(|r| r.high),
+                }
+            })
+            .collect(),
+        warnings: report.warnings.clone(),
+        methods: methods_of(&report),
+    })
+}
+
+fn rates_of(report: &Report) -> Vec<RateView> {
+    report
+        .rates
+        .iter()
+        .map(|r| RateView {
+            system: r.system.clone(),
+            subset: r.subset.name().to_owned(),
+            correct: r.correct,
+            judged: r.judged,
+            rate: r.rate,
+            low: r.wilson_low,
+            high: r.wilson_high,
+        })
+        .collect()
+}
+
+fn tests_of(report: &Report) -> Vec<TestView> {
+    report
+        .comparisons
+        .iter()
+        .map(|c| TestView {
+            what: format!("{} vs {} · {}", c.a, c.b, c.subset.name().replace('_', " ")),
+            apa: c.apa.clone().or_else(|| c.reason.clone()).unwrap_or_default(),
+            p_holm: c.p_holm,
+            mcnemar: match c.mcnemar_exact_p {
+                Some(p) => format!(
+                    "{} pairs, {} vs {} discordant, exact p = {p:.4}",
+                    c.pairs, c.only_a_correct, c.only_b_correct
+                ),
+                None => "–".into(),
+            },
+            phi: c.phi,
+        })
+        .collect()
+}
+
+/// Equation (2): overall = share(information) × rate(information) + share(other) × rate(other),
+/// with shares of each system's judged actions.
+fn decomposition_of(report: &Report) -> Vec<DecompositionView> {
+    let row = |system: &str, subset: Subset| {
+        report.rates.iter().find(|r| r.system == system && r.subset == subset)
+    };
+    report
+        .systems
+        .iter()
+        .filter_map(|system| {
+            let overall = row(system, Subset::Overall)?;
+            let info = row(system, Subset::ProvidesInformation)?;
+            let other = row(system, Subset::Other)?;
+            let judged = overall.judged as f64;
+            (overall.judged > 0).then(|| DecompositionView {
+                system: system.clone(),
+                share_information: info.judged as f64 / judged,
+                rate_information: info.rate.unwrap_or(0.0),
+                share_other: other.judged as f64 / judged,
+                rate_other: other.rate.unwrap_or(0.0),
+                overall: overall.rate.unwrap_or(0.0),
+            })
+        })
+        .collect()
+}
+
+fn agreement_of(report: &Report) -> Vec<AgreementView> {
+    report
+        .agreement
+        .iter()
+        .map(|a| AgreementView {
+            pair: format!("{} – {}", a.a, a.b),
+            units: a.units,
+            kappa: a.apa.clone().unwrap_or_else(|| "–".into()),
+            interval: match (a.ci_low, a.ci_high) {
+                (Some(l), Some(h)) => format!("{l:.2} – {h:.2}"),
+                _ => "–".into(),
+            },
+            band: a.band.map(|b| format!("{b:?}")).unwrap_or_else(|| "–".into()),
+            note: a.warning.clone().or_else(|| a.reason.clone()).unwrap_or_default(),
+        })
+        .collect()
+}
+
+fn many_raters(report: &Report) -> Vec<String> {
+    let line = |name: &str, value: Option<f64>, units: u64, reason: &Option<String>| match value {
+        Some(v) => format!("{name}: {v:.3} on {units} units"),
+        None => format!("{name}: {}", reason.clone().unwrap_or_else(|| "not defined".into())),
+    };
+    vec![
+        line("Fleiss' κ", report.fleiss_kappa, report.fleiss_units, &report.fleiss_reason),
+        line(
+            "Krippendorff's α (nominal)",
+            report.krippendorff_alpha,
+            report.krippendorff_units,
+            &report.krippendorff_reason,
+        ),
+    ]
+}
+
+fn judge_of(labels: &[StoredLabel], evaluator: &str) -> Vec<JudgeView> {
+    data::judge_confusion(labels, evaluator)
+        .into_iter()
+        .map(|(system, counts)| {
+            let table: Vec<Vec<u64>> = counts.iter().map(|r| r.to_vec()).collect();
+            let kappa = match agreement::cohen(&table, rates::z_95()) {
+                Ok(k) => format!(
+                    "judge–human κ = {:.2} (95 % CI {:.2} – {:.2}), agreement on {} of {}",
+                    k.kappa,
+                    k.ci_low,
+                    k.ci_high,
+                    counts[0][0] + counts[1][1],
+                    counts.iter().flatten().sum::<u64>()
+                ),
+                Err(why) => format!("κ not defined: {why}"),
+            };
+            JudgeView { system, counts, kappa }
+        })
+        .collect()
+}
+
+fn methods_of(report: &Report) -> Vec<(String, String)> {
+    let m = &report.methods;
+    [
+        ("rates", &m.rates),
+        ("chi-square", &m.chi2),
+        ("chi-square (Yates)", &m.chi2_yates),
+        ("φ", &m.phi),
+        ("McNemar", &m.mcnemar),
+        ("Holm", &m.p_holm),
+        ("Cochran's Q", &m.cochran_q),
+        ("Cohen's κ", &m.kappa),
+        ("Fleiss' κ", &m.fleiss_kappa),
+        ("Krippendorff's α", &m.krippendorff_alpha),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_owned(), v.clone()))
+    .collect()
+}

@@ -1,0 +1,303 @@
+//! One study for researchers: its size and overlap subset, who labels it (primary and second
+//! evaluators) with their progress and median time per item, and assigning evaluators.
+
+use leptos::prelude::*;
+use leptos_router::hooks::use_params_map;
+use serde::{Deserialize, Serialize};
+
+use super::login::{FormError, error_text};
+use crate::error::{AppError, ErrorTemplate};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Assignee {
+    pub name: String,
+    pub role: String,
+    pub assigned: i64,
+    pub labelled: i64,
+    /// Median time on item over the items they finished, in seconds.
+    pub median_seconds: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StudyView {
+    pub id: i64,
+    pub name: String,
+    pub source_format: String,
+    pub items: i64,
+    pub overlap: i64,
+    pub overlap_fraction: f64,
+    pub systems: Vec<String>,
+    pub categories: Vec<String>,
+    pub assignees: Vec<Assignee>,
+    /// Evaluator accounts not yet assigned to this study.
+    pub unassigned: Vec<String>,
+    pub csrf: String,
+}
+
+#[server(endpoint = "study")]
+pub async fn get_study(study: i64) -> Result<StudyView, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
+    ssr::study(&state.pool, study, viewer.csrf).await
+}
+
+#[server(endpoint = "assign")]
+pub async fn assign(
+    csrf: String,
+    study: i64,
+    evaluator: String,
+    role: String,
+) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
+    crate::auth::ssr::check_csrf(&viewer, &csrf)?;
+    ssr::assign(&state.pool, study, evaluator.trim(), &role).await
+}
+
+/// Assigns the evaluator `name` to `study` as `primary` or `second` (also `shopkeeper user assign`).
+#[cfg(feature = "ssr")]
+pub async fn assign_evaluator(
+    pool: &sqlx::SqlitePool,
+    study: i64,
+    name: &str,
+    role: &str,
+) -> Result<(), AppError> {
+    ssr::assign(pool, study, name, role).await
+}
+
+#[cfg(feature = "ssr")]
+mod ssr {
+    use super::{Assignee, StudyView};
+    use crate::error::AppError;
+    use crate::pages::item::Access;
+    use sqlx::SqlitePool;
+
+    pub async fn study(pool: &SqlitePool, id: i64, csrf: String) -> Result<StudyView, AppError> {
+        let row = sqlx::query!(
+            r#"SELECT name, source_format, overlap_fraction, error_categories,
+                      (SELECT COUNT(*) FROM items WHERE study_id = s.id) AS "items!: i64",
+                      (SELECT COUNT(*) FROM items WHERE study_id = s.id AND overlap = 1) AS "overlap!: i64"
+               FROM studies s WHERE id = ?"#,
+            id
+        )
+        .fetch_optional(pool)
+        .await?
+        .ok_or(AppError::NotFound)?;
+        let systems = sqlx::query_scalar!(
+            "SELECT DISTINCT o.system FROM outputs o JOIN items i ON i.id = o.item_id
+             WHERE i.study_id = ? ORDER BY o.system",
+            id
+        )
+        .fetch_all(pool)
+        .await?;
+        let people = sqlx::query!(
+            r#"SELECT u.id AS "id!: i64", u.name, a.role FROM assignments a
+               JOIN users u ON u.id = a.user_id WHERE a.study_id = ? ORDER BY a.role, u.name"#,
+            id
+        )
+        .fetch_all(pool)
+        .await?;
+        let mut assignees = Vec::with_capacity(people.len());
+        for p in people {
+            let access = if p.role == "primary" { Access::Primary } else { Access::Second };
+            let assigned = if access == Access::Second { row.overlap } else { row.items };
+            let labelled = crate::pages::item::done_items(pool, id, access, p.id).await?;
+            let mut times = sqlx::query_scalar!(
+                "SELECT v.duration_ms FROM item_visits v JOIN items i ON i.id = v.item_id
+                 WHERE i.study_id = ? AND v.evaluator_id = ? AND v.duration_ms > 0",
+                id,
+                p.id
+            )
+            .fetch_all(pool)
+            .await?;
+            times.sort_unstable();
+            let median_seconds = (!times.is_empty()).then(|| {
+                let n = times.len();
+                let mid = if n % 2 == 1 {
+                    times[n / 2] as f64
+                } else {
+                    (times[n / 2 - 1] + times[n / 2]) as f64 / 2.0
+                };
+                mid / 1000.0
+            });
+            assignees.push(Assignee {
+                name: p.name,
+                role: p.role,
+                assigned,
+                labelled,
+                median_seconds,
+            });
+        }
+        let unassigned = sqlx::query_scalar!(
+            "SELECT name FROM users WHERE role = 'evaluator'
+               AND id NOT IN (SELECT user_id FROM assignments WHERE study_id = ?) ORDER BY name",
+            id
+        )
+        .fetch_all(pool)
+        .await?;
+        Ok(StudyView {
+            id,
+            name: row.name,
+            source_format: row.source_format,
+            items: row.items,
+            overlap: row.overlap,
+            overlap_fraction: row.overlap_fraction,
+            systems,
+            categories: serde_json::from_str(&row.error_categories)
+                .map_err(|e| AppError::internal("stored categories", e))?,
+            assignees,
+            unassigned,
+            csrf,
+        })
+    }
+
+    pub async fn assign(
+        pool: &SqlitePool,
+        study: i64,
+        name: &str,
+        role: &str,
+    ) -> Result<(), AppError> {
+        if !matches!(role, "primary" | "second") {
+            return Err(AppError::BadRequest(format!(
+                "unknown assignment {role:?} (primary or second)"
+            )));
+        }
+        let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
+        let exists = sqlx::query_scalar!("SELECT COUNT(*) FROM studies WHERE id = ?", study)
+            .fetch_one(&mut *tx)
+            .await?;
+        if exists == 0 {
+            return Err(AppError::NotFound);
+        }
+        let user = sqlx::query_scalar!(
+            r#"SELECT id AS "id!: i64" FROM users WHERE name = ? AND role = 'evaluator'"#,
+            name
+        )
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| AppError::BadRequest(format!("there is no evaluator named {name:?}")))?;
+        if role == "primary" {
+            let primary = sqlx::query_scalar!(
+                "SELECT u.name FROM assignments a JOIN users u ON u.id = a.user_id
+                 WHERE a.study_id = ? AND a.role = 'primary' AND a.user_id != ?",
+                study,
+                user
+            )
+            .fetch_optional(&mut *tx)
+            .await?;
+            if let Some(primary) = primary {
+                return Err(AppError::BadRequest(format!(
+                    "{primary} is already this study's primary evaluator"
+                )));
+            }
+        }
+        sqlx::query!(
+            "INSERT INTO assignments (study_id, user_id, role) VALUES (?, ?, ?)
+             ON CONFLICT (study_id, user_id) DO UPDATE SET role = excluded.role",
+            study,
+            user,
+            role
+        )
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+}
+
+#[component]
+pub fn StudyPage() -> impl IntoView {
+    let params = use_params_map();
+    let id = move || params.read().get("study").and_then(|v| v.parse::<i64>().ok());
+    let assign = ServerAction::<Assign>::new();
+    let study = Resource::new(
+        move || (id(), assign.version().get()),
+        |(id, _)| async move {
+            match id {
+                Some(id) => get_study(id).await,
+                None => Err(AppError::NotFound),
+            }
+        },
+    );
+    view! {
+        <Suspense fallback=|| view! { <p class="muted">"Loading the study…"</p> }>
+            {move || {
+                study.get().map(|s| match s {
+                    Ok(s) => view! { <StudyScreen study=s assign/> }.into_any(),
+                    Err(error) => view! { <ErrorTemplate error/> }.into_any(),
+                })
+            }}
+        </Suspense>
+    }
+}
+
+#[component]
+fn StudyScreen(study: StudyView, assign: ServerAction<Assign>) -> impl IntoView {
+    let id = study.id;
+    view! {
+        <section class="panel">
+            <h1>{study.name.clone()}</h1>
+            <dl class="facts">
+                <dt>"Source"</dt><dd>{study.source_format.clone()}</dd>
+                <dt>"Items"</dt><dd id="study-items">{study.items}</dd>
+                <dt>"Overlap subset"</dt>
+                <dd id="study-overlap">{format!("{} items ({:.0} % target)", study.overlap, study.overlap_fraction * 100.0)}</dd>
+                <dt>"Systems"</dt><dd>{study.systems.join(", ")}</dd>
+                <dt>"Error categories"</dt><dd>{study.categories.join(", ").replace('_', " ")}</dd>
+            </dl>
+            <p class="actions">
+                <a href=format!("/studies/{id}/items/0")>"Preview items"</a>
+                " · "
+                <a href=format!("/studies/{id}/results")>"Results"</a>
+            </p>
+            <h2>"Evaluators"</h2>
+            <table id="assignees">
+                <thead>
+                    <tr>
+                        <th scope="col">"Evaluator"</th>
+                        <th scope="col">"Labels"</th>
+                        <th scope="col" class="num">"Items done"</th>
+                        <th scope="col" class="num">"Assigned"</th>
+                        <th scope="col" class="num">"Median s / item"</th>
+                    </tr>
+                </thead>
+                <tbody>
+                    {study.assignees.iter().map(|a| view! {
+                        <tr>
+                            <td>{a.name.clone()}</td>
+                            <td>{if a.role == "primary" { "every item" } else { "overlap subset" }}</td>
+                            <td class="num">{a.labelled}</td>
+                            <td class="num">{a.assigned}</td>
+                            <td class="num">{a.median_seconds.map(|s| format!("{s:.1}")).unwrap_or_else(|| "–".into())}</td>
+                        </tr>
+                    }).collect_view()}
+                </tbody>
+            </table>
+            {if study.unassigned.is_empty() {
+                view! { <p class="muted">"Every evaluator account is assigned. "<a href="/people">"Create more"</a>"."</p> }.into_any()
+            } else {
+                view! {
+                    <ActionForm action=assign attr:id="assign-form">
+                        <input type="hidden" name="csrf" value=study.csrf.clone()/>
+                        <input type="hidden" name="study" value=id/>
+                        <label>
+                            "Evaluator "
+                            <select name="evaluator">
+                                {study.unassigned.iter().map(|n| view! { <option value=n.clone()>{n.clone()}</option> }).collect_view()}
+                            </select>
+                        </label>
+                        <label>
+                            " labels "
+                            <select name="role">
+                                <option value="primary">"every item (primary)"</option>
+                                <option value="second" selected>"the overlap subset (second)"</option>
+                            </select>
+                        </label>
+                        <button type="submit">"Assign"</button>
+                    </ActionForm>
+                }.into_any()
+            }}
+            <FormError message=Signal::derive(move || error_text(&assign.value().get()))/>
+        </section>
+    }
+}

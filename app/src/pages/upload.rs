@@ -1,0 +1,53 @@
+//! Importing a study from the browser (researchers only): a plain multipart form posted to the
+//! server's `/studies/upload` route, which stores the study in one transaction and redirects to
+//! it, or back here with a one-line error naming the file and line at fault.
+
+use leptos::prelude::*;
+use leptos_router::hooks::use_query_map;
+
+use crate::auth::{Role, current_viewer};
+use crate::error::{AppError, ErrorTemplate};
+
+#[component]
+pub fn UploadPage() -> impl IntoView {
+    let viewer = Resource::new(|| (), |_| current_viewer());
+    let error = use_query_map().read_untracked().get("error");
+    view! {
+        <Suspense fallback=|| ()>
+            {move || {
+                let error = error.clone();
+                viewer.get().map(move |v| match v {
+                    Ok(Some(v)) if v.role == Role::Researcher => view! {
+                        <section class="panel narrow">
+                            <h1>"Import a study"</h1>
+                            <p class="lede">
+                                "An evaluation set is either the paper authors' "
+                                <code>"predictions-458.csv"</code>
+                                " together with its "
+                                <code>"handmade_database_0-NN.csv"</code>
+                                " files, or an evaluation-set JSON written by "
+                                <code>"shopkeeper reproduce"</code>
+                                " (" <code>"study.json"</code> "). Select all files at once."
+                            </p>
+                            {error.map(|e| view! { <p class="error" role="alert" id="upload-error">{e}</p> })}
+                            <form method="post" action="/studies/upload" enctype="multipart/form-data" id="upload-form">
+                                <input type="hidden" name="csrf" value=v.csrf/>
+                                <label>"Study name" <input type="text" name="name" required maxlength="200"/></label>
+                                <label>"Files" <input type="file" name="files" multiple required accept=".csv,.json"/></label>
+                                <label>
+                                    "Overlap subset for second evaluators (share of items)"
+                                    <input type="number" name="overlap" min="0" max="1" step="0.01" value="0.11"/>
+                                </label>
+                                <label>"Seed" <input type="number" name="seed" value="2021"/></label>
+                                <button type="submit">"Import"</button>
+                            </form>
+                        </section>
+                    }.into_any(),
+                    Ok(Some(_)) => view! { <ErrorTemplate error=AppError::Forbidden/> }.into_any(),
+                    Ok(None) => view! { <ErrorTemplate error=AppError::Unauthorized/> }.into_any(),
+                    Err(error) => view! { <ErrorTemplate error/> }.into_any(),
+                })
+            }}
+        </Suspense>
+    }
+}

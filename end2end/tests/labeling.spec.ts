@@ -1,0 +1,226 @@
+// The whole labeling workflow in Chromium, as people use it: a researcher creates the first
+// account, uploads a study and creates and assigns evaluators; the primary evaluator labels
+// with the keyboard only, undoes, reloads mid-item and finds everything saved, and cannot
+// open researcher pages; a second evaluator sees only the overlap subset. Every HTML and JSON
+// response an evaluator receives is scanned for system names.
+import { test, expect, Page, Response } from "@playwright/test";
+import path from "path";
+import { execFileSync } from "child_process";
+
+const STUDY_FILE = path.join(__dirname, "../../fixtures/studies/e2e.json");
+const PASSWORD = "labeling-pass-1";
+const SYSTEMS = ["proposed", "baseline", "coreqa"];
+
+test.describe.configure({ mode: "serial" });
+
+let studyUrl = "";
+
+async function signIn(page: Page, name: string) {
+  await page.goto("/login");
+  await page.fill("#login-form input[name=name]", name);
+  await page.fill("#login-form input[name=password]", PASSWORD);
+  await page.click("#login-form button[type=submit]");
+  await expect(page.locator("#who-am-i")).toContainText(name);
+}
+
+async function signOut(page: Page) {
+  await page.click("form.logout button");
+  await expect(page.locator("#login-form")).toBeVisible();
+}
+
+/** Collects the text of every HTML/JSON response the page receives. */
+function recordResponses(page: Page): string[] {
+  const bodies: string[] = [];
+  page.on("response", async (response: Response) => {
+    const type = response.headers()["content-type"] ?? "";
+    if (/text\/html|json|text\/plain/.test(type)) {
+      try {
+        bodies.push(`${response.url()}\n${await response.text()}`);
+      } catch {
+        // A body that navigation discarded is not readable; nothing reached the page then.
+      }
+    }
+  });
+  return bodies;
+}
+
+async function hydratedItem(page: Page) {
+  await expect(page.locator("section.item")).toHaveAttribute("data-hydrated", "true");
+}
+
+function output(page: Page, display: number) {
+  return page.locator(`article.output[data-display="${display}"]`);
+}
+
+test("a researcher sets up the workbench, imports a study and assigns evaluators", async ({ page }) => {
+  await page.goto("/setup");
+  await page.fill("#setup-form input[name=name]", "rhea");
+  await page.fill("#setup-form input[name=password]", PASSWORD);
+  await page.fill("#setup-form input[name=confirm]", PASSWORD);
+  await page.click("#setup-form button[type=submit]");
+  await expect(page.locator("#who-am-i")).toContainText("rhea (researcher)");
+
+  await page.goto("/studies/new");
+  await page.fill("#upload-form input[name=name]", "e2e study");
+  await page.fill("#upload-form input[name=overlap]", "0.25");
+  await page.setInputFiles("#upload-form input[name=files]", STUDY_FILE);
+  await page.click("#upload-form button[type=submit]");
+  await expect(page).toHaveURL(/\/studies\/\d+$/);
+  studyUrl = new URL(page.url()).pathname;
+  await expect(page.locator("#study-items")).toHaveText("12");
+  await expect(page.locator("#study-overlap")).toContainText("3 items");
+
+  // A bad upload names the problem and writes nothing.
+  await page.goto("/studies/new");
+  await page.fill("#upload-form input[name=name]", "broken");
+  await page.setInputFiles("#upload-form input[name=files]", {
+    name: "broken.json",
+    mimeType: "application/json",
+    buffer: Buffer.from('{"items": [}'),
+  });
+  await page.click("#upload-form button[type=submit]");
+  await expect(page.locator("#upload-error")).toContainText("broken.json: not an evaluation set");
+
+  await page.goto("/people");
+  for (const name of ["eva", "sam"]) {
+    await page.fill("#new-account input[name=name]", name);
+    await page.fill("#new-account input[name=password]", PASSWORD);
+    await page.click("#new-account button[type=submit]");
+    await expect(page.locator("#people")).toContainText(name);
+  }
+
+  await page.goto(studyUrl);
+  await page.selectOption("#assign-form select[name=evaluator]", "eva");
+  await page.selectOption("#assign-form select[name=role]", "primary");
+  await page.click("#assign-form button[type=submit]");
+  await expect(page.locator("#assignees")).toContainText("eva");
+  await page.selectOption("#assign-form select[name=evaluator]", "sam");
+  await page.selectOption("#assign-form select[name=role]", "second");
+  await page.click("#assign-form button[type=submit]");
+  await expect(page.locator("#assignees")).toContainText("sam");
+  await signOut(page);
+});
+
+test("the primary evaluator labels with the keyboard, undoes and reloads without losing anything", async ({ page }) => {
+  const bodies = recordResponses(page);
+  await signIn(page, "eva");
+  await expect(page.locator("#assignments")).toContainText("0 of 12 items labelled");
+  await page.click("#assignments a.continue");
+  await hydratedItem(page);
+
+  // Output 1 correct, output 2 incorrect with the second category, output 3 cannot judge.
+  await page.keyboard.press("c");
+  await page.keyboard.press("i");
+  await page.keyboard.press("2");
+  await page.keyboard.press("u");
+  await expect(page.locator('p.save[data-status="saved"]')).toHaveCount(3);
+  await expect(output(page, 1).locator('button[data-label="correct"]')).toHaveAttribute("aria-pressed", "true");
+  await expect(output(page, 2).locator('button[data-label="incorrect"]')).toHaveAttribute("aria-pressed", "true");
+  await expect(output(page, 2).locator("fieldset.categories input:checked")).toHaveCount(1);
+  await expect(output(page, 3).locator('button[data-label="cannot_judge"]')).toHaveAttribute("aria-pressed", "true");
+  await expect(page.locator("#progress-text")).toHaveText("1 of 12 items labelled");
+
+  // Undo takes back the last change (output 3), and redoing it saves again.
+  await page.keyboard.press("z");
+  await expect(output(page, 3).locator('button[data-label="cannot_judge"]')).toHaveAttribute("aria-pressed", "false");
+  await expect(page.locator("#progress-text")).toHaveText("0 of 12 items labelled");
+  await page.keyboard.press("3");
+  await page.keyboard.press("c");
+  await expect(page.locator('p.save[data-status="saved"]')).toHaveCount(3);
+
+  // Next item, one label, then a reload mid-item.
+  await page.keyboard.press("n");
+  await expect(page).toHaveURL(/\/items\/1$/);
+  await hydratedItem(page);
+  await page.keyboard.press("2");
+  await page.keyboard.press("c");
+  await expect(output(page, 2).locator("p.save")).toHaveAttribute("data-status", "saved");
+  await page.reload();
+  await hydratedItem(page);
+  await expect(output(page, 2).locator('button[data-label="correct"]')).toHaveAttribute("aria-pressed", "true");
+  await expect(output(page, 1).locator('button[data-label="correct"]')).toHaveAttribute("aria-pressed", "false");
+
+  // Back to the first item: everything from before is there.
+  await page.keyboard.press("p");
+  await expect(page).toHaveURL(/\/items\/0$/);
+  await hydratedItem(page);
+  await expect(output(page, 2).locator("fieldset.categories input:checked")).toHaveCount(1);
+  await expect(output(page, 3).locator('button[data-label="correct"]')).toHaveAttribute("aria-pressed", "true");
+  await expect(page.locator("#progress-text")).toHaveText("1 of 12 items labelled");
+
+  // Researcher pages are closed to evaluators.
+  await page.goto("/people");
+  await expect(page.locator("section.error")).toContainText("may not open this page");
+  await page.goto(studyUrl);
+  await expect(page.locator("section.error")).toContainText("may not open this page");
+  await page.goto("/studies/new");
+  await expect(page.locator("section.error")).toContainText("may not open this page");
+
+  expect(bodies.length).toBeGreaterThan(10);
+  for (const body of bodies) {
+    for (const system of SYSTEMS) {
+      expect(body.toLowerCase(), `a response named ${system}`).not.toContain(system);
+    }
+  }
+  await signOut(page);
+});
+
+test("a second evaluator sees only the overlap subset", async ({ page }) => {
+  const bodies = recordResponses(page);
+  await signIn(page, "sam");
+  await expect(page.locator("#assignments")).toContainText("0 of 3 items labelled");
+  await page.click("#assignments a.continue");
+  await hydratedItem(page);
+  await expect(page.locator(".item-nav")).toContainText("item 1 of 3");
+  // The primary evaluator's labels are not shown to anyone else.
+  await expect(page.locator('button[aria-pressed="true"]')).toHaveCount(0);
+  const overlap: string[] = [];
+  for (let i = 0; i < 3; i++) {
+    overlap.push(new URL(page.url()).pathname);
+    if (i < 2) {
+      await page.keyboard.press("n");
+      await expect(page.locator(".item-nav")).toContainText(`item ${i + 2} of 3`);
+      await hydratedItem(page);
+    }
+  }
+  // An item outside the overlap subset does not exist for a second evaluator.
+  const base = overlap[0].replace(/\d+$/, "");
+  for (let position = 0; position < 12; position++) {
+    if (!overlap.includes(`${base}${position}`)) {
+      const response = await page.goto(`${base}${position}`);
+      expect(response?.status()).toBe(404);
+      break;
+    }
+  }
+  for (const body of bodies) {
+    for (const system of SYSTEMS) {
+      expect(body.toLowerCase(), `a response named ${system}`).not.toContain(system);
+    }
+  }
+});
+
+test("a researcher reads the results, which match the CLI on the exported labels", async ({ page }) => {
+  await signIn(page, "rhea");
+  await page.goto(`${studyUrl}/results`);
+  await expect(page.locator("#table4 tbody tr")).toHaveCount(9);
+  await expect(page.locator("svg.chart.bars")).toHaveCount(2);
+
+  const download = page.waitForEvent("download");
+  await page.click('a[href$="/export/labels.csv"]');
+  const file = await (await download).path();
+  const bin = process.env.SHOPKEEPER_BIN ?? "target/debug/shopkeeper";
+  const cli = JSON.parse(execFileSync(bin, ["stats", "--labels", file, "--json"], { encoding: "utf-8" }));
+  expect(cli.primary_evaluator).toBe("eva");
+  for (const row of cli.rates) {
+    const cells = page.locator(`#table4 tr[data-system="${row.system}"][data-subset="${row.subset}"]`);
+    await expect(cells.locator("td.correct")).toHaveText(String(row.correct));
+    await expect(cells.locator("td.judged")).toHaveText(String(row.judged));
+  }
+  // Evaluators are refused the results page and its exports.
+  await signOut(page);
+  await signIn(page, "eva");
+  await page.goto(`${studyUrl}/results`);
+  await expect(page.locator("section.error")).toContainText("may not open this page");
+  const refused = await page.request.get(`${studyUrl}/export/labels.csv`);
+  expect(refused.status()).toBe(403);
+});

@@ -1,0 +1,503 @@
+//! The COREQA network: the §4.3.1 input encoder, the fact encoder, the retrieve keys, the
+//! decoder GRU with its generate layer over the output vocabulary, and the location,
+//! formation and target heads. [`Coreqa::teacher`] scores every step of the target
+//! utterances at once (teacher forcing); `greedy.rs` decodes step by step.
+
+use candle_core::{Result, Tensor};
+use candle_nn::{Linear, Module, VarBuilder};
+
+use super::CoreqaConfig;
+use super::bigru::BiGru;
+use super::facts::{DatabaseFacts, FACTS, attribute_tokens, camera_tokens};
+use super::joint::allowed_index;
+use super::retrieve::Retrieve;
+use super::words::Words;
+use crate::nets::NetConfig;
+use crate::nets::dense::{dense, dense_leaky};
+use crate::nets::encoder::Encoder;
+use crate::nets::gru::{Gru, gru};
+use crate::nets::init::he_normal;
+use crate::nets::input::InputBatch;
+use crate::shop::{ATTRIBUTES, Attribute, CAMERAS};
+use crate::text::{LOCATIONS, SPATIAL_FORMATIONS, STATE_TARGETS};
+
+/// A score no candidate reaches: what padded candidates get.
+pub const MASKED: f32 = -1e9;
+
+/// Weights under `encoder.*`, `words.weight` (the embedding), `facts.{forward,backward}.*`,
+/// `retrieve.*`, `decoder.*_l0`, `generate.*`, `location.*`, `formation.*`, `target.*`.
+#[derive(Clone, Debug)]
+pub struct Coreqa {
+    pub(super) encoder: Encoder,
+    pub(super) embedding: Tensor,
+    pub(super) facts: BiGru,
+    pub(super) retrieve: Retrieve,
+    pub(super) decoder: Gru,
+    pub(super) generate: Linear,
+    location: Linear,
+    formation: Linear,
+    target: Linear,
+    pub(super) config: CoreqaConfig,
+    slope: f64,
+}
+
+/// What a batch decodes: the rows of `input` to decode, each with its database.
+pub struct CoreqaBatch<'a> {
+    pub input: &'a InputBatch,
+    /// The distinct databases of the batch.
+    pub databases: Vec<&'a DatabaseFacts>,
+    /// Rows of `input` to decode (its real turns, usually).
+    pub rows: Vec<usize>,
+    /// `databases[row_database[i]]` is the database of `rows[i]`.
+    pub row_database: Vec<usize>,
+}
+
+/// The heads' leaky-ReLU activations for every input row.
+#[derive(Clone, Debug)]
+pub struct Heads {
+    pub location: Tensor,
+    pub formation: Tensor,
+    pub target: Tensor,
+}
+
+/// The per-row context of the decoder.
+pub(super) struct Context {
+    /// The decoder input's encoding share, `W_ih,enc e + b_ih`, `(rows, 3H)`: the same at
+    /// every step.
+    pub encoding_input: Tensor,
+    /// Retrieve keys, `(rows, C, H)`.
+    pub keys: Tensor,
+    /// Token states of the candidates, database slot-major, `(databases × C, 2F)`, for the
+    /// selective read.
+    pub token_states: Tensor,
+    /// 0 for a row's candidates, [`MASKED`] past them, `(rows, 1, C)`.
+    pub mask: Tensor,
+    /// Candidates per database slot (the widest database's count, at least 1).
+    pub width: usize,
+}
+
+/// One entry of a selective read: decoder input `position` reads candidate slot `slot` with
+/// `weight`.
+pub(super) struct Read {
+    pub position: u32,
+    pub slot: u32,
+    pub weight: f32,
+}
+
+/// Teacher-forced scores of every target step.
+pub struct Teacher {
+    pub heads: Heads,
+    /// `(positions, words + C)`: generate scores, then retrieve scores; one row per target
+    /// step of every decoded row, row by row.
+    pub scores: Tensor,
+    /// `(positions, K)`: the entries of `scores` that say the target word, each position's
+    /// list padded to the longest (see `joint::allowed_index`).
+    pub allowed_index: Tensor,
+    /// `(positions, K)`: 0 for a listed entry, [`MASKED`] for padding.
+    pub allowed_pad: Tensor,
+    /// The allowed entries of each position (for accuracy).
+    pub allowed_lists: Vec<Vec<u32>>,
+    /// Target steps of each decoded row.
+    pub steps: Vec<usize>,
+}
+
+impl Coreqa {
+    pub fn new(net: &NetConfig, config: &CoreqaConfig, vb: VarBuilder) -> Result<Coreqa> {
+        let enc = net.encoding_dim();
+        let h = net.hidden;
+        let f = config.fact_hidden;
+        let facts = BiGru::new(config.embedding, f, vb.pp("facts"))?;
+        let candidate_dim = facts.dim() * 4; // token state + [camera; attribute; value]
+        Ok(Coreqa {
+            encoder: Encoder::new(net, vb.pp("encoder"))?,
+            embedding: vb.get_with_hints(
+                (config.words, config.embedding),
+                "words.weight",
+                he_normal(config.embedding),
+            )?,
+            facts,
+            retrieve: Retrieve::new(candidate_dim, enc, h, vb.pp("retrieve"))?,
+            decoder: gru(config.embedding + 2 * f + enc, h, 0, vb.pp("decoder"))?,
+            generate: dense(h, config.words, vb.pp("generate"))?,
+            location: dense(enc, LOCATIONS, vb.pp("location"))?,
+            formation: dense(enc, SPATIAL_FORMATIONS, vb.pp("formation"))?,
+            target: dense(enc, STATE_TARGETS, vb.pp("target"))?,
+            config: *config,
+            slope: net.leaky_slope,
+        })
+    }
+
+    pub fn config(&self) -> &CoreqaConfig {
+        &self.config
+    }
+
+    /// The input encoding of every row and the heads on it.
+    pub(super) fn encode(&self, input: &InputBatch) -> Result<(Tensor, Heads)> {
+        let encoding = self.encoder.forward(input)?;
+        let heads = Heads {
+            location: dense_leaky(&self.location, &encoding, self.slope)?,
+            formation: dense_leaky(&self.formation, &encoding, self.slope)?,
+            target: dense_leaky(&self.target, &encoding, self.slope)?,
+        };
+        Ok((encoding, heads))
+    }
+
+    /// Encodes the batch's facts and builds each decoded row's keys, values and mask.
+    pub(super) fn context(
+        &self,
+        batch: &CoreqaBatch<'_>,
+        encoding: &Tensor,
+        words: &Words,
+    ) -> Result<Context> {
+        let device = encoding.device();
+        let ids =
+            |tokens: &[String]| -> Vec<u32> { tokens.iter().map(|t| words.id_or_unk(t)).collect() };
+        // Camera and attribute parts: the same for every database.
+        let mut fixed: Vec<Vec<u32>> = (0..CAMERAS).map(|c| ids(&camera_tokens(c))).collect();
+        fixed.extend(Attribute::ALL.iter().map(|&a| ids(&attribute_tokens(a))));
+        let fixed = self.facts.encode(&fixed, &self.embedding)?.sequences;
+        let values: Vec<Vec<u32>> =
+            batch.databases.iter().flat_map(|d| d.values.iter().map(|v| ids(v))).collect();
+        let encoded = self.facts.encode(&values, &self.embedding)?;
+        let d = batch.databases.len();
+        let fact_rows = d * FACTS;
+        let camera_of: Vec<u32> =
+            (0..fact_rows).map(|k| ((k % FACTS) / ATTRIBUTES) as u32).collect();
+        let attribute_of: Vec<u32> =
+            (0..fact_rows).map(|k| (CAMERAS + (k % FACTS) % ATTRIBUTES) as u32).collect();
+        let select = |t: &Tensor, idx: Vec<u32>| -> Result<Tensor> {
+            let n = idx.len();
+            t.index_select(&Tensor::from_vec(idx, n, device)?, 0)
+        };
+        let fact_encodings = Tensor::cat(
+            &[select(&fixed, camera_of)?, select(&fixed, attribute_of)?, encoded.sequences],
+            1,
+        )?;
+        // Candidate slots: database-major, `width` each; padding points at a zero token row.
+        let width = batch.databases.iter().map(|d| d.candidates.len()).max().unwrap_or(0).max(1);
+        let total_tokens = encoded.tokens.dim(0)?;
+        let zero_token = total_tokens as u32;
+        let (mut token_at, mut fact_at) = (Vec::new(), Vec::new());
+        let mut offset = 0;
+        for (slot, facts) in batch.databases.iter().enumerate() {
+            for c in 0..width {
+                match facts.candidates.get(c) {
+                    Some(&(k, _)) => {
+                        token_at.push((offset + c) as u32);
+                        fact_at.push((slot * FACTS + k) as u32);
+                    }
+                    None => {
+                        token_at.push(zero_token);
+                        fact_at.push(0);
+                    }
+                }
+            }
+            offset += facts.candidates.len();
+        }
+        let token_dim = self.facts.dim();
+        let tokens = Tensor::cat(
+            &[encoded.tokens, Tensor::zeros((1, token_dim), encoding.dtype(), device)?],
+            0,
+        )?;
+        let token_states = select(&tokens, token_at)?;
+        let candidates = Tensor::cat(&[&token_states, &select(&fact_encodings, fact_at)?], 1)?;
+        let parts = self.retrieve.candidate_part(&candidates)?;
+        // Per decoded row.
+        let rows = batch.rows.len();
+        let row_encoding = select(encoding, batch.rows.iter().map(|&r| r as u32).collect())?;
+        let keys = self.retrieve.keys(&parts, width, &batch.row_database, &row_encoding)?;
+        let (w_ih, b_ih) = self.decoder.input_weights();
+        let e_cols = self.config.embedding + token_dim;
+        let w_enc = w_ih.narrow(1, e_cols, w_ih.dim(1)? - e_cols)?;
+        let encoding_input = row_encoding.matmul(&w_enc.t()?)?.broadcast_add(b_ih)?;
+        let mut mask = vec![0f32; rows * width];
+        for (i, &s) in batch.row_database.iter().enumerate() {
+            let n = batch.databases[s].candidates.len();
+            for m in &mut mask[i * width + n..(i + 1) * width] {
+                *m = MASKED;
+            }
+        }
+        let mask = Tensor::from_vec(mask, (rows, 1, width), device)?;
+        Ok(Context { encoding_input, keys, token_states, mask, width })
+    }
+
+    /// Teacher forcing: `targets[i]` are the utterance tokens of decoded row i (the end token
+    /// is added; longer utterances are cut to `max_len − 1` tokens).
+    pub fn teacher(
+        &self,
+        batch: &CoreqaBatch<'_>,
+        targets: &[Vec<String>],
+        words: &Words,
+    ) -> Result<Teacher> {
+        if targets.len() != batch.rows.len() {
+            candle_core::bail!("{} targets for {} decoded rows", targets.len(), batch.rows.len());
+        }
+        let (encoding, heads) = self.encode(batch.input)?;
+        let ctx = self.context(batch, &encoding, words)?;
+        let device = encoding.device();
+        let rows = batch.rows.len();
+        let max_len = self.config.max_len.max(1);
+        let steps: Vec<usize> = targets.iter().map(|t| t.len().min(max_len - 1) + 1).collect();
+        let width_t = steps.iter().copied().max().unwrap_or(1);
+        let c = ctx.width;
+        // The recurrence runs on the rows longest first, so its products skip the rows that
+        // have ended (`nets::fused`); `rank[i]` is row i's place there.
+        let mut order: Vec<usize> = (0..rows).collect();
+        order.sort_by_key(|&i| std::cmp::Reverse(steps[i]));
+        let mut rank = vec![0u32; rows];
+        for (place, &i) in order.iter().enumerate() {
+            rank[i] = place as u32;
+        }
+        let sorted_steps: Vec<usize> = order.iter().map(|&i| steps[i]).collect();
+        let mut input_ids = Vec::new();
+        let mut reads = Vec::new();
+        let mut positions = Vec::new();
+        let mut sorted_positions = Vec::new();
+        let mut allowed_lists = Vec::new();
+        for (i, target) in targets.iter().enumerate() {
+            let slot = batch.row_database[i];
+            let facts = batch.databases[slot];
+            let word = |t: usize| -> &str {
+                if t + 1 < steps[i] { &target[t] } else { super::words::END }
+            };
+            for t in 0..steps[i] {
+                let p = positions.len() as u32;
+                if t == 0 {
+                    input_ids.push(Words::END);
+                } else {
+                    let prev = word(t - 1);
+                    input_ids.push(words.id_or_unk(prev));
+                    selective_read(facts, prev, p, slot * c, &mut reads);
+                }
+                positions.push((i * width_t + t) as u32);
+                sorted_positions.push(rank[i] * width_t as u32 + t as u32);
+                allowed_lists.push(allowed(facts, words, word(t)));
+            }
+        }
+        let n = positions.len();
+        let (allowed_index, allowed_pad) = allowed_index(&allowed_lists, MASKED, device)?;
+        let gi = self.decoder_input(&input_ids, &reads, &ctx)?;
+        let three_h = gi.dim(1)?;
+        let positions = Tensor::from_vec(positions, n, device)?;
+        let sorted_positions = Tensor::from_vec(sorted_positions, n, device)?;
+        let order: Vec<u32> = order.iter().map(|&i| i as u32).collect();
+        let order = Tensor::from_vec(order, rows, device)?;
+        let gi = Tensor::zeros((rows * width_t, three_h), gi.dtype(), device)?
+            .index_add(&sorted_positions, &gi, 0)?
+            .reshape((rows, width_t, three_h))?
+            .broadcast_add(&ctx.encoding_input.index_select(&order, 0)?.unsqueeze(1)?)?;
+        let states = self.decoder.recur(&gi, &sorted_steps)?;
+        let h = self.decoder.hidden();
+        let packed = states.reshape((rows * width_t, h))?.index_select(&sorted_positions, 0)?;
+        let generate = self.generate.forward(&packed)?;
+        let states = states.index_select(&Tensor::from_vec(rank, rows, device)?, 0)?;
+        let retrieve = Retrieve::scores(&states, &ctx.keys)?
+            .broadcast_add(&ctx.mask)?
+            .reshape((rows * width_t, c))?
+            .index_select(&positions, 0)?;
+        Ok(Teacher {
+            heads,
+            scores: Tensor::cat(&[generate, retrieve], 1)?,
+            allowed_index,
+            allowed_pad,
+            allowed_lists,
+            steps,
+        })
+    }
+}
+
+impl Coreqa {
+    /// The decoder input's word and selective-read share, `(inputs, 3H)` (no bias): the
+    /// embeddings of `ids` and, per input, the weighted token states of its `reads` (sparse:
+    /// only inputs after a word some candidate says have any).
+    pub(super) fn decoder_input(
+        &self,
+        ids: &[u32],
+        reads: &[Read],
+        ctx: &Context,
+    ) -> Result<Tensor> {
+        let device = ctx.keys.device();
+        let n = ids.len();
+        let (w_ih, _) = self.decoder.input_weights();
+        let e = self.config.embedding;
+        let token_dim = self.facts.dim();
+        let ids = Tensor::from_vec(ids.to_vec(), n, device)?;
+        let mut gi = self.embedding.index_select(&ids, 0)?.matmul(&w_ih.narrow(1, 0, e)?.t()?)?;
+        if !reads.is_empty() {
+            let m = reads.len();
+            let slots = Tensor::from_vec(reads.iter().map(|r| r.slot).collect(), m, device)?;
+            let at = Tensor::from_vec(reads.iter().map(|r| r.position).collect(), m, device)?;
+            let w = Tensor::from_vec(reads.iter().map(|r| r.weight).collect(), (m, 1), device)?;
+            let states = ctx.token_states.index_select(&slots, 0)?.broadcast_mul(&w)?;
+            let read = states.matmul(&w_ih.narrow(1, e, token_dim)?.t()?)?;
+            gi = gi.index_add(&at, &read, 0)?;
+        }
+        Ok(gi)
+    }
+}
+
+/// The selective read of decoder input `position`, whose previous word was `prev`: the
+/// candidates that say it, uniformly weighted (none when no candidate says it). `offset` is
+/// the row's database slot times the candidate width.
+pub(super) fn selective_read(
+    facts: &DatabaseFacts,
+    prev: &str,
+    position: u32,
+    offset: usize,
+    out: &mut Vec<Read>,
+) {
+    let hits: Vec<usize> = facts.candidates_of(prev).collect();
+    for &h in &hits {
+        out.push(Read { position, slot: (offset + h) as u32, weight: 1.0 / hits.len() as f32 });
+    }
+}
+
+/// The entries of the joint distribution that say `word`: its vocabulary entry, every
+/// candidate saying it (offset by the vocabulary size); the unknown word when there is none.
+pub(super) fn allowed(facts: &DatabaseFacts, words: &Words, word: &str) -> Vec<u32> {
+    let v = words.len() as u32;
+    let mut out: Vec<u32> = words.id(word).into_iter().collect();
+    out.extend(facts.candidates_of(word).map(|c| v + c as u32));
+    if out.is_empty() {
+        out.push(Words::UNK);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use candle_core::Device;
+
+    use super::*;
+    use crate::nets::SeededInit;
+    use crate::nets::input::Sequence;
+    use crate::shop::Database;
+
+    fn database(cells: &[(usize, &str)]) -> Database {
+        let header = Attribute::ALL.map(|a| a.column()).join(",");
+        let mut rows = String::new();
+        for camera in 0..CAMERAS {
+            let mut row: Vec<String> = vec![String::new(); ATTRIBUTES];
+            row[0] = format!("CAMERA_{}", camera + 1);
+            if camera == 0 {
+                for &(a, v) in cells {
+                    row[a] = v.to_owned();
+                }
+            }
+            rows.push_str(&row.join(","));
+            rows.push('\n');
+        }
+        Database::from_csv_str(&format!("{header}\n{rows}"), Path::new("d.csv")).unwrap()
+    }
+
+    fn strings(words: &[&str]) -> Vec<String> {
+        words.iter().map(|w| w.to_string()).collect()
+    }
+
+    /// Shapes, the candidate mask of a database with fewer candidates, the allowed entries of
+    /// vocabulary, fact-only and unknown words, and that a step's scores never see later
+    /// target words (teacher forcing is causal).
+    #[test]
+    fn teacher_shapes_masks_and_causality() {
+        let device = Device::Cpu;
+        let net = NetConfig { input_dim: 10, hidden: 8, speech_classes: 1, leaky_slope: 0.2 };
+        let words = Words::build(["it costs $350 .", "hello there"]);
+        let config = CoreqaConfig { words: words.len(), embedding: 6, fact_hidden: 5, max_len: 83 };
+        let init = SeededInit::new(1);
+        let model = Coreqa::new(&net, &config, init.var_builder(&device)).unwrap();
+        let price = Attribute::Price.index();
+        let a = DatabaseFacts::new(&database(&[(price, "$350"), (1, "Alpha One")]));
+        let b = DatabaseFacts::new(&database(&[(price, "$99")]));
+        // The three camera_ID values plus the cells: a has 3 + 2 + 2 candidates, b 3 + 2.
+        assert_eq!((a.candidates.len(), b.candidates.len()), (7, 5));
+        let has = vec![[1.0; ATTRIBUTES]; CAMERAS];
+        let (first, second): (Vec<&[u32]>, Vec<&[u32]>) =
+            (vec![&[0, 3], &[1], &[2, 9]], vec![&[4]]);
+        let sequences =
+            [Sequence { turns: &first, has: &has }, Sequence { turns: &second, has: &has }];
+        let input = InputBatch::new(&sequences, 10, &device).unwrap();
+        let batch = CoreqaBatch {
+            input: &input,
+            databases: vec![&a, &b],
+            rows: vec![0, 1, 2, 3],
+            row_database: vec![0, 0, 0, 1],
+        };
+        let mut targets = vec![
+            strings(&["it", "costs", "$", "350", "."]),
+            vec![],
+            strings(&["hello", "zorki"]),
+            strings(&["$", "99"]),
+        ];
+        let teacher = model.teacher(&batch, &targets, &words).unwrap();
+        let (v, width) = (words.len(), 7);
+        assert_eq!(teacher.steps, [6, 1, 3, 3]);
+        assert_eq!(teacher.scores.dims(), [13, v + width]);
+        assert_eq!(teacher.allowed_index.dims(), [13, 2]);
+        assert_eq!(teacher.heads.location.dims(), [6, 6], "every input row, padding included");
+        let scores = teacher.scores.to_vec2::<f32>().unwrap();
+        let index = teacher.allowed_index.to_vec2::<u32>().unwrap();
+        let pad = teacher.allowed_pad.to_vec2::<f32>().unwrap();
+        for (p, (row, pad)) in index.iter().zip(&pad).enumerate() {
+            let listed: Vec<u32> =
+                row.iter().zip(pad).filter(|(_, m)| **m == 0.0).map(|(&i, _)| i).collect();
+            assert_eq!(listed, teacher.allowed_lists[p], "position {p}");
+            assert!(!listed.is_empty());
+        }
+        // "350" is a vocabulary word and candidate 4 of a (after the three camera ids and "$").
+        let id = |w: &str| words.id(w).unwrap();
+        assert_eq!(teacher.allowed_lists[3], [id("350"), (v + 4) as u32]);
+        assert_eq!(teacher.allowed_lists[5], [Words::END], "the end token closes each row");
+        assert_eq!(teacher.allowed_lists[8], [Words::UNK], "zorki is neither word nor fact");
+        // Row 3 reads database b: "99" only from its fact; b's missing candidates masked.
+        assert_eq!(teacher.allowed_lists[11], [(v + 2) as u32]);
+        for (p, row) in scores.iter().enumerate().skip(10) {
+            assert!(row[v + 5..].iter().all(|&x| x <= MASKED / 2.0), "position {p}");
+            assert!(row[..v + 5].iter().all(|&x| x.abs() < 1e3));
+        }
+        assert!(scores[0][v..].iter().all(|&x| x.abs() < 1e3), "a has all 7");
+        // Changing row 0's last word changes only the step after it.
+        targets[0][4] = "there".to_owned();
+        let changed = model.teacher(&batch, &targets, &words).unwrap().scores.to_vec2::<f32>();
+        let changed = changed.unwrap();
+        for p in 0..13 {
+            let same = scores[p].iter().zip(&changed[p]).all(|(x, y)| (x - y).abs() < 1e-6);
+            assert_eq!(same, p != 5, "position {p}");
+        }
+        // Padding to the batch's longest utterance and widest database, and running the
+        // recurrence longest row first, change nothing: each row scores as it does alone.
+        let (offsets, _) = teacher.steps.iter().fold((vec![], 0), |(mut o, at), &s| {
+            o.push(at);
+            (o, at + s)
+        });
+        for i in 0..4 {
+            let databases = vec![batch.databases[batch.row_database[i]]];
+            let own = v + databases[0].candidates.len();
+            let alone = CoreqaBatch {
+                input: &input,
+                databases,
+                rows: vec![batch.rows[i]],
+                row_database: vec![0],
+            };
+            let single = model.teacher(&alone, &targets[i..=i], &words).unwrap();
+            let single = single.scores.to_vec2::<f32>().unwrap();
+            assert_eq!(single.len(), teacher.steps[i]);
+            for (t, row) in single.iter().enumerate() {
+                let batched = &changed[offsets[i] + t];
+                let close = row[..own].iter().zip(batched).all(|(x, y)| (x - y).abs() < 1e-4);
+                assert!(close, "row {i} step {t}");
+            }
+        }
+        // Greedy decoding: one output per decoded row, never beyond max_len words.
+        let short = CoreqaConfig { max_len: 3, ..config };
+        let model = Coreqa { config: short, ..model };
+        let (heads, generated) = model.greedy(&batch, &words).unwrap();
+        assert_eq!(heads.target.dims(), [6, 4]);
+        assert_eq!(generated.len(), 4);
+        for g in &generated {
+            assert!(g.words.len() <= 3 && g.words.len() == g.sources.len());
+            assert!(g.ended || g.words.len() == 3);
+        }
+    }
+}

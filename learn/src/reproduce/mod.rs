@@ -1,0 +1,333 @@
+//! One-command reproduction of the paper's Table 4 (§5): simulate if the data folder is empty,
+//! train every system on every requested fold, predict each fold's test interactions, judge
+//! every prediction automatically and write the report (`report.md`, `report.json`) and the
+//! human-evaluation subset's predictions (the workbench's first study).
+//!
+//! A key design decision is that the output folder is a cache that is safe to interrupt:
+//! every run directory and every fold's predictions file is written under a temporary name
+//! and renamed into place when complete, so a rerun skips what is finished and redoes only
+//! what was cut off. `settings.json` records the settings; a rerun with others is refused.
+//!
+//! Layout of `--out`: `settings.json`, `folds/fold-K/<system>/` (run directories),
+//! `folds/fold-K/predictions.csv`, `human-subset-predictions.csv`, `study.json` (the human
+//! subset as a judged evaluation set, for the workbench), `report.json`, `report.md`.
+
+pub mod report;
+
+use std::path::{Path, PathBuf};
+
+use candle_core::Device;
+use serde::{Deserialize, Serialize};
+
+use crate::clustering::Progress;
+use crate::evalset::ours;
+use crate::judge::{JudgeReport, judge_report, judge_set};
+use crate::nets::System;
+use crate::sim::{Dataset, SimConfig, fixtures, simulate};
+use crate::train::error::RUN_FILES;
+use crate::train::{
+    FoldRequest, Prediction, RunConfig, TrainConfig, TrainError, predict_fold, read_predictions,
+    train_fold, write_predictions,
+};
+pub use report::Reproduction;
+
+/// The interactions per test database that the paper's human evaluator judged (§5.2).
+pub const HUMAN_SUBSET_INTERACTIONS: usize = 3;
+
+/// How the reproduction trains.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    pub folds: Vec<usize>,
+    pub train: TrainConfig,
+    /// Epochs of particular systems (by name) instead of `train.epochs`.
+    #[serde(default)]
+    pub epochs_of: std::collections::BTreeMap<String, usize>,
+    pub hidden: usize,
+    /// Interactions per database when the data folder has to be simulated.
+    pub interactions_per_database: usize,
+    pub simulation_seed: u64,
+}
+
+impl Settings {
+    /// The paper's: all 11 folds, 300 epochs at the authors' settings, 200 interactions per
+    /// database.
+    pub fn paper() -> Settings {
+        Settings {
+            folds: (0..11).collect(),
+            train: TrainConfig::default(),
+            epochs_of: std::collections::BTreeMap::new(),
+            hidden: 100,
+            interactions_per_database: crate::sim::INTERACTIONS_PER_DATABASE,
+            simulation_seed: 0,
+        }
+    }
+
+    /// A reproduction in under ten minutes on two cores: two folds (two test databases, six
+    /// human-subset interactions), 6 epochs at 1e-3 (COREQA, whose word-by-word decoder costs
+    /// about 20 times as much per epoch, 1), 100 interactions per database when simulating.
+    pub fn quick() -> Settings {
+        Settings {
+            folds: vec![0, 1],
+            train: TrainConfig { epochs: 6, ..TrainConfig::quick() },
+            epochs_of: [("coreqa".to_owned(), 1)].into_iter().collect(),
+            interactions_per_database: 100,
+            ..Settings::paper()
+        }
+    }
+
+    /// The training settings of `system`.
+    pub fn train_config(&self, system: System) -> TrainConfig {
+        let epochs = self.epochs_of.get(system.name()).copied().unwrap_or(self.train.epochs);
+        TrainConfig { epochs, ..self.train }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReproduceError {
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    EvalSet(#[from] crate::evalset::ours::OursError),
+    #[error(transparent)]
+    Judge(#[from] crate::judge::JudgeError),
+    #[error(transparent)]
+    Report(#[from] crate::judge::report::ReportError),
+    #[error("{path}: cannot write: {source}")]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("{path}: cannot read: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error(
+        "{path}: this folder was made with other settings ({found}); use another --out or remove it"
+    )]
+    OtherSettings { path: PathBuf, found: String },
+    #[error("no folds requested")]
+    NoFolds,
+}
+
+/// What the reproduction reports as it goes.
+pub enum Event<'a> {
+    Simulating {
+        done: usize,
+        total: usize,
+    },
+    /// Training `system` on `fold` (`index` of `of` runs); `train` is the trainer's event.
+    Training {
+        system: System,
+        fold: usize,
+        index: usize,
+        of: usize,
+        train: crate::train::Event<'a>,
+    },
+    /// A run or a fold's predictions were already complete.
+    Skipped {
+        fold: usize,
+        what: String,
+    },
+    Predicting {
+        fold: usize,
+    },
+    Judging,
+}
+
+fn write_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReproduceError + '_ {
+    move |source| ReproduceError::Write { path: path.to_owned(), source }
+}
+
+/// Writes `text` to `path` atomically (temporary sibling, then rename).
+pub fn write_atomic(path: &Path, text: &str) -> Result<(), ReproduceError> {
+    let partial = partial_name(path);
+    std::fs::write(&partial, text).map_err(write_err(&partial))?;
+    std::fs::rename(&partial, path).map_err(write_err(path))
+}
+
+/// `.NAME.partial` beside `path`.
+fn partial_name(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.partial"))
+}
+
+/// Whether `dir` is a complete run directory of `system` on `fold`.
+fn run_complete(dir: &Path, system: System, fold: usize) -> bool {
+    if !RUN_FILES.iter().all(|f| dir.join(f).is_file()) {
+        return false;
+    }
+    let Ok(text) = std::fs::read_to_string(dir.join(RUN_FILES[0])) else { return false };
+    serde_json::from_str::<RunConfig>(&text)
+        .is_ok_and(|c| c.system == system && c.fold.index == fold)
+}
+
+/// The data folder's dataset, simulated with the project's databases and utterances first when
+/// it has no interactions.
+pub fn dataset(
+    data: &Path,
+    settings: &Settings,
+    observe: &mut impl FnMut(Event<'_>),
+) -> Result<Dataset, ReproduceError> {
+    if !data.join(crate::sim::dataset::INTERACTIONS_FILE).is_file() {
+        let databases = fixtures::databases()?;
+        let bank = fixtures::utterances()?;
+        let config = SimConfig {
+            seed: settings.simulation_seed,
+            interactions_per_database: settings.interactions_per_database,
+            ..SimConfig::default()
+        };
+        let interactions = simulate(&databases, &bank, &config, |done, total| {
+            observe(Event::Simulating { done, total })
+        })?;
+        let dataset = Dataset::new(
+            databases,
+            interactions,
+            config,
+            &format!("{} (built in)", fixtures::DATABASES_DIR),
+            &format!("{} (built in)", fixtures::UTTERANCES_DIR),
+        );
+        dataset.write(data)?;
+    }
+    Ok(Dataset::load(data)?)
+}
+
+/// Checks `settings` against the folder's `settings.json`, writing it on first use.
+fn claim(out: &Path, settings: &Settings) -> Result<(), ReproduceError> {
+    std::fs::create_dir_all(out).map_err(write_err(out))?;
+    let path = out.join("settings.json");
+    // The folds requested may differ between runs; everything else must not.
+    let key = |s: &Settings| Settings { folds: Vec::new(), ..s.clone() };
+    if path.is_file() {
+        let text = std::fs::read_to_string(&path)
+            .map_err(|source| ReproduceError::Read { path: path.clone(), source })?;
+        let found: Option<Settings> = serde_json::from_str(&text).ok();
+        if found.as_ref().map(key) != Some(key(settings)) {
+            return Err(ReproduceError::OtherSettings {
+                path,
+                found: text.trim().replace('\n', " "),
+            });
+        }
+    }
+    let json = serde_json::to_string_pretty(settings).expect("settings serialise");
+    write_atomic(&path, &(json + "\n"))
+}
+
+/// What every fold of one reproduction shares.
+struct Job<'a> {
+    data: &'a Path,
+    dataset: &'a Dataset,
+    out: &'a Path,
+    settings: &'a Settings,
+    device: &'a Device,
+    clustering: &'a dyn Progress,
+}
+
+/// Trains (when not done) every system on `fold` and predicts its test interactions (when not
+/// done); returns the fold's predictions.
+fn fold(
+    job: &Job<'_>,
+    fold: usize,
+    observe: &mut impl FnMut(Event<'_>),
+) -> Result<Vec<Prediction>, ReproduceError> {
+    let Job { data, dataset, out, settings, device, clustering } = *job;
+    let dir = out.join("folds").join(format!("fold-{fold}"));
+    let predictions = dir.join("predictions.csv");
+    let systems = System::ALL;
+    if predictions.is_file() && systems.iter().all(|&s| run_complete(&dir.join(s.name()), s, fold))
+    {
+        observe(Event::Skipped { fold, what: "runs and predictions".to_owned() });
+        return Ok(read_predictions(&predictions)?);
+    }
+    std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
+    for (index, &system) in systems.iter().enumerate() {
+        let run = dir.join(system.name());
+        if run_complete(&run, system, fold) {
+            observe(Event::Skipped { fold, what: format!("{system} run") });
+            continue;
+        }
+        // Training writes under a hidden name (never mistaken for a run) and renames at the end.
+        let partial = dir.join(format!(".{}.partial", system.name()));
+        let _ = std::fs::remove_dir_all(&partial);
+        std::fs::create_dir_all(&partial).map_err(write_err(&partial))?;
+        let request = FoldRequest {
+            dataset,
+            data_dir: Some(data),
+            system,
+            fold,
+            config: settings.train_config(system),
+            hidden: settings.hidden,
+            out: &partial,
+        };
+        train_fold(&request, device, clustering, |train| {
+            observe(Event::Training { system, fold, index, of: systems.len(), train })
+        })?;
+        let _ = std::fs::remove_dir_all(&run);
+        std::fs::rename(&partial, &run).map_err(write_err(&run))?;
+    }
+    observe(Event::Predicting { fold });
+    let predicted = predict_fold(dataset, &dir, fold, device)?;
+    let partial = partial_name(&predictions);
+    write_predictions(&partial, &predicted)?;
+    std::fs::rename(&partial, &predictions).map_err(write_err(&predictions))?;
+    Ok(predicted)
+}
+
+/// Runs the whole reproduction; see the module documentation.
+pub fn reproduce(
+    data: &Path,
+    out: &Path,
+    settings: &Settings,
+    device: &Device,
+    clustering: &dyn Progress,
+    mut observe: impl FnMut(Event<'_>),
+) -> Result<Reproduction, ReproduceError> {
+    if settings.folds.is_empty() {
+        return Err(ReproduceError::NoFolds);
+    }
+    let dataset = dataset(data, settings, &mut observe)?;
+    for &k in &settings.folds {
+        crate::train::Fold::new(k, dataset.databases.len()).map_err(TrainError::from)?;
+    }
+    claim(out, settings)?;
+    let job = Job { data, dataset: &dataset, out, settings, device, clustering };
+    let mut files = Vec::new();
+    for &k in &settings.folds {
+        let predicted = fold(&job, k, &mut observe)?;
+        files
+            .push((out.join("folds").join(format!("fold-{k}")).join("predictions.csv"), predicted));
+    }
+    observe(Event::Judging);
+    let mut set = ours::build(&dataset, &files)?;
+    judge_set(&mut set)?;
+    let human = ours::first_interactions(&set, HUMAN_SUBSET_INTERACTIONS);
+    let kept: std::collections::HashSet<(String, u32)> =
+        human.items.iter().map(|i| (i.interaction_id.clone(), i.turn)).collect();
+    let subset_predictions: Vec<Prediction> = files
+        .iter()
+        .flat_map(|(_, p)| p)
+        .filter(|p| kept.contains(&(p.interaction_id.to_string(), p.turn as u32 + 1)))
+        .cloned()
+        .collect();
+    let human_csv = out.join("human-subset-predictions.csv");
+    let partial = partial_name(&human_csv);
+    write_predictions(&partial, &subset_predictions)?;
+    std::fs::rename(&partial, &human_csv).map_err(write_err(&human_csv))?;
+    // The same items as a self-contained, judged evaluation set: what the workbench's upload
+    // form and `shopkeeper import --format json` read.
+    let study = serde_json::to_string(&human).expect("evaluation set serialises");
+    write_atomic(&out.join("study.json"), &(study + "\n"))?;
+    let per_fold = settings
+        .folds
+        .iter()
+        .map(|&k| {
+            let items = set.items.iter().filter(|i| i.fold == Some(k as u32)).cloned().collect();
+            let slice = crate::evalset::EvalSet { items, databases: set.databases.clone() };
+            judge_report(&slice).map(|r| (k, r))
+        })
+        .collect::<Result<Vec<(usize, JudgeReport)>, _>>()?;
+    let reproduction = Reproduction::new(data, settings, &set, &human, &per_fold, &files)?;
+    let json = serde_json::to_string_pretty(&reproduction).expect("report serialises");
+    write_atomic(&out.join("report.json"), &(json + "\n"))?;
+    write_atomic(&out.join("report.md"), &reproduction.markdown())?;
+    Ok(reproduction)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,97 @@
+//! The reproduction end to end on a tiny dataset: the report's shape, the human subset, resuming
+//! from finished folds, and refusing a folder made with other settings.
+
+use super::*;
+use crate::sim::fixtures;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("learn-reproduce-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Four of the project's databases, 4 interactions each, written to `dir`.
+fn tiny(dir: &Path) {
+    let databases: Vec<_> = fixtures::databases().unwrap().into_iter().take(4).collect();
+    let bank = fixtures::utterances().unwrap();
+    let config = SimConfig { interactions_per_database: 4, ..SimConfig::default() };
+    let interactions = simulate(&databases, &bank, &config, |_, _| {}).unwrap();
+    Dataset::new(databases, interactions, config, "test", "test").write(dir).unwrap();
+}
+
+fn settings() -> Settings {
+    Settings {
+        folds: vec![1],
+        train: TrainConfig { epochs: 1, learning_rate: 1e-3, ..TrainConfig::default() },
+        epochs_of: Default::default(),
+        hidden: 8,
+        interactions_per_database: 4,
+        simulation_seed: 0,
+    }
+}
+
+#[test]
+fn reproduces_resumes_and_refuses_other_settings() {
+    let root = scratch("run");
+    let (data, out) = (root.join("data"), root.join("out"));
+    tiny(&data);
+    let run = |settings: &Settings| {
+        let mut skipped = Vec::new();
+        let result = reproduce(&data, &out, settings, &Device::Cpu, &(), |e| {
+            if let Event::Skipped { what, .. } = e {
+                skipped.push(what);
+            }
+        });
+        (result, skipped)
+    };
+    let (first, skipped) = run(&settings());
+    let first = first.unwrap();
+    assert!(skipped.is_empty(), "{skipped:?}");
+    // Fold 1 of 4 databases tests on the first database (positions 1, 2 train, 3 validates).
+    let test_interactions = 4;
+    let systems = System::ALL.len();
+    let turns: usize = Dataset::load(&data).unwrap().interactions[..test_interactions]
+        .iter()
+        .map(|i| i.turns.len())
+        .sum();
+    assert_eq!(first.all_turns.items, turns);
+    let human_turns: usize = Dataset::load(&data).unwrap().interactions
+        [..HUMAN_SUBSET_INTERACTIONS]
+        .iter()
+        .map(|i| i.turns.len())
+        .sum();
+    assert_eq!(first.human_subset.items, human_turns);
+    let rows = read_predictions(&out.join("human-subset-predictions.csv")).unwrap();
+    assert_eq!(rows.len(), human_turns * systems);
+    assert!(rows.iter().all(|p| p.interaction_id < HUMAN_SUBSET_INTERACTIONS));
+
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    for part in ["all_turns", "human_subset"] {
+        let rates = json[part]["rates"].as_array().unwrap();
+        assert_eq!(rates.len(), 3 * systems, "{part}");
+        for key in ["system", "subset", "correct", "judged", "rate"] {
+            assert!(rates[0].get(key).is_some(), "{part} rates lack {key}");
+        }
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("| proposed |") && md.contains("[90 %]"), "{md}");
+
+    // A rerun finds the fold complete and gives the same report.
+    let (again, skipped) = run(&settings());
+    assert_eq!(skipped, ["runs and predictions"]);
+    assert_eq!(again.unwrap().all_turns, first.all_turns);
+    // A cut-off fold: the predictions are gone, the runs are kept and reused.
+    std::fs::remove_file(out.join("folds/fold-1/predictions.csv")).unwrap();
+    let (_, skipped) = run(&settings());
+    assert_eq!(skipped.len(), systems, "{skipped:?}");
+
+    let other = Settings { hidden: 9, ..settings() };
+    let err = run(&other).0.unwrap_err().to_string();
+    assert!(err.contains("settings.json") && err.contains("other settings"), "{err}");
+    let none = Settings { folds: vec![], ..settings() };
+    assert!(matches!(run(&none).0, Err(ReproduceError::NoFolds)));
+    let far = Settings { folds: vec![7], ..settings() };
+    assert!(run(&far).0.unwrap_err().to_string().contains("fold 7"));
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -1,0 +1,268 @@
+//! The workbench's load benchmark (issue 9): evaluators labeling at the same time against a real
+//! server on a loopback socket, with the study in an on-disk SQLite database (WAL), as in
+//! production. Each evaluator loops: render an item page on the server (SSR, what a reload or
+//! first visit costs), then submit a label for each of its three outputs. Prints JSON with
+//! p50 / p95 / p99 of both, and the requests served.
+//!
+//!     cargo bench -p server --bench workbench      (`-- EVALUATORS SECONDS`, default 20 20)
+//!
+//! Client and server share this machine's cores, so the figures include the load generator's
+//! own cost; they are an upper bound on what a remote client would see.
+
+use std::time::{Duration, Instant};
+
+use learn::evalset::{ActionOutput, ContextTurn, EvalItem, EvalSet, Subset, SystemOutput, Truth};
+use learn::shop::Database;
+use learn::sim::action::{Actor, Location, ShopkeeperAction, SpatialFormation, StateTarget};
+use serde::Serialize;
+
+const PASSWORD: &str = "load-test-password";
+
+#[derive(Serialize)]
+struct Percentiles {
+    requests: usize,
+    p50_ms: f64,
+    p95_ms: f64,
+    p99_ms: f64,
+    max_ms: f64,
+}
+
+#[derive(Serialize)]
+struct Report {
+    evaluators: usize,
+    seconds: f64,
+    items: usize,
+    item_page: Percentiles,
+    label_submit: Percentiles,
+    failures: usize,
+}
+
+fn percentiles(mut samples: Vec<f64>) -> Percentiles {
+    samples.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        if samples.is_empty() {
+            return 0.0;
+        }
+        samples[((samples.len() as f64 * q).ceil() as usize).clamp(1, samples.len()) - 1]
+    };
+    Percentiles {
+        requests: samples.len(),
+        p50_ms: at(0.50),
+        p95_ms: at(0.95),
+        p99_ms: at(0.99),
+        max_ms: samples.last().copied().unwrap_or(0.0),
+    }
+}
+
+/// A study shaped like the paper's: 458 items with 16-turn contexts and three outputs each.
+fn study() -> EvalSet {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/databases");
+    let databases: Vec<Database> = (0..11)
+        .map(|i| {
+            Database::load(&root.join(format!("database-{i:02}.csv"))).expect("fixture database")
+        })
+        .collect();
+    let stance = |utterance: String| ActionOutput {
+        utterance,
+        location: Location::Camera2,
+        spatial_formation: SpatialFormation::PresentObject,
+        state_target: StateTarget::Camera2,
+    };
+    let items = (0..458)
+        .map(|i| {
+            let database = &databases[i % 11];
+            let context = (0..16)
+                .map(|t| ContextTurn {
+                    actor: if t % 2 == 0 { Actor::Customer } else { Actor::Shopkeeper },
+                    action: "C_QUESTION_ABOUT_FEATURE".into(),
+                    utterance: format!(
+                        "turn {t} of item {i}: how heavy is this camera, and its zoom?"
+                    ),
+                    location: Location::Camera2,
+                    spatial_formation: SpatialFormation::FaceToFace,
+                    state_target: StateTarget::None,
+                    asr_noise: Some(t % 3 == 0),
+                })
+                .collect();
+            EvalItem {
+                interaction_id: format!("{}-trial{}", database.id, i / 11),
+                turn: 16,
+                database_id: database.id.clone(),
+                fold: Some((i % 11) as u32),
+                subset: if i % 2 == 0 { Subset::ProvidesInformation } else { Subset::Other },
+                context,
+                truth: Truth {
+                    action: ShopkeeperAction::AnswersQuestionAboutFeature,
+                    output: stance("It weighs 475 grams.".into()),
+                    camera: Some(1),
+                    attributes: Vec::new(),
+                    database_has_info: Some(true),
+                },
+                outputs: ["proposed", "baseline", "coreqa"]
+                    .iter()
+                    .map(|s| SystemOutput {
+                        system: (*s).to_owned(),
+                        output: stance(format!("It weighs {} grams.", 400 + i)),
+                        judgement: None,
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    EvalSet { items, databases }
+}
+
+async fn sign_in(client: &reqwest::Client, base: &str, name: &str) -> (String, String) {
+    let response = client
+        .post(format!("{base}/api/login"))
+        .header("accept", "application/json")
+        .form(&[("name", name), ("password", PASSWORD)])
+        .send()
+        .await
+        .expect("login");
+    let cookie = response
+        .headers()
+        .get_all("set-cookie")
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .find(|v| v.starts_with("shopkeeper_session="))
+        .map(|v| v.split(';').next().unwrap_or_default().to_owned())
+        .expect("session cookie");
+    let me: serde_json::Value = client
+        .post(format!("{base}/api/me"))
+        .header("cookie", &cookie)
+        .send()
+        .await
+        .expect("me")
+        .json()
+        .await
+        .expect("viewer json");
+    (cookie, me["csrf"].as_str().unwrap_or_default().to_owned())
+}
+
+fn main() {
+    let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let evaluators = args.first().copied().unwrap_or(20) as usize;
+    let seconds = args.get(1).copied().unwrap_or(20);
+    let runtime =
+        tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("runtime");
+    let report = runtime.block_on(run(evaluators, Duration::from_secs(seconds)));
+    println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
+}
+
+async fn run(evaluators: usize, duration: Duration) -> Report {
+    let folder = tempfile::tempdir().expect("scratch folder");
+    let url = format!("sqlite://{}", folder.path().join("load.db").display());
+    let pool = server::db::connect(&url).await.expect("database");
+    let set = study();
+    // One study per evaluator, each with that evaluator as its primary: everyone labels every item.
+    let mut studies = Vec::new();
+    let mut conn = pool.acquire().await.expect("connection");
+    for e in 0..evaluators {
+        let study = server::study::import(&pool, &format!("load {e}"), "ours", e as i64, &set)
+            .await
+            .expect("import");
+        let name = format!("evaluator{e}");
+        app::auth::ssr::insert_user(&mut conn, &name, app::auth::Role::Evaluator, PASSWORD)
+            .await
+            .expect("account");
+        app::pages::study::assign_evaluator(&pool, study.study_id, &name, "primary")
+            .await
+            .expect("assignment");
+        studies.push((name, study.study_id));
+    }
+    drop(conn);
+    let options = leptos::config::LeptosOptions::builder().output_name("shopkeeper").build();
+    let app = server::web::app(app::state::AppState::new(options, pool));
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("port");
+    let base = format!("http://{}", listener.local_addr().expect("address"));
+    tokio::spawn(async move { axum::serve(listener, app).await.expect("server") });
+
+    let client =
+        reqwest::Client::builder().pool_max_idle_per_host(evaluators).build().expect("client");
+    let mut sessions = Vec::new();
+    for (name, study) in &studies {
+        let (cookie, csrf) = sign_in(&client, &base, name).await;
+        sessions.push((cookie, csrf, *study));
+    }
+    let start = Instant::now();
+    let tasks: Vec<_> = sessions
+        .into_iter()
+        .enumerate()
+        .map(|(e, (cookie, csrf, study))| {
+            let (client, base) = (client.clone(), base.clone());
+            tokio::spawn(async move {
+                let (mut pages, mut submits, mut failures) = (Vec::new(), Vec::new(), 0_usize);
+                let mut position = (e * 7) % 458;
+                let mut revision = 1;
+                while start.elapsed() < duration {
+                    let t = Instant::now();
+                    let page = client
+                        .get(format!("{base}/studies/{study}/items/{position}"))
+                        .header("cookie", &cookie)
+                        .send()
+                        .await;
+                    let ok = match page {
+                        Ok(r) => r.status().is_success() && r.bytes().await.is_ok(),
+                        Err(_) => false,
+                    };
+                    if ok {
+                        pages.push(t.elapsed().as_secs_f64() * 1e3);
+                    } else {
+                        failures += 1;
+                    }
+                    for display in 1..=3 {
+                        let t = Instant::now();
+                        let form = [
+                            ("csrf", csrf.clone()),
+                            ("study", study.to_string()),
+                            ("position", position.to_string()),
+                            ("display", display.to_string()),
+                            ("client_id", format!("load-{e}-{position}-{display}-{revision}")),
+                            ("revision", revision.to_string()),
+                            (
+                                "label",
+                                if display == 2 { "incorrect" } else { "correct" }.to_owned(),
+                            ),
+                            ("comment", String::new()),
+                            ("duration_ms", "4200".to_owned()),
+                        ];
+                        let saved = client
+                            .post(format!("{base}/api/save_label"))
+                            .header("cookie", &cookie)
+                            .header("accept", "application/json")
+                            .form(&form)
+                            .send()
+                            .await;
+                        match saved {
+                            Ok(r) if r.status().is_success() => {
+                                submits.push(t.elapsed().as_secs_f64() * 1e3)
+                            }
+                            _ => failures += 1,
+                        }
+                    }
+                    position = (position + 1) % 458;
+                    if position == (e * 7) % 458 {
+                        revision += 1;
+                    }
+                }
+                (pages, submits, failures)
+            })
+        })
+        .collect();
+    let (mut pages, mut submits, mut failures) = (Vec::new(), Vec::new(), 0);
+    for task in tasks {
+        let (p, s, f) = task.await.expect("evaluator task");
+        pages.extend(p);
+        submits.extend(s);
+        failures += f;
+    }
+    Report {
+        evaluators,
+        seconds: start.elapsed().as_secs_f64(),
+        items: set.items.len(),
+        item_page: percentiles(pages),
+        label_submit: percentiles(submits),
+        failures,
+    }
+}

@@ -1,0 +1,181 @@
+//! `shopkeeper reproduce`: the paper's Table 4 in one command — simulate if needed, train every
+//! system on every requested fold, predict, judge automatically, write the report. The work is
+//! `learn::reproduce`'s; this file parses arguments and shows progress.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use learn::clustering::{Progress, Stage};
+use learn::nets::default_device;
+use learn::reproduce::{Event, Settings, reproduce};
+use learn::train::Event as TrainEvent;
+
+use super::train::single_threaded_matrix_products;
+
+/// `shopkeeper reproduce --help`: what the subcommand does.
+pub const LONG_ABOUT: &str = "Reproduce the paper's Table 4 end to end: simulate the shop into --data \
+    if it holds no interactions.csv (the project's 11 databases and utterances), train every \
+    system (proposed, baseline, COREQA) on every requested fold with the authors' settings, \
+    predict each fold's test interactions, judge every prediction with the automatic judge \
+    (`shopkeeper judge`) and write OUT/report.md and OUT/report.json: Table 4 on all test turns \
+    and on the paper's human-evaluation subset (the first 3 interactions of each test database), \
+    chi-square (as the paper), McNemar and Wilson statistics, what each error category costs, \
+    accuracy on customer turns with ASR noise, the spread over folds and the behaviour on empty \
+    database cells. OUT/human-subset-predictions.csv holds that subset's predictions for \
+    `shopkeeper import --format ours`. Interrupted runs resume: finished runs and folds are kept \
+    (each written under a temporary name and renamed when complete). --quick: folds 0,1, \
+    6 epochs at learning rate 1e-3 (COREQA 1: its word-by-word decoder costs about 20 times as \
+    much per epoch), 100 interactions per database when simulating — under ten minutes on two \
+    cores.";
+
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// The data folder: simulated into when it has no interactions.csv.
+    #[arg(long, value_name = "DIR")]
+    pub data: PathBuf,
+    /// The output folder (runs, predictions, report); reused to resume.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Comma-separated folds (default: all 11, or 0,1 with --quick).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    pub folds: Option<Vec<usize>>,
+    /// Epochs of every system's runs (default 300; --quick: 6, COREQA 1).
+    #[arg(long, value_name = "N")]
+    pub epochs: Option<usize>,
+    /// The ten-minute settings (see --help).
+    #[arg(long)]
+    pub quick: bool,
+    /// Print report.json instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Shows the clustering stages on the run's bar.
+struct Stages(ProgressBar);
+
+impl Progress for Stages {
+    fn stage(&self, stage: Stage, _work: u64) {
+        self.0.set_message(format!("preparing: {}", stage.name()));
+    }
+}
+
+pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
+    single_threaded_matrix_products();
+    let stdout = std::io::stdout();
+    write(&args, &mut stdout.lock())
+}
+
+/// The settings the arguments ask for.
+pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
+    let mut settings = if args.quick { Settings::quick() } else { Settings::paper() };
+    if let Some(folds) = &args.folds {
+        anyhow::ensure!(!folds.is_empty(), "--folds must name at least one fold");
+        settings.folds = folds.clone();
+    }
+    if let Some(epochs) = args.epochs {
+        anyhow::ensure!(epochs > 0, "--epochs must be at least 1");
+        settings.train.epochs = epochs;
+        settings.epochs_of.clear();
+    }
+    Ok(settings)
+}
+
+/// Runs the subcommand, printing the summary to `out`.
+pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
+    let settings = settings(args)?;
+    let bars = MultiProgress::new();
+    let style = |template: &str| {
+        ProgressStyle::with_template(template).expect("a valid template").progress_chars("=> ")
+    };
+    let overall =
+        bars.add(ProgressBar::new((settings.folds.len() * learn::nets::System::ALL.len()) as u64));
+    overall.set_style(style("runs [{bar:30}] {pos}/{len} {msg} ({elapsed})"));
+    let epochs = bars.add(ProgressBar::new(settings.train.epochs as u64));
+    epochs.set_style(style("{prefix} [{bar:30}] epoch {pos}/{len} {msg}"));
+    let stages = Stages(epochs.clone());
+    let result =
+        reproduce(
+            &args.data,
+            &args.out,
+            &settings,
+            &default_device(),
+            &stages,
+            |event| match event {
+                Event::Simulating { done, total } => {
+                    overall.set_message(format!("simulating {done}/{total} interactions"));
+                }
+                Event::Training { system, fold, index, of, train } => match train {
+                    TrainEvent::Prepared(shape) => {
+                        overall
+                            .set_position((settings_position(&settings, fold) * of + index) as u64);
+                        overall.set_message(format!("training {system} on fold {fold}"));
+                        epochs.set_prefix(format!("{system} fold {fold}"));
+                        epochs.set_position(0);
+                        epochs.set_message(format!(
+                            "{} interactions, {} speech classes",
+                            shape.training_interactions, shape.speech_classes
+                        ));
+                    }
+                    TrainEvent::Epoch(report) => {
+                        epochs.set_position(report.epoch as u64);
+                        epochs.set_message(format!(
+                            "validation loss {:.3} · speech accuracy {:.1} %",
+                            report.validation.total(),
+                            100.0 * report.validation_hits.speech_accuracy()
+                        ));
+                    }
+                },
+                Event::Skipped { fold, what } => {
+                    overall.inc(if what.contains("predictions") { 0 } else { 1 });
+                    overall.println(format!("fold {fold}: {what} already complete, kept"));
+                }
+                Event::Predicting { fold } => {
+                    overall.set_position(
+                        ((settings_position(&settings, fold) + 1) * learn::nets::System::ALL.len())
+                            as u64,
+                    );
+                    overall.set_message(format!("predicting fold {fold}"));
+                }
+                Event::Judging => overall.set_message("judging"),
+            },
+        );
+    epochs.finish_and_clear();
+    overall.finish_and_clear();
+    let reproduction = result.map_err(|e| anyhow::anyhow!("{e}")).with_context(|| {
+        format!("cannot reproduce into {} (rerun to resume)", args.out.display())
+    })?;
+    if args.json {
+        serde_json::to_writer_pretty(&mut *out, &reproduction)?;
+        writeln!(out)?;
+        return Ok(());
+    }
+    writeln!(out, "report written to {}", args.out.join("report.md").display())?;
+    for (title, report) in
+        [("all test turns", &reproduction.all_turns), ("human subset", &reproduction.human_subset)]
+    {
+        let cells: Vec<String> = report
+            .stats
+            .rates
+            .iter()
+            .map(|r| {
+                let rate = r.rate.map_or("-".to_owned(), |x| format!("{:.0} %", 100.0 * x));
+                format!("{} {} {rate}", r.system, r.subset.name())
+            })
+            .collect();
+        writeln!(out, "{title} ({} items): {}", report.items, cells.join(", "))?;
+    }
+    writeln!(
+        out,
+        "human-subset predictions for the workbench: {}",
+        args.out.join("human-subset-predictions.csv").display()
+    )?;
+    Ok(())
+}
+
+/// The position of `fold` among the requested folds.
+fn settings_position(settings: &Settings, fold: usize) -> usize {
+    settings.folds.iter().position(|&f| f == fold).unwrap_or(0)
+}

@@ -1,0 +1,157 @@
+//! `POST /studies/upload`: the researchers' import form. The files land in a temporary folder,
+//! are read by the same readers as `shopkeeper import`, and the study is stored in one
+//! transaction; the browser is sent to the new study, or back to the form with a one-line error.
+
+use std::path::Path;
+
+use app::auth::{Role, ssr as auth};
+use app::state::AppState;
+use axum::extract::{Multipart, State};
+use axum::response::{IntoResponse, Redirect, Response};
+use http::HeaderMap;
+use learn::evalset::EvalSet;
+
+/// The largest upload accepted (the authors' 458-turn file is 1.1 MB).
+pub const MAX_UPLOAD_BYTES: usize = 64 * 1024 * 1024;
+
+struct Form {
+    csrf: String,
+    name: String,
+    overlap: f64,
+    seed: i64,
+    files: Vec<(String, Vec<u8>)>,
+}
+
+pub async fn upload(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    multipart: Multipart,
+) -> Response {
+    let viewer = match auth::session_token_in(&headers) {
+        Some(token) => auth::viewer_of(&state.pool, &token).await.ok().flatten(),
+        None => None,
+    };
+    let Some(viewer) = viewer else {
+        return Redirect::to("/login?next=/studies/new").into_response();
+    };
+    if viewer.role != Role::Researcher {
+        return (http::StatusCode::FORBIDDEN, "your account may not import studies")
+            .into_response();
+    }
+    match import(&state, &viewer, multipart).await {
+        Ok(id) => Redirect::to(&format!("/studies/{id}")).into_response(),
+        Err(message) => {
+            tracing::info!("study upload refused: {message}");
+            let query: String = form_urlencoded::byte_serialize(message.as_bytes()).collect();
+            Redirect::to(&format!("/studies/new?error={query}")).into_response()
+        }
+    }
+}
+
+async fn import(
+    state: &AppState,
+    viewer: &app::auth::Viewer,
+    multipart: Multipart,
+) -> Result<i64, String> {
+    let form = read_form(multipart).await?;
+    auth::check_csrf(viewer, &form.csrf).map_err(|e| e.to_string())?;
+    if form.files.is_empty() {
+        return Err("choose the files to import".into());
+    }
+    let (set, format) = read_set(&form.files)?;
+    let imported =
+        crate::study::import_with(&state.pool, &form.name, format, form.seed, form.overlap, &set)
+            .await
+            .map_err(|e| match e {
+                crate::study::StudyError::Sql(e) => {
+                    tracing::error!("study upload: {e}");
+                    "the study could not be stored; the server log has the details".to_owned()
+                }
+                other => other.to_string(),
+            })?;
+    Ok(imported.study_id)
+}
+
+async fn read_form(mut multipart: Multipart) -> Result<Form, String> {
+    let mut form = Form {
+        csrf: String::new(),
+        name: String::new(),
+        overlap: 0.11,
+        seed: 2021,
+        files: Vec::new(),
+    };
+    while let Some(field) =
+        multipart.next_field().await.map_err(|e| format!("unreadable upload: {e}"))?
+    {
+        let name = field.name().unwrap_or_default().to_owned();
+        let file_name = field.file_name().map(str::to_owned);
+        let bytes = field.bytes().await.map_err(|e| format!("unreadable upload: {e}"))?;
+        let text = || String::from_utf8_lossy(&bytes).trim().to_owned();
+        match name.as_str() {
+            "csrf" => form.csrf = text(),
+            "name" => form.name = text(),
+            "overlap" => {
+                form.overlap = text()
+                    .parse()
+                    .map_err(|_| format!("overlap share {:?} is not a number", text()))?
+            }
+            "seed" => {
+                form.seed =
+                    text().parse().map_err(|_| format!("seed {:?} is not an integer", text()))?
+            }
+            "files" => {
+                if let Some(file_name) = file_name.filter(|n| !n.is_empty()) {
+                    form.files.push((file_name, bytes.to_vec()));
+                }
+            }
+            other => return Err(format!("unexpected form field {other:?}")),
+        }
+    }
+    Ok(form)
+}
+
+/// Reads the uploaded files as an evaluation set: one JSON evaluation set, or the authors'
+/// predictions CSV plus its database CSVs.
+fn read_set(files: &[(String, Vec<u8>)]) -> Result<(EvalSet, &'static str), String> {
+    let file_name =
+        |name: &str| Path::new(name).file_name().map(|n| n.to_string_lossy().into_owned());
+    if let [(name, bytes)] = files
+        && name.ends_with(".json")
+    {
+        let set: EvalSet = serde_json::from_slice(bytes)
+            .map_err(|e| format!("{name}: not an evaluation set: {e}"))?;
+        return Ok((set, "ours"));
+    }
+    let folder = tempfile::tempdir().map_err(|e| format!("cannot stage the upload: {e}"))?;
+    let databases = folder.path().join("databases");
+    std::fs::create_dir(&databases).map_err(|e| format!("cannot stage the upload: {e}"))?;
+    let mut predictions = None;
+    for (name, bytes) in files {
+        let base = file_name(name).ok_or_else(|| format!("{name:?} is not a file name"))?;
+        let header = bytes.split(|&b| b == b'\n').next().unwrap_or_default();
+        let is_predictions =
+            String::from_utf8_lossy(header).contains("PROPOSED_PRED_SHOPKEEPER_SPEECH");
+        let target = if is_predictions {
+            if predictions.is_some() {
+                return Err("upload one predictions file at a time".into());
+            }
+            let path = folder.path().join(&base);
+            predictions = Some(path.clone());
+            path
+        } else if base.ends_with(".csv") {
+            databases.join(&base)
+        } else {
+            return Err(format!(
+                "{base}: expected a .csv predictions or database file, or one .json evaluation set"
+            ));
+        };
+        std::fs::write(&target, bytes).map_err(|e| format!("cannot stage {base}: {e}"))?;
+    }
+    let predictions = predictions.ok_or_else(|| {
+        "no predictions file among the upload (the authors' format has a PROPOSED_PRED_SHOPKEEPER_SPEECH column)"
+            .to_owned()
+    })?;
+    let set = learn::evalset::doering2021::read(&predictions, &databases)
+        .map_err(|e| e.to_string().replace(&format!("{}/", folder.path().display()), ""))?;
+    Ok((set, "doering2021"))
+}

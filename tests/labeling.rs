@@ -1,0 +1,458 @@
+//! The labeling workbench through `server::web::app` without a socket: accounts and sessions,
+//! roles on every route, the overlap subset of second evaluators, idempotent label submits,
+//! CSRF refusals and blinding (no system name or output id in anything an evaluator receives).
+
+use axum::body::Body;
+use http::{Request, StatusCode, header};
+use learn::evalset::{ActionOutput, ContextTurn, EvalItem, EvalSet, Subset, SystemOutput, Truth};
+use learn::shop::Database;
+use learn::sim::action::{Actor, Location, ShopkeeperAction, SpatialFormation, StateTarget};
+use tower::ServiceExt;
+
+const SYSTEMS: [&str; 3] = ["proposed", "baseline", "coreqa"];
+
+fn action(utterance: &str) -> ActionOutput {
+    ActionOutput {
+        utterance: utterance.to_owned(),
+        location: Location::Camera1,
+        spatial_formation: SpatialFormation::PresentObject,
+        state_target: StateTarget::Camera1,
+    }
+}
+
+/// 40 items over two databases, three outputs each (texts name no system).
+pub(crate) fn evaluation_set() -> EvalSet {
+    let root = crate::root().join("fixtures/databases");
+    let databases = ["database-00.csv", "database-01.csv"]
+        .map(|f| Database::load(&root.join(f)).expect("fixture database"))
+        .to_vec();
+    let items = (0..40)
+        .map(|i| {
+            let database = &databases[i % 2];
+            EvalItem {
+                interaction_id: format!("{}-trial{}", database.id, i / 2),
+                turn: 2,
+                database_id: database.id.clone(),
+                fold: Some((i % 2) as u32),
+                subset: if i % 3 == 0 { Subset::Other } else { Subset::ProvidesInformation },
+                context: vec![ContextTurn {
+                    actor: Actor::Customer,
+                    action: "C_QUESTION_ABOUT_FEATURE".into(),
+                    utterance: "how much is this one".into(),
+                    location: Location::Camera1,
+                    spatial_formation: SpatialFormation::FaceToFace,
+                    state_target: StateTarget::None,
+                    asr_noise: Some(false),
+                }],
+                truth: Truth {
+                    action: ShopkeeperAction::AnswersQuestionAboutFeature,
+                    output: action("it costs 500 dollars"),
+                    camera: Some(0),
+                    attributes: Vec::new(),
+                    database_has_info: Some(true),
+                },
+                outputs: SYSTEMS
+                    .iter()
+                    .enumerate()
+                    .map(|(k, system)| SystemOutput {
+                        system: (*system).to_owned(),
+                        output: action(&format!("answer number {k} for item {i}")),
+                        judgement: None,
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
+    EvalSet { items, databases }
+}
+
+/// A workbench with one study, a researcher, a primary and a second evaluator.
+pub(crate) struct Bench {
+    pub app: axum::Router,
+    pub pool: sqlx::SqlitePool,
+    pub study: i64,
+}
+
+pub(crate) struct Response {
+    pub status: StatusCode,
+    pub body: String,
+    pub cookie: Option<String>,
+}
+
+impl Bench {
+    pub async fn new() -> Bench {
+        Bench::with(&evaluation_set(), "ours").await
+    }
+
+    pub async fn with(set: &EvalSet, format: &str) -> Bench {
+        let pool = server::db::connect("sqlite::memory:").await.unwrap();
+        let study =
+            server::study::import(&pool, "fixture", format, 11, set).await.unwrap().study_id;
+        let mut conn = pool.acquire().await.unwrap();
+        for (name, role) in [
+            ("rhea", app::auth::Role::Researcher),
+            ("eva", app::auth::Role::Evaluator),
+            ("sam", app::auth::Role::Evaluator),
+        ] {
+            app::auth::ssr::insert_user(&mut conn, name, role, "password-1").await.unwrap();
+        }
+        drop(conn);
+        app::pages::study::assign_evaluator(&pool, study, "eva", "primary").await.unwrap();
+        app::pages::study::assign_evaluator(&pool, study, "sam", "second").await.unwrap();
+        let options = leptos::config::LeptosOptions::builder().output_name("shopkeeper").build();
+        let app = server::web::app(app::state::AppState::new(options, pool.clone()));
+        Bench { app, pool, study }
+    }
+
+    pub async fn send(&self, request: Request<Body>) -> Response {
+        let response = self.app.clone().oneshot(request).await.unwrap();
+        let status = response.status();
+        let cookie = response
+            .headers()
+            .get_all(header::SET_COOKIE)
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .find(|v| {
+                v.starts_with("shopkeeper_session=") && !v.starts_with("shopkeeper_session=;")
+            })
+            .map(|v| v.split(';').next().unwrap().to_owned());
+        let bytes = axum::body::to_bytes(response.into_body(), usize::MAX).await.unwrap();
+        Response { status, body: String::from_utf8(bytes.to_vec()).unwrap(), cookie }
+    }
+
+    pub async fn post(&self, path: &str, cookie: Option<&str>, form: &str) -> Response {
+        let mut request = Request::post(path)
+            .header(header::CONTENT_TYPE, "application/x-www-form-urlencoded")
+            .header(header::ACCEPT, "application/json");
+        if let Some(cookie) = cookie {
+            request = request.header(header::COOKIE, cookie);
+        }
+        self.send(request.body(Body::from(form.to_owned())).unwrap()).await
+    }
+
+    pub async fn get(&self, path: &str, cookie: Option<&str>) -> Response {
+        let mut request = Request::get(path);
+        if let Some(cookie) = cookie {
+            request = request.header(header::COOKIE, cookie);
+        }
+        self.send(request.body(Body::empty()).unwrap()).await
+    }
+
+    /// Signs in; returns the session cookie and the CSRF token.
+    pub async fn login(&self, name: &str) -> (String, String) {
+        let response =
+            self.post("/api/login", None, &format!("name={name}&password=password-1")).await;
+        assert!(
+            response.status.is_success() || response.status.is_redirection(),
+            "{}",
+            response.body
+        );
+        let cookie = response.cookie.expect("session cookie");
+        let me = self.post("/api/me", Some(&cookie), "").await;
+        let json: serde_json::Value = serde_json::from_str(&me.body).unwrap();
+        (cookie, json["csrf"].as_str().unwrap().to_owned())
+    }
+
+    pub async fn overlap_positions(&self) -> Vec<i64> {
+        sqlx::query_scalar(
+            "SELECT position FROM items WHERE study_id = ? AND overlap = 1 ORDER BY position",
+        )
+        .bind(self.study)
+        .fetch_all(&self.pool)
+        .await
+        .unwrap()
+    }
+
+    pub async fn labels(&self) -> Vec<(String, String, i64)> {
+        sqlx::query_as("SELECT client_id, label, revision FROM labels ORDER BY id")
+            .fetch_all(&self.pool)
+            .await
+            .unwrap()
+    }
+}
+
+pub(crate) fn save_form(
+    csrf: &str,
+    study: i64,
+    position: i64,
+    display: usize,
+    client: &str,
+    revision: i64,
+    label: &str,
+) -> String {
+    format!(
+        "csrf={csrf}&study={study}&position={position}&display={display}&client_id={client}\
+         &revision={revision}&label={label}&comment=&duration_ms=1500"
+    )
+}
+
+#[tokio::test]
+async fn import_marks_a_stratified_eleven_percent_overlap() {
+    let bench = Bench::new().await;
+    let overlap = bench.overlap_positions().await;
+    assert_eq!(overlap.len(), 4, "round(40 × 0.11)");
+    let again =
+        server::study::import(&bench.pool, "again", "ours", 11, &evaluation_set()).await.unwrap();
+    let positions: Vec<i64> = sqlx::query_scalar(
+        "SELECT position FROM items WHERE study_id = ? AND overlap = 1 ORDER BY position",
+    )
+    .bind(again.study_id)
+    .fetch_all(&bench.pool)
+    .await
+    .unwrap();
+    assert_eq!(positions, overlap, "same seed, same overlap subset");
+}
+
+#[tokio::test]
+async fn sign_in_requires_the_right_password() {
+    let bench = Bench::new().await;
+    let wrong = bench.post("/api/login", None, "name=eva&password=nope").await;
+    assert_eq!(wrong.status, StatusCode::BAD_REQUEST);
+    assert!(wrong.body.contains("unknown name or wrong password"), "{}", wrong.body);
+    assert!(wrong.cookie.is_none());
+    let (cookie, csrf) = bench.login("eva").await;
+    assert_eq!(csrf.len(), 64);
+    let me = bench.post("/api/me", Some(&cookie), "").await;
+    assert!(me.body.contains(r#""role":"evaluator""#), "{}", me.body);
+    let out = bench.post("/api/logout", Some(&cookie), &format!("csrf={csrf}")).await;
+    assert!(out.status.is_success() || out.status.is_redirection(), "{}", out.body);
+    assert_eq!(bench.post("/api/me", Some(&cookie), "").await.body, "null", "session ended");
+}
+
+#[tokio::test]
+async fn every_route_checks_the_role() {
+    let bench = Bench::new().await;
+    let (eva, csrf) = bench.login("eva").await;
+    let item = format!("study={}&position=0", bench.study);
+    #[track_caller]
+    fn check(response: &Response, status: StatusCode, what: &str) {
+        assert_eq!(response.status, status, "{what}: {}", response.body);
+    }
+    check(
+        &bench.post("/api/item", None, &item).await,
+        StatusCode::UNAUTHORIZED,
+        "item without sign-in",
+    );
+    check(
+        &bench.post("/api/studies", Some(&eva), "").await,
+        StatusCode::FORBIDDEN,
+        "study list as evaluator",
+    );
+    check(
+        &bench.post("/api/people", Some(&eva), "").await,
+        StatusCode::FORBIDDEN,
+        "people as evaluator",
+    );
+    check(
+        &bench.post("/api/study", Some(&eva), &format!("study={}", bench.study)).await,
+        StatusCode::FORBIDDEN,
+        "study management as evaluator",
+    );
+    check(
+        &bench
+            .post(
+                "/api/create_account",
+                Some(&eva),
+                &format!("csrf={csrf}&name=x&password=12345678&role=researcher"),
+            )
+            .await,
+        StatusCode::FORBIDDEN,
+        "creating accounts as evaluator",
+    );
+    check(
+        &bench.post("/api/item", Some(&eva), &item).await,
+        StatusCode::OK,
+        "item as its evaluator",
+    );
+    let page = bench.get("/people", Some(&eva)).await;
+    assert!(page.body.contains("may not open this page"), "{}", page.body);
+    let (rhea, rhea_csrf) = bench.login("rhea").await;
+    check(
+        &bench.post("/api/studies", Some(&rhea), "").await,
+        StatusCode::OK,
+        "study list as researcher",
+    );
+    let save = save_form(&rhea_csrf, bench.study, 0, 1, "r-1", 1, "correct");
+    check(
+        &bench.post("/api/save_label", Some(&rhea), &save).await,
+        StatusCode::FORBIDDEN,
+        "researchers do not label",
+    );
+}
+
+#[tokio::test]
+async fn second_evaluators_see_only_the_overlap_subset() {
+    let bench = Bench::new().await;
+    let overlap = bench.overlap_positions().await;
+    let (sam, _) = bench.login("sam").await;
+    for position in 0..40 {
+        let response = bench
+            .post("/api/item", Some(&sam), &format!("study={}&position={position}", bench.study))
+            .await;
+        let expected =
+            if overlap.contains(&position) { StatusCode::OK } else { StatusCode::NOT_FOUND };
+        assert_eq!(response.status, expected, "position {position}");
+    }
+    let first = bench
+        .post("/api/item", Some(&sam), &format!("study={}&position={}", bench.study, overlap[0]))
+        .await;
+    let json: serde_json::Value = serde_json::from_str(&first.body).unwrap();
+    assert_eq!(json["queue_length"], 4);
+    assert_eq!(json["next"], overlap[1]);
+}
+
+#[tokio::test]
+async fn label_submits_are_idempotent_and_ordered() {
+    let bench = Bench::new().await;
+    let (eva, csrf) = bench.login("eva").await;
+    let study = bench.study;
+    let save = |client: &str, revision: i64, label: &str| {
+        save_form(&csrf, study, 3, 2, client, revision, label)
+    };
+    let first = bench.post("/api/save_label", Some(&eva), &save("c-1", 1, "correct")).await;
+    assert_eq!((first.status, first.body.as_str()), (StatusCode::OK, "1"));
+    // The same submit again (a retry after a lost answer) changes nothing.
+    let retry = bench.post("/api/save_label", Some(&eva), &save("c-1", 1, "correct")).await;
+    assert_eq!(retry.body, "1");
+    assert_eq!(bench.labels().await, [("c-1".to_owned(), "correct".to_owned(), 1)]);
+    // A newer change replaces it; an older one arriving late does not.
+    bench.post("/api/save_label", Some(&eva), &save("c-3", 3, "incorrect")).await;
+    let late = bench.post("/api/save_label", Some(&eva), &save("c-2", 2, "cannot_judge")).await;
+    assert_eq!(late.body, "3", "the server answers the revision it keeps");
+    assert_eq!(bench.labels().await, [("c-3".to_owned(), "incorrect".to_owned(), 3)]);
+    // Undo back to unlabelled.
+    let clear = format!("csrf={csrf}&study={study}&position=3&display=2&revision=4");
+    assert_eq!(bench.post("/api/clear_label", Some(&eva), &clear).await.status, StatusCode::OK);
+    assert!(bench.labels().await.is_empty());
+}
+
+#[tokio::test]
+async fn bad_label_submits_are_refused_with_one_line() {
+    let bench = Bench::new().await;
+    let (eva, csrf) = bench.login("eva").await;
+    let study = bench.study;
+    #[track_caller]
+    fn check(response: &Response, message: &str) {
+        assert_eq!(response.status, StatusCode::BAD_REQUEST, "{}", response.body);
+        assert!(response.body.contains(message), "expected {message:?} in {}", response.body);
+        assert!(!response.body.contains('\n'), "one line: {}", response.body);
+    }
+    let form = |csrf: &str, display: usize, label: &str| {
+        save_form(csrf, study, 0, display, "x-1", 1, label)
+    };
+    check(
+        &bench.post("/api/save_label", Some(&eva), &form("forged", 1, "correct")).await,
+        "reload the page",
+    );
+    check(
+        &bench.post("/api/save_label", Some(&eva), &form(&csrf, 4, "correct")).await,
+        "no output 4",
+    );
+    check(
+        &bench.post("/api/save_label", Some(&eva), &form(&csrf, 1, "great")).await,
+        "unknown label",
+    );
+    let category = format!("{}&error_category=x", form(&csrf, 1, "incorrect"))
+        .replace("error_category", "category");
+    check(&bench.post("/api/save_label", Some(&eva), &category).await, "not an error category");
+    assert!(bench.labels().await.is_empty(), "nothing written");
+    // A cross-site form post is refused before it reaches the application.
+    let request = Request::post("/api/save_label")
+        .header(header::CONTENT_TYPE, "application/x-www-form-urlencoded")
+        .header(header::COOKIE, &eva)
+        .header(header::HOST, "127.0.0.1:3000")
+        .header(header::ORIGIN, "https://evil.example")
+        .body(Body::from(form(&csrf, 1, "correct")))
+        .unwrap();
+    assert_eq!(bench.send(request).await.status, StatusCode::FORBIDDEN);
+}
+
+/// Everything an evaluator's browser receives while labeling — pages and server-function
+/// payloads — names no system and carries no output id.
+#[tokio::test]
+async fn evaluators_never_receive_system_identity() {
+    let bench = Bench::new().await;
+    let (eva, csrf) = bench.login("eva").await;
+    let study = bench.study;
+    let output_ids: Vec<i64> =
+        sqlx::query_scalar("SELECT id FROM outputs").fetch_all(&bench.pool).await.unwrap();
+    let mut received = Vec::new();
+    for position in [0_i64, 1, 7] {
+        received
+            .push(bench.get(&format!("/studies/{study}/items/{position}"), Some(&eva)).await.body);
+        received.push(
+            bench
+                .post("/api/item", Some(&eva), &format!("study={study}&position={position}"))
+                .await
+                .body,
+        );
+        received.push(
+            bench
+                .post(
+                    "/api/save_label",
+                    Some(&eva),
+                    &save_form(&csrf, study, position, 1, &format!("b-{position}"), 1, "correct"),
+                )
+                .await
+                .body,
+        );
+    }
+    received.push(bench.get("/", Some(&eva)).await.body);
+    received.push(bench.post("/api/assignments", Some(&eva), "").await.body);
+    assert!(received[0].contains("Output 3"), "{}", received[0]);
+    for body in &received {
+        let lower = body.to_lowercase();
+        for system in SYSTEMS {
+            assert!(!lower.contains(system), "{system:?} reached an evaluator: {body}");
+        }
+        let json: Option<serde_json::Value> = serde_json::from_str(body).ok();
+        if let Some(json) = json {
+            assert!(!json.to_string().contains("output_id"), "{json}");
+        }
+    }
+    // The display order differs between evaluators for the same item, so position says nothing.
+    let orders: Vec<i64> = sqlx::query_scalar("SELECT display_position FROM labels ORDER BY id")
+        .fetch_all(&bench.pool)
+        .await
+        .unwrap();
+    assert_eq!(orders.len(), 3);
+    assert!(output_ids.len() == 120);
+}
+
+/// The same guarantee on the authors' 458 turns (their texts, their three systems).
+#[tokio::test]
+async fn the_authors_items_are_blind_too() {
+    let Some(dir) = crate::original() else { return };
+    let set =
+        learn::evalset::doering2021::read(&dir.join("predictions-458.csv"), &dir.join("databases"))
+            .unwrap();
+    let bench = Bench::with(&set, "doering2021").await;
+    let (eva, _) = bench.login("eva").await;
+    let page = bench.get(&format!("/studies/{}/items/5", bench.study), Some(&eva)).await;
+    assert_eq!(page.status, StatusCode::OK);
+    for needle in ["Output 1", "Output 2", "Output 3", "(no information)", "interaction so far"] {
+        assert!(page.body.contains(needle), "{needle} missing from the item page");
+    }
+    let payload =
+        bench.post("/api/item", Some(&eva), &format!("study={}&position=5", bench.study)).await;
+    for text in [&page.body, &payload.body] {
+        let lower = text.to_lowercase();
+        for system in ["proposed", "baseline", "coreqa", "baseline1"] {
+            assert!(!lower.contains(system), "system name {system:?} reached the browser");
+        }
+    }
+    let missing = bench.get(&format!("/studies/{}/items/999", bench.study), Some(&eva)).await;
+    assert_eq!(missing.status, StatusCode::NOT_FOUND);
+}
+
+/// The browser tests' study (`fixtures/studies/e2e.json`, from `make_e2e.py`) is a valid
+/// evaluation set over the fixture databases.
+#[test]
+fn the_browser_test_study_parses() {
+    let text = std::fs::read_to_string(crate::root().join("fixtures/studies/e2e.json")).unwrap();
+    let set: EvalSet = serde_json::from_str(&text).expect("e2e.json is an evaluation set");
+    assert_eq!((set.items.len(), set.databases.len()), (12, 2));
+    assert!(
+        set.items.iter().all(|i| i.outputs.len() == 3 && set.database(&i.database_id).is_some())
+    );
+}

@@ -1,0 +1,98 @@
+//! `shopkeeper reproduce` through the clap parser on a tiny dataset: the report files and their
+//! JSON contract, the human-subset predictions the workbench imports, resuming, and one-line
+//! errors for bad arguments. The orchestration's own test (resume after a cut-off fold, other
+//! settings refused) is in `learn::reproduce`.
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use learn::shop::Database;
+use learn::sim::{Dataset, SimConfig, fixtures, simulate};
+use serde_json::Value;
+use server::cli::{Cli, Command};
+
+fn scratch(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("shopkeeper-reproduce-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Four of the project's databases, four interactions each.
+fn tiny(dir: &Path) {
+    let databases: Vec<Database> = fixtures::databases().unwrap().into_iter().take(4).collect();
+    let bank = fixtures::utterances().unwrap();
+    let config = SimConfig { interactions_per_database: 4, ..SimConfig::default() };
+    let interactions = simulate(&databases, &bank, &config, |_, _| {}).unwrap();
+    Dataset::new(databases, interactions, config, "test", "test").write(dir).unwrap();
+}
+
+fn reproduce(args: &[&str]) -> Result<String, String> {
+    let argv = ["shopkeeper", "reproduce"].iter().chain(args);
+    let cli = Cli::try_parse_from(argv).map_err(|e| e.to_string())?;
+    let Command::Reproduce(args) = cli.command else { panic!("parsed as another subcommand") };
+    let mut out = Vec::new();
+    server::cli::reproduce::write(&args, &mut out).map_err(|e| format!("{e:#}"))?;
+    Ok(String::from_utf8(out).expect("utf-8 output"))
+}
+
+#[test]
+fn reproduces_a_tiny_dataset_and_resumes() {
+    let dir = scratch("tiny");
+    let (data, out) = (dir.join("data"), dir.join("out"));
+    tiny(&data);
+    let args = ["--data", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let run = |extra: &[&str]| reproduce(&[&args[..], extra].concat());
+    let text = run(&["--folds", "1", "--epochs", "1"]).unwrap();
+    assert!(text.contains("report.md") && text.contains("human subset"), "{text}");
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    for part in ["all_turns", "human_subset"] {
+        let rates = json[part]["rates"].as_array().unwrap();
+        let systems: std::collections::BTreeSet<&str> =
+            rates.iter().map(|r| r["system"].as_str().unwrap()).collect();
+        assert_eq!(systems.len(), learn::nets::System::ALL.len(), "{part}");
+        for r in rates {
+            assert!(r["judged"].as_u64().unwrap() > 0, "{part}: {r}");
+        }
+    }
+    for key in ["error_costs", "per_fold", "spread", "has_information"] {
+        assert!(json[key].is_array(), "report.json lacks {key}");
+    }
+    assert!(json["all_turns"]["asr_noise"].is_array());
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("human-evaluation subset") && md.contains("ASR noise"), "{md}");
+    // The human subset is the first 3 interactions of the test database, in our format.
+    let rows = learn::train::read_predictions(&out.join("human-subset-predictions.csv")).unwrap();
+    assert!(rows.iter().all(|p| p.interaction_id < 3) && !rows.is_empty());
+
+    // Resuming keeps the finished fold; --json prints the same report.
+    let again: Value =
+        serde_json::from_str(&run(&["--folds", "1", "--epochs", "1", "--json"]).unwrap()).unwrap();
+    assert_eq!(again["all_turns"]["rates"], json["all_turns"]["rates"]);
+    let err = run(&["--folds", "1", "--epochs", "2"]).unwrap_err();
+    assert!(err.contains("other settings") && !err.contains('\n'), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_arguments_are_one_line_errors() {
+    let dir = scratch("bad");
+    let data = dir.join("data");
+    tiny(&data);
+    let out = dir.join("out");
+    let base = ["--data", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let cases: [(&[&str], &str); 3] = [
+        (&["--folds", "9", "--epochs", "1"], "fold 9 is outside 0–3"),
+        (&["--epochs", "0"], "--epochs must be at least 1"),
+        (&["--folds", "x"], "invalid value"),
+    ];
+    for (extra, expect) in cases {
+        let err = reproduce(&[&base[..], extra].concat()).unwrap_err();
+        assert!(err.contains(expect), "{extra:?}: {err}");
+    }
+    // Nothing was trained or written for the refused runs.
+    assert!(!out.join("folds").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

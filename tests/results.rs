@@ -1,0 +1,133 @@
+//! Results and exports: the labels CSV round trip (commas, quotes and newlines in comments),
+//! the wide overlap CSV, the statistics JSON, and that the results page and
+//! `shopkeeper stats --labels` on the exported file give the same numbers.
+
+use http::StatusCode;
+use learn::stats::LabelSet;
+
+use crate::labeling::{Bench, save_form};
+
+const COMMENT: &str = "says \"$499\", not $449;\nwrong price";
+
+/// Eva labels every output of items 0–9, Sam the overlap items among them; they disagree on
+/// one unit. Returns the bench and the researcher's cookie.
+async fn labelled() -> (Bench, String) {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let overlap = bench.overlap_positions().await;
+    for (name, positions) in [("eva", (0..10).collect::<Vec<i64>>()), ("sam", overlap.clone())] {
+        let (cookie, csrf) = bench.login(name).await;
+        for &position in &positions {
+            for display in 1..=3 {
+                let label =
+                    if (position + display as i64) % 3 == 0 { "incorrect" } else { "correct" };
+                let label = if name == "sam" && position == overlap[0] && display == 1 {
+                    "cannot_judge"
+                } else {
+                    label
+                };
+                let mut form = save_form(
+                    &csrf,
+                    study,
+                    position,
+                    display,
+                    &format!("{name}-{position}-{display}"),
+                    1,
+                    label,
+                );
+                if label == "incorrect" {
+                    let comment: String =
+                        form_urlencoded::byte_serialize(COMMENT.as_bytes()).collect();
+                    form = form.replace(
+                        "&comment=",
+                        &format!("&category=incorrect_information&comment={comment}"),
+                    );
+                }
+                let saved = bench.post("/api/save_label", Some(&cookie), &form).await;
+                assert_eq!(saved.status, StatusCode::OK, "{}", saved.body);
+            }
+        }
+    }
+    let (researcher, _) = bench.login("rhea").await;
+    (bench, researcher)
+}
+
+#[tokio::test]
+async fn exported_labels_round_trip_and_match_the_page() {
+    let (bench, rhea) = labelled().await;
+    let export =
+        bench.get(&format!("/studies/{}/export/labels.csv", bench.study), Some(&rhea)).await;
+    assert_eq!(export.status, StatusCode::OK, "{}", export.body);
+    let mut reader = csv::Reader::from_reader(export.body.as_bytes());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_owned).collect();
+    assert_eq!(header, server::export::LABEL_COLUMNS);
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    let overlap = bench.overlap_positions().await.len();
+    assert_eq!(rows.len(), 30 + 3 * overlap, "eva's 10 items and sam's overlap items");
+    let comments: Vec<&str> = rows.iter().map(|r| &r[11]).filter(|c| !c.is_empty()).collect();
+    assert!(!comments.is_empty());
+    assert!(comments.iter().all(|c| *c == COMMENT), "comments survive quoting: {comments:?}");
+    assert!(rows.iter().all(|r| ["proposed", "baseline", "coreqa"].contains(&&r[6])), "unblinded");
+
+    let from_file =
+        LabelSet::from_csv_str(&export.body, std::path::Path::new("labels.csv")).unwrap();
+    let cli = learn::stats::analyse(&from_file, None).unwrap();
+    let page = bench.post("/api/results", Some(&rhea), &format!("study={}", bench.study)).await;
+    assert_eq!(page.status, StatusCode::OK, "{}", page.body);
+    let page: serde_json::Value = serde_json::from_str(&page.body).unwrap();
+    assert_eq!(page["evaluator"], "eva");
+    for row in &cli.rates {
+        let shown = page["rates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["system"] == row.system.as_str() && r["subset"] == row.subset.name())
+            .unwrap_or_else(|| panic!("{} {:?} missing from the page", row.system, row.subset));
+        assert_eq!(
+            (shown["correct"].as_u64(), shown["judged"].as_u64()),
+            (Some(row.correct), Some(row.judged))
+        );
+    }
+    let json = bench.get(&format!("/studies/{}/export/stats.json", bench.study), Some(&rhea)).await;
+    // Compared as text: serde_json's default float parsing is not exactly round-trip.
+    assert_eq!(
+        json.body,
+        serde_json::to_string_pretty(&cli).unwrap(),
+        "the JSON export is `stats --json`"
+    );
+    let kappa = &page["agreement"][0];
+    assert_eq!(kappa["pair"], "eva – sam");
+    assert!(!page["disagreements"].as_array().unwrap().is_empty());
+}
+
+#[tokio::test]
+async fn the_overlap_export_has_one_column_per_evaluator() {
+    let (bench, rhea) = labelled().await;
+    let export =
+        bench.get(&format!("/studies/{}/export/overlap.csv", bench.study), Some(&rhea)).await;
+    let mut reader = csv::Reader::from_reader(export.body.as_bytes());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(str::to_owned).collect();
+    assert_eq!(header, ["item_id", "interaction_id", "turn", "subset", "system", "eva", "sam"]);
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    let overlap = bench.overlap_positions().await.iter().filter(|&&p| p < 10).count();
+    assert_eq!(rows.len(), 3 * overlap);
+    assert!(rows.iter().all(|r| !r[5].is_empty() && !r[6].is_empty()));
+    assert!(rows.iter().any(|r| &r[6] == "cannot_judge"));
+}
+
+#[tokio::test]
+async fn evaluators_cannot_reach_results_or_exports() {
+    let (bench, _) = labelled().await;
+    let (eva, _) = bench.login("eva").await;
+    let study = bench.study;
+    for path in ["labels.csv", "overlap.csv", "stats.json"] {
+        let response = bench.get(&format!("/studies/{study}/export/{path}"), Some(&eva)).await;
+        assert_eq!(response.status, StatusCode::FORBIDDEN, "{path}");
+        let anonymous = bench.get(&format!("/studies/{study}/export/{path}"), None).await;
+        assert_eq!(anonymous.status, StatusCode::UNAUTHORIZED, "{path}");
+    }
+    let page = bench.post("/api/results", Some(&eva), &format!("study={study}")).await;
+    assert_eq!(page.status, StatusCode::FORBIDDEN);
+    let html = bench.get(&format!("/studies/{study}/results"), Some(&eva)).await;
+    assert!(html.body.contains("may not open this page"));
+}
