@@ -4,21 +4,18 @@
 //! outputs next to it, in `learn::clustering::treecut`.
 
 use std::collections::{HashMap, HashSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use learn::clustering::files::{ClusterRow, read_clusters};
 use learn::clustering::{ClusteringConfig, adjusted_rand_index, cluster_utterances};
 use server::cli::cluster::{ClusterArgs, write};
+use tempfile::TempDir;
 
 use crate::root;
 
-/// A fresh scratch folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("shopkeeper-clustering-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh scratch folder for one test, removed when dropped.
+fn scratch(name: &str) -> TempDir {
+    tempfile::Builder::new().prefix(&format!("shopkeeper-clustering-{name}-")).tempdir().unwrap()
 }
 
 fn args(utterances: &Path, out: &Path) -> ClusterArgs {
@@ -59,7 +56,8 @@ fn group(utterance: &str) -> &'static str {
 
 #[test]
 fn cluster_command_finds_the_paraphrase_groups() {
-    let dir = scratch("fixture");
+    let scratch = scratch("fixture");
+    let dir = scratch.path();
     let input = root().join("fixtures/clustering/utterances.txt");
     let a = args(&input, &dir.join("clusters.csv"));
     let (summary, rows) = run(&a);
@@ -92,12 +90,12 @@ fn cluster_command_finds_the_paraphrase_groups() {
             !["wieghs", "prise", "hlep", "kno ", "camra"].iter().any(|t| row.utterance.contains(t))
         );
     }
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn cluster_command_compares_with_another_clustering() {
-    let dir = scratch("compare");
+    let scratch = scratch("compare");
+    let dir = scratch.path();
     let input = root().join("fixtures/clustering/utterances.txt");
     let first = args(&input, &dir.join("first.csv"));
     run(&first);
@@ -116,12 +114,12 @@ fn cluster_command_compares_with_another_clustering() {
         ClusterArgs { compare: Some(first.out.clone()), ..args(&input, &dir.join("third.csv")) };
     let err = write(&wrong, &mut Vec::new()).unwrap_err().to_string();
     assert!(err.contains("rows for") || err.contains("differs"), "{err}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[track_caller]
 fn check_bad_input(name: &str, text: &str, expect_rows: usize, expect_ids: usize) {
-    let dir = scratch(name);
+    let scratch = scratch(name);
+    let dir = scratch.path();
     let input = dir.join("in.txt");
     std::fs::write(&input, text).unwrap();
     let (summary, rows) = run(&args(&input, &dir.join("out.csv")));
@@ -129,7 +127,6 @@ fn check_bad_input(name: &str, text: &str, expect_rows: usize, expect_ids: usize
     assert_eq!(summary["cluster_ids"], expect_ids, "{name}");
     let medoids = rows.iter().filter(|r| r.is_medoid).count();
     assert_eq!(medoids, expect_ids, "{name}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -141,7 +138,8 @@ fn bad_input_is_handled() {
     check_bad_input("punctuation", &"?!\n...\n".repeat(15), 30, 1);
     check_bad_input("unicode", "カメラ は いかが\nüber <PRICE>\n\u{0}\n", 3, 1);
     // Missing files and bad arguments are errors that name the problem.
-    let dir = scratch("missing");
+    let scratch = scratch("missing");
+    let dir = scratch.path();
     let err = write(&args(&dir.join("nope.txt"), &dir.join("o.csv")), &mut Vec::new()).unwrap_err();
     assert!(format!("{err:#}").contains("nope.txt"), "{err:#}");
     let zero = ClusterArgs {
@@ -150,7 +148,6 @@ fn bad_input_is_handled() {
     };
     let err = write(&zero, &mut Vec::new()).unwrap_err();
     assert!(format!("{err:#}").contains("min_cluster_size"), "{err:#}");
-    std::fs::remove_dir_all(&dir).unwrap();
     // Through the library too, with the baseline's configuration.
     for utterances in [vec![], vec![""], vec!["<price>"; 25], vec!["a", "b"]] {
         let c = cluster_utterances(&utterances, &ClusteringConfig::without_symbols(), &()).unwrap();

@@ -54,3 +54,50 @@ async fn a_failed_import_writes_nothing() {
         assert_eq!(count(&pool, table).await, 0, "{table} not rolled back");
     }
 }
+
+/// Runs `shopkeeper import ARGS…` against `database`; its error as `main` prints it.
+fn import_cli(args: &[&str], database: &str) -> Result<(), String> {
+    use clap::Parser;
+    let argv =
+        ["shopkeeper", "import", "--database", database].into_iter().chain(args.iter().copied());
+    let cli = server::cli::Cli::try_parse_from(argv).map_err(|e| e.to_string())?;
+    let server::cli::Command::Import(args) = cli.command else { panic!("not import") };
+    server::cli::import::run(args).map_err(|e| format!("{e:#}"))
+}
+
+/// An evaluation-set JSON (`study.json` of `shopkeeper reproduce`, the upload form's format)
+/// imports with its overlap share; a broken one names the file and line and writes nothing.
+#[test]
+fn evaluation_set_json_imports_and_bad_json_writes_nothing() {
+    let folder = tempfile::tempdir().unwrap();
+    let database = format!("sqlite://{}", folder.path().join("w.db").display());
+    let study = crate::root().join("fixtures/studies/e2e.json");
+    import_cli(
+        &["--study", "json", "--predictions", study.to_str().unwrap(), "--overlap", "0.5"],
+        &database,
+    )
+    .unwrap();
+    let broken = folder.path().join("broken.json");
+    std::fs::write(&broken, "{\n  \"items\": [\n    {]\n}").unwrap();
+    let error =
+        import_cli(&["--study", "broken", "--predictions", broken.to_str().unwrap()], &database)
+            .unwrap_err();
+    assert!(error.contains("broken.json:3: not an evaluation set"), "{error}");
+    assert!(!error.contains('\n'), "one line: {error}");
+    let bad_share = import_cli(
+        &["--study", "x", "--predictions", study.to_str().unwrap(), "--overlap", "2"],
+        &database,
+    )
+    .unwrap_err();
+    assert!(bad_share.contains("overlap fraction 2 is not between 0 and 1"), "{bad_share}");
+    tokio::runtime::Runtime::new().unwrap().block_on(async {
+        let pool = server::db::connect(&database).await.unwrap();
+        let studies: Vec<(String, i64)> = sqlx::query_as(
+            "SELECT s.name, (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id AND i.overlap = 1) FROM studies s",
+        )
+        .fetch_all(&pool)
+        .await
+        .unwrap();
+        assert_eq!(studies, [("json".to_owned(), 6)], "12 items × 0.5; nothing else written");
+    });
+}

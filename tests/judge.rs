@@ -12,14 +12,13 @@ use learn::sim::{Dataset, SimConfig, fixtures, simulate};
 use learn::train::{Prediction, write_predictions};
 use serde_json::Value;
 use server::cli::{Cli, Command};
+use tempfile::TempDir;
 
 use crate::original;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("shopkeeper-judge-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh scratch folder for one test, removed when dropped.
+fn scratch(name: &str) -> TempDir {
+    tempfile::Builder::new().prefix(&format!("shopkeeper-judge-{name}-")).tempdir().unwrap()
 }
 
 /// Runs `shopkeeper judge ARGS…`; its output, or the error as `main` prints it.
@@ -121,8 +120,9 @@ fn judges_the_authors_458_turns_in_the_papers_order() {
 
 #[test]
 fn judges_our_data_and_predictions() {
-    let dir = scratch("ours");
-    let (data, predictions) = ours(&dir);
+    let scratch = scratch("ours");
+    let dir = scratch.path();
+    let (data, predictions) = ours(dir);
     let json: Value = serde_json::from_str(
         &judge(&[
             "--data",
@@ -140,13 +140,13 @@ fn judges_our_data_and_predictions() {
     assert!(judged > 20 && oracle > 0.9, "{oracle} of {judged}");
     assert_eq!(rate(&json, "baseline", "provides_information").0, 0);
     assert!(json["asr_noise"].is_array());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn bad_input_is_a_one_line_error() {
-    let dir = scratch("bad");
-    let (data, predictions) = ours(&dir);
+    let scratch = scratch("bad");
+    let dir = scratch.path();
+    let (data, predictions) = ours(dir);
     let (data, predictions) = (data.to_str().unwrap(), predictions.to_str().unwrap());
     let stranger = dir.join("stranger.csv");
     let text = std::fs::read_to_string(predictions).unwrap();
@@ -169,13 +169,13 @@ fn bad_input_is_a_one_line_error() {
         assert!(err.contains(expect), "{args:?}: {err}");
         assert!(!err.trim().contains('\n'), "{args:?}: not one line: {err}");
     }
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn imports_our_predictions_as_a_study() {
-    let dir = scratch("import");
-    let (data, predictions) = ours(&dir);
+    let scratch = scratch("import");
+    let dir = scratch.path();
+    let (data, predictions) = ours(dir);
     let url = format!("sqlite://{}?mode=rwc", dir.join("workbench.db").display());
     let import = |extra: &[&str]| {
         let mut argv = vec!["shopkeeper", "import", "--study", "first", "--database", &url];
@@ -211,5 +211,4 @@ fn imports_our_predictions_as_a_study() {
     });
     assert_eq!((format.as_str(), systems), ("ours", 2));
     assert!(items > 20, "{items}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }

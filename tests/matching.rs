@@ -260,8 +260,8 @@ fn cli_output_matches_the_authors_procedure_on_our_data() {
 fn cli_reproduces_the_authors_turns_from_joined_tokens() {
     let Some(original) = original() else { return };
     let (turns, _) = turns(&original);
-    let dir = std::env::temp_dir().join(format!("shopkeeper-match-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let mut checked = 0;
     let mut ids: Vec<&str> = turns.iter().map(|t| t.database.as_str()).collect();
     ids.sort_unstable();
@@ -294,14 +294,13 @@ fn cli_reproduces_the_authors_turns_from_joined_tokens() {
             checked += 1;
         }
     }
-    std::fs::remove_dir_all(&dir).ok();
     assert_eq!(checked, 306);
 }
 
 #[test]
 fn cli_handles_bad_input_with_a_clear_error() {
-    let dir = std::env::temp_dir().join(format!("shopkeeper-match-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let missing = run_match(&dir.join("none.csv"), &fixture("utterances.txt"), true).unwrap_err();
     assert!(missing.contains("none.csv"), "{missing}");
     let utterances = dir.join("bad.txt");
@@ -315,5 +314,4 @@ fn cli_handles_bad_input_with_a_clear_error() {
     assert_eq!(records.len(), 3);
     assert_eq!(records[0]["tokens"], serde_json::json!([]));
     assert_eq!(records[2]["with_symbols"], "ça coûte <price>");
-    std::fs::remove_dir_all(&dir).ok();
 }

@@ -12,19 +12,35 @@ mod cli;
 mod coreqa;
 mod reference;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use candle_core::Device;
 use learn::nets::System;
 use learn::shop::Database;
 use learn::sim::{Dataset, SimConfig, fixtures, simulate};
 use learn::train::{FoldRequest, Run, TrainConfig, train_fold};
+use tempfile::TempDir;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("shopkeeper-nets-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh scratch folder for one test, removed when dropped; it derefs to its path so the
+/// submodules use it like one.
+pub(crate) struct Scratch(TempDir);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+fn scratch(name: &str) -> Scratch {
+    let prefix = format!("shopkeeper-nets-{name}-");
+    Scratch(tempfile::Builder::new().prefix(&prefix).tempdir().unwrap())
 }
 
 /// Four of the project's databases, `per` interactions each.

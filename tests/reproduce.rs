@@ -3,20 +3,18 @@
 //! errors for bad arguments. The orchestration's own test (resume after a cut-off fold, other
 //! settings refused) is in `learn::reproduce`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use clap::Parser;
 use learn::shop::Database;
 use learn::sim::{Dataset, SimConfig, fixtures, simulate};
 use serde_json::Value;
 use server::cli::{Cli, Command};
+use tempfile::TempDir;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("shopkeeper-reproduce-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh scratch folder for one test, removed when dropped.
+fn scratch(name: &str) -> TempDir {
+    tempfile::Builder::new().prefix(&format!("shopkeeper-reproduce-{name}-")).tempdir().unwrap()
 }
 
 /// Four of the project's databases, four interactions each.
@@ -39,7 +37,8 @@ fn reproduce(args: &[&str]) -> Result<String, String> {
 
 #[test]
 fn reproduces_a_tiny_dataset_and_resumes() {
-    let dir = scratch("tiny");
+    let scratch = scratch("tiny");
+    let dir = scratch.path();
     let (data, out) = (dir.join("data"), dir.join("out"));
     tiny(&data);
     let args = ["--data", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
@@ -73,12 +72,12 @@ fn reproduces_a_tiny_dataset_and_resumes() {
     assert_eq!(again["all_turns"]["rates"], json["all_turns"]["rates"]);
     let err = run(&["--folds", "1", "--epochs", "2"]).unwrap_err();
     assert!(err.contains("other settings") && !err.contains('\n'), "{err}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn bad_arguments_are_one_line_errors() {
-    let dir = scratch("bad");
+    let scratch = scratch("bad");
+    let dir = scratch.path();
     let data = dir.join("data");
     tiny(&data);
     let out = dir.join("out");
@@ -94,5 +93,4 @@ fn bad_arguments_are_one_line_errors() {
     }
     // Nothing was trained or written for the refused runs.
     assert!(!out.join("folds").exists());
-    std::fs::remove_dir_all(&dir).unwrap();
 }

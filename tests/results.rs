@@ -131,3 +131,39 @@ async fn evaluators_cannot_reach_results_or_exports() {
     let html = bench.get(&format!("/studies/{study}/results"), Some(&eva)).await;
     assert!(html.body.contains("may not open this page"));
 }
+
+#[tokio::test]
+async fn the_results_show_what_each_system_did_per_real_action() {
+    let (bench, rhea) = labelled().await;
+    let page = bench.post("/api/results", Some(&rhea), &format!("study={}", bench.study)).await;
+    let page: serde_json::Value = serde_json::from_str(&page.body).unwrap();
+    let actions = page["actions"].as_array().unwrap();
+    assert_eq!(actions.len(), 3, "one heatmap per system");
+    for system in actions {
+        let total: u64 = system["counts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|r| r.as_array().unwrap())
+            .map(|n| n.as_u64().unwrap())
+            .sum();
+        assert_eq!(total, 40, "every item of the study, labelled or not");
+        // Every truth is ANSWERS QUESTION ABOUT FEATURE; "answer number k for item i" is read as
+        // no recognisable act.
+        let row = system["actions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|a| a == "ANSWERS QUESTION ABOUT FEATURE")
+            .unwrap();
+        assert_eq!(
+            system["counts"][row]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|n| n.as_u64().unwrap())
+                .sum::<u64>(),
+            40
+        );
+    }
+}

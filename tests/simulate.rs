@@ -16,16 +16,14 @@ use learn::sim::{
 };
 use serde_json::Value;
 use server::cli::{Cli, Command};
+use tempfile::TempDir;
 
 use crate::root;
 
-/// A fresh, empty folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("shopkeeper-simulate-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch folder");
-    dir
+/// A fresh, empty folder for one test, removed when dropped.
+fn scratch(name: &str) -> TempDir {
+    let prefix = format!("shopkeeper-simulate-{name}-");
+    tempfile::Builder::new().prefix(&prefix).tempdir().expect("scratch folder")
 }
 
 /// Runs `shopkeeper simulate ARGS…` and returns its output, or the error as `{err:#}` prints it.
@@ -42,11 +40,11 @@ fn shopkeeper_simulate(args: &[&str]) -> Result<String, String> {
 fn default_run() -> &'static (Value, Dataset) {
     static RUN: OnceLock<(Value, Dataset)> = OnceLock::new();
     RUN.get_or_init(|| {
-        let out = scratch("default").join("sim");
+        let scratch = scratch("default");
+        let out = scratch.path().join("sim");
         let printed = shopkeeper_simulate(&["--out", out.to_str().unwrap(), "--json"]).unwrap();
         let json = serde_json::from_str(&printed).expect("one JSON object");
         let dataset = Dataset::load(&out).expect("the output folder reads back");
-        std::fs::remove_dir_all(out.parent().unwrap()).expect("scratch folder removed");
         (json, dataset)
     })
 }
@@ -382,7 +380,8 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 
 #[test]
 fn the_same_seed_gives_the_same_bytes_and_another_seed_other_data() {
-    let root_dir = scratch("seeds");
+    let scratch = scratch("seeds");
+    let root_dir = scratch.path();
     let run = |name: &str, seed: &str| {
         let out = root_dir.join(name);
         shopkeeper_simulate(&[
@@ -418,13 +417,12 @@ fn the_same_seed_gives_the_same_bytes_and_another_seed_other_data() {
     .concat();
     shopkeeper_simulate(&from_disk).unwrap();
     assert_eq!(interactions(&a), interactions(&d));
-    std::fs::remove_dir_all(&root_dir).unwrap();
 }
 
 /// Copies our fixtures into a scratch folder so a test can spoil one file.
-fn inputs(name: &str) -> (PathBuf, PathBuf, PathBuf) {
+fn inputs(name: &str) -> (TempDir, PathBuf, PathBuf) {
     let dir = scratch(name);
-    let (dbs, utterances) = (dir.join("dbs"), dir.join("utterances"));
+    let (dbs, utterances) = (dir.path().join("dbs"), dir.path().join("utterances"));
     for (from, to) in [
         (root().join("fixtures/databases"), &dbs),
         (root().join("fixtures/utterances"), &utterances),
@@ -442,7 +440,8 @@ fn inputs(name: &str) -> (PathBuf, PathBuf, PathBuf) {
 
 #[track_caller]
 fn check_bad_input(name: &str, spoil: impl Fn(&Path, &Path), expect: &str) {
-    let (dir, dbs, utterances) = inputs(name);
+    let (scratch, dbs, utterances) = inputs(name);
+    let dir = scratch.path();
     spoil(&dbs, &utterances);
     let out = dir.join("out");
     let argv = [
@@ -458,13 +457,12 @@ fn check_bad_input(name: &str, spoil: impl Fn(&Path, &Path), expect: &str) {
     let err = shopkeeper_simulate(&argv).unwrap_err();
     assert!(err.contains(expect), "expected {expect:?} in {err:?}");
     assert_eq!(err.lines().count(), 1, "one line: {err:?}");
-    let mut left: Vec<String> = std::fs::read_dir(&dir)
+    let mut left: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     left.sort();
     assert_eq!(left, ["dbs", "utterances"], "no output or partial folder is left");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 fn edit(path: &Path, f: impl Fn(&str) -> String) {
@@ -536,7 +534,8 @@ fn reads_all_of_the_authors_databases() {
         assert_eq!(db.rows.len(), 3);
         assert_eq!(db.camera_id(0), "CAMERA_1");
     }
-    let out = scratch("their-databases").join("sim");
+    let scratch = scratch("their-databases");
+    let out = scratch.path().join("sim");
     let dbs = original.join("databases");
     let printed = shopkeeper_simulate(&[
         "--out",
@@ -554,13 +553,13 @@ fn reads_all_of_the_authors_databases() {
     for interaction in &dataset.interactions {
         check_information(&dataset, interaction);
     }
-    std::fs::remove_dir_all(out.parent().unwrap()).unwrap();
 }
 
 #[test]
 fn the_authors_resources_can_voice_the_simulation() {
     let Some(original) = original() else { return };
-    let out = scratch("their-utterances").join("sim");
+    let scratch = scratch("their-utterances");
+    let out = scratch.path().join("sim");
     let dbs = original.join("databases");
     let argv = [
         "--out",
@@ -584,5 +583,4 @@ fn the_authors_resources_can_voice_the_simulation() {
     for interaction in &dataset.interactions {
         check_information(&dataset, interaction);
     }
-    std::fs::remove_dir_all(out.parent().unwrap()).unwrap();
 }

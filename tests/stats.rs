@@ -113,8 +113,8 @@ fn text_report_is_the_papers_table_and_test_lines() {
 
 #[test]
 fn bad_input_is_one_clear_error() {
-    let dir = std::env::temp_dir().join(format!("shopkeeper-stats-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = tempfile::tempdir().unwrap();
+    let dir = scratch.path();
     let bad = dir.join("bad.csv");
     std::fs::write(&bad, "item_id,subset,system,evaluator,label\ni1,other,proposed,ann,yes\n")
         .unwrap();
@@ -133,5 +133,4 @@ fn bad_input_is_one_clear_error() {
     let err = stats(&["--labels", paper.to_str().unwrap(), "--evaluator", "nobody"]).unwrap_err();
     assert!(err.contains("no labels by `nobody` (evaluators: evaluator-1, evaluator-2)"), "{err}");
     assert!(stats(&[]).unwrap_err().contains("--labels"));
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -14,19 +14,25 @@ pub struct Bar {
     pub text: String,
 }
 
-const WIDTH: f64 = 640.0;
-const LABEL: f64 = 190.0;
+/// Room for the value text at a bar's end, the bars' own length, and the row height.
 const VALUE: f64 = 150.0;
+const PLOT: f64 = 320.0;
 const ROW: f64 = 24.0;
+/// Width of one character of the charts' 12 px text, generously.
+const CHAR: f64 = 7.2;
 
-fn x(value: f64) -> f64 {
-    LABEL + value.clamp(0.0, 1.0) * (WIDTH - LABEL - VALUE)
+/// The width that `labels` need as text.
+fn text_width<'a>(labels: impl IntoIterator<Item = &'a String>) -> f64 {
+    labels.into_iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64 * CHAR + 12.0
 }
 
 /// Horizontal bars on a 0–100 % axis, with Wilson-interval whiskers where given.
 #[component]
 pub fn BarChart(title: String, bars: Vec<Bar>) -> impl IntoView {
     let aria = title.clone();
+    let label = text_width(bars.iter().map(|b| &b.label)).max(80.0);
+    let width = label + PLOT + VALUE;
+    let x = move |value: f64| label + value.clamp(0.0, 1.0) * PLOT;
     let height = ROW * bars.len() as f64 + 28.0;
     let axis_y = ROW * bars.len() as f64 + 4.0;
     view! {
@@ -34,8 +40,8 @@ pub fn BarChart(title: String, bars: Vec<Bar>) -> impl IntoView {
             class="chart bars"
             role="img"
             aria-label=aria
-            viewBox=format!("0 0 {WIDTH} {height}")
-            width=WIDTH
+            viewBox=format!("0 0 {width} {height}")
+            width=width
             height=height
         >
             <title>{title}</title>
@@ -59,14 +65,14 @@ pub fn BarChart(title: String, bars: Vec<Bar>) -> impl IntoView {
                     view! {
                         <g class="bar">
                             <title>{tip}</title>
-                            <text class="label" x=LABEL - 8.0 y=y + 16.0 text-anchor="end">{bar.label}</text>
-                            <rect x=LABEL y=y + 4.0 width=x(bar.value) - LABEL height=ROW - 8.0></rect>
+                            <text class="label" x=label - 8.0 y=y + 16.0 text-anchor="end">{bar.label}</text>
+                            <rect x=label y=y + 4.0 width=x(bar.value) - label height=ROW - 8.0></rect>
                             {bar.interval.map(|(low, high)| view! {
                                 <line class="whisker" x1=x(low) x2=x(high) y1=y + ROW / 2.0 y2=y + ROW / 2.0></line>
                                 <line class="whisker" x1=x(low) x2=x(low) y1=y + 6.0 y2=y + ROW - 6.0></line>
                                 <line class="whisker" x1=x(high) x2=x(high) y1=y + 6.0 y2=y + ROW - 6.0></line>
                             })}
-                            <text class="value" x=WIDTH - VALUE + 8.0 y=y + 16.0>{bar.text}</text>
+                            <text class="value" x=width - VALUE + 8.0 y=y + 16.0>{bar.text}</text>
                         </g>
                     }
                 })
@@ -87,8 +93,8 @@ pub fn Heatmap(
     counts: Vec<Vec<u64>>,
 ) -> impl IntoView {
     let aria = title.clone();
-    let cell = 56.0;
-    let left = 200.0;
+    let cell = text_width(&columns).max(56.0);
+    let left = text_width(&rows).max(80.0);
     let top = 54.0;
     let width = left + cell * columns.len() as f64 + 8.0;
     let height = top + cell * rows.len() as f64 + 8.0;

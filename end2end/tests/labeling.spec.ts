@@ -119,6 +119,7 @@ test("the primary evaluator labels with the keyboard, undoes and reloads without
   await expect(output(page, 2).locator("fieldset.categories input:checked")).toHaveCount(1);
   await expect(output(page, 3).locator('button[data-label="cannot_judge"]')).toHaveAttribute("aria-pressed", "true");
   await expect(page.locator("#progress-text")).toHaveText("1 of 12 items labelled");
+  await page.screenshot({ path: "end2end/test-results/item.png", fullPage: true });
 
   // Undo takes back the last change (output 3), and redoing it saves again.
   await page.keyboard.press("z");
@@ -204,6 +205,7 @@ test("a researcher reads the results, which match the CLI on the exported labels
   await page.goto(`${studyUrl}/results`);
   await expect(page.locator("#table4 tbody tr")).toHaveCount(9);
   await expect(page.locator("svg.chart.bars")).toHaveCount(2);
+  await page.screenshot({ path: "end2end/test-results/results.png", fullPage: true });
 
   const download = page.waitForEvent("download");
   await page.click('a[href$="/export/labels.csv"]');

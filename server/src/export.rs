@@ -56,10 +56,13 @@ async fn researcher(state: &AppState, headers: &HeaderMap) -> Result<(), Respons
     }
 }
 
+/// The study's name and labels, for a researcher; otherwise the response that refuses.
 async fn study_labels(
     state: &AppState,
+    headers: &HeaderMap,
     study: i64,
 ) -> Result<(String, Vec<StoredLabel>), Response> {
+    researcher(state, headers).await?;
     let name = sqlx::query_scalar!("SELECT name FROM studies WHERE id = ?", study)
         .fetch_optional(&state.pool)
         .await
@@ -107,10 +110,7 @@ pub async fn labels_csv(
     Path(study): Path<i64>,
     headers: HeaderMap,
 ) -> Response {
-    if let Err(refusal) = researcher(&state, &headers).await {
-        return refusal;
-    }
-    let (name, labels) = match study_labels(&state, study).await {
+    let (name, labels) = match study_labels(&state, &headers, study).await {
         Ok(found) => found,
         Err(refusal) => return refusal,
     };
@@ -145,10 +145,7 @@ pub async fn overlap_csv(
     Path(study): Path<i64>,
     headers: HeaderMap,
 ) -> Response {
-    if let Err(refusal) = researcher(&state, &headers).await {
-        return refusal;
-    }
-    let (name, labels) = match study_labels(&state, study).await {
+    let (name, labels) = match study_labels(&state, &headers, study).await {
         Ok(found) => found,
         Err(refusal) => return refusal,
     };
@@ -191,10 +188,7 @@ pub async fn stats_json(
     Query(query): Query<StatsQuery>,
     headers: HeaderMap,
 ) -> Response {
-    if let Err(refusal) = researcher(&state, &headers).await {
-        return refusal;
-    }
-    let (name, labels) = match study_labels(&state, study).await {
+    let (name, labels) = match study_labels(&state, &headers, study).await {
         Ok(found) => found,
         Err(refusal) => return refusal,
     };

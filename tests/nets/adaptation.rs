@@ -87,5 +87,4 @@ fn the_proposed_system_follows_the_database_and_the_baseline_does_not() {
         after.iter().all(|p| !p.utterance.contains("$2,222") && !p.utterance.contains("Zorki"))
     );
     assert!(after.iter().all(|p| p.camera.is_none() && p.has_information.is_none()));
-    std::fs::remove_dir_all(&dir).unwrap();
 }

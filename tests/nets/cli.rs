@@ -64,7 +64,6 @@ fn predictions_round_trip_through_csv() {
     std::fs::write(&path, text.replace("CAMERA_2:effects", "CAMERA_7:effects")).unwrap();
     let err = read_predictions(&path).unwrap_err().to_string();
     assert!(err.contains("predictions.csv:2: column copied_empty"), "{err}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 fn train_args(data: &Path, system: &str, fold: usize, out: &Path) -> TrainArgs {
@@ -188,5 +187,4 @@ fn train_and_predict_a_fold_and_refuse_bad_input() {
         "unknown attribute column \"shutter_speed\"",
     );
     assert!(!bad.exists(), "no predictions file after an error");
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -121,9 +121,8 @@ mod tests {
 
     #[test]
     fn clusters_round_trip_and_bad_files_are_errors() {
-        let dir =
-            std::env::temp_dir().join(format!("learn-clustering-files-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::tempdir().unwrap();
+        let dir = scratch.path();
         let utterances = ["it is <price> .", "it's \"quoted\", with commas"];
         let clustering =
             cluster_utterances(&utterances, &ClusteringConfig::default(), &()).unwrap();
@@ -142,6 +141,5 @@ mod tests {
         assert!(matches!(read_clusters(&bad), Err(ClusteringError::Format { line: 2, .. })));
         let missing = dir.join("missing.txt");
         assert!(matches!(read_utterances(&missing), Err(ClusteringError::File { .. })));
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -313,34 +313,10 @@ mod tests {
         )
     }
 
-    fn fixture(rows: &[String]) -> (tempdir::Dir, String) {
-        let dir = tempdir::Dir::new();
+    fn fixture(rows: &[String]) -> (tempfile::TempDir, String) {
+        let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("handmade_database_0-07.csv"), DB).unwrap();
         (dir, format!("{}\n{}\n", header(), rows.join("\n")))
-    }
-
-    /// A throw-away folder under the system's temp dir, removed on drop.
-    mod tempdir {
-        pub struct Dir(std::path::PathBuf);
-        impl Dir {
-            pub fn new() -> Dir {
-                let path = std::env::temp_dir().join(format!(
-                    "doering2021-test-{}-{:?}",
-                    std::process::id(),
-                    std::thread::current().id()
-                ));
-                std::fs::create_dir_all(&path).unwrap();
-                Dir(path)
-            }
-            pub fn path(&self) -> &std::path::Path {
-                &self.0
-            }
-        }
-        impl Drop for Dir {
-            fn drop(&mut self) {
-                let _ = std::fs::remove_dir_all(&self.0);
-            }
-        }
     }
 
     #[test]

@@ -5,9 +5,11 @@
 //! product outside); this op runs `h_t = GRU(gi_t, h_{t−1})` with PyTorch's equations over
 //! `gi (steps, batch, 3H)`, `W_hh (3H, H)`, `b_hh (3H)` and returns `h (steps, batch, H)`.
 //!
-//! Rows past a sequence's length are skipped (left 0), so padding costs nothing; the gates of
-//! the forward pass are kept for the backward pass. Tests check values and gradients against
-//! the stepped tensor implementation in `gru.rs`, which is also what other devices use.
+//! Rows past a sequence's length are skipped (left 0), and each step's product with `W_hh`
+//! stops at the last row still running, so padding costs little (nothing for callers that
+//! sort rows longest first); the gates of the forward pass are kept for the backward pass.
+//! Tests check values and gradients against the stepped tensor implementation in `gru.rs`,
+//! which is also what other devices use.
 
 use std::sync::Mutex;
 

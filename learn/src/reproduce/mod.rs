@@ -63,13 +63,12 @@ impl Settings {
     }
 
     /// A reproduction in under ten minutes on two cores: two folds (two test databases, six
-    /// human-subset interactions), 6 epochs at 1e-3 (COREQA, whose word-by-word decoder costs
-    /// about 20 times as much per epoch, 1), 100 interactions per database when simulating.
+    /// human-subset interactions), 6 epochs at 1e-3 for every system, 100 interactions per
+    /// database when simulating.
     pub fn quick() -> Settings {
         Settings {
             folds: vec![0, 1],
             train: TrainConfig { epochs: 6, ..TrainConfig::quick() },
-            epochs_of: [("coreqa".to_owned(), 1)].into_iter().collect(),
             interactions_per_database: 100,
             ..Settings::paper()
         }

@@ -4,12 +4,6 @@
 use super::*;
 use crate::sim::fixtures;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("learn-reproduce-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
 /// Four of the project's databases, 4 interactions each, written to `dir`.
 fn tiny(dir: &Path) {
     let databases: Vec<_> = fixtures::databases().unwrap().into_iter().take(4).collect();
@@ -32,7 +26,8 @@ fn settings() -> Settings {
 
 #[test]
 fn reproduces_resumes_and_refuses_other_settings() {
-    let root = scratch("run");
+    let scratch = tempfile::tempdir().unwrap();
+    let root = scratch.path();
     let (data, out) = (root.join("data"), root.join("out"));
     tiny(&data);
     let run = |settings: &Settings| {
@@ -93,5 +88,4 @@ fn reproduces_resumes_and_refuses_other_settings() {
     assert!(matches!(run(&none).0, Err(ReproduceError::NoFolds)));
     let far = Settings { folds: vec![7], ..settings() };
     assert!(run(&far).0.unwrap_err().to_string().contains("fold 7"));
-    std::fs::remove_dir_all(&root).unwrap();
 }

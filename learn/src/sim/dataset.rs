@@ -171,34 +171,27 @@ mod tests {
         )
     }
 
-    fn scratch(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("learn-sim-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
-    }
-
     #[test]
     fn writes_replaces_and_loads_a_dataset_folder() {
-        let root = scratch("write");
+        let scratch = tempfile::tempdir().unwrap();
+        let root = scratch.path();
         let out = root.join("sim");
         let data = dataset();
         data.write(&out).unwrap();
         data.write(&out).unwrap();
         assert_eq!(Dataset::load(&out).unwrap(), data);
         let leftovers: Vec<_> =
-            std::fs::read_dir(&root).unwrap().map(|e| e.unwrap().file_name()).collect();
+            std::fs::read_dir(root).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(leftovers, ["sim"], "no partial or old folders remain");
-        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]
     fn refuses_to_overwrite_other_folders() {
-        let root = scratch("refuse");
+        let scratch = tempfile::tempdir().unwrap();
+        let root = scratch.path();
         std::fs::write(root.join("notes.txt"), "mine").unwrap();
-        let err = dataset().write(&root).unwrap_err().to_string();
+        let err = dataset().write(root).unwrap_err().to_string();
         assert!(err.contains("is not a simulation output folder"), "{err}");
         assert!(root.join("notes.txt").exists());
-        std::fs::remove_dir_all(&root).unwrap();
     }
 }

@@ -178,8 +178,7 @@ mod tests {
 
     #[test]
     fn classes_round_trip_and_bad_files_name_the_line() {
-        let dir = std::env::temp_dir().join(format!("learn-train-clusters-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = tempfile::tempdir().unwrap();
         let classes = SpeechClasses::from_classes(vec![
             SpeechClass { cluster: None, junk: false, size: 4, medoid: String::new() },
             SpeechClass { cluster: Some(3), junk: true, size: 9, medoid: "uh, \"so\"".into() },
@@ -190,7 +189,7 @@ mod tests {
                 medoid: "it costs <price>.".into(),
             },
         ]);
-        let path = dir.join("speech_clusters.csv");
+        let path = dir.path().join("speech_clusters.csv");
         classes.write(&path).unwrap();
         let back = SpeechClasses::read(&path).unwrap();
         assert_eq!(back, classes);
@@ -200,6 +199,5 @@ mod tests {
             .unwrap();
         let err = SpeechClasses::read(&path).unwrap_err().to_string();
         assert!(err.ends_with("speech_clusters.csv:3: expected class 1, found \"2\""), "{err}");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

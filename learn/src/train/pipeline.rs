@@ -244,10 +244,11 @@ mod tests {
         Dataset::new(databases, interactions, config, "test", "test")
     }
 
-    fn scratch(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("learn-train-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        dir
+    /// A path for a run directory that does not exist yet, inside a folder removed on drop.
+    fn scratch(name: &str) -> (tempfile::TempDir, PathBuf) {
+        let folder = tempfile::tempdir().unwrap();
+        let dir = folder.path().join(name);
+        (folder, dir)
     }
 
     fn config(epochs: usize, seed: u64) -> TrainConfig {
@@ -279,7 +280,7 @@ mod tests {
     #[test]
     fn a_short_run_learns_the_tiny_fixture() {
         let dataset = tiny(15);
-        let out = scratch("tiny");
+        let (_folder, out) = scratch("tiny");
         for system in System::CLUSTERING {
             let curve = train(&dataset, system, config(30, 1), &out);
             let first = curve[0].train.total();
@@ -318,7 +319,7 @@ mod tests {
         let sim = SimConfig { interactions_per_database: 8, ..SimConfig::default() };
         let interactions = simulate(&databases, &bank, &sim, |_, _| {}).unwrap();
         let dataset = Dataset::new(databases, interactions, sim, "test", "test");
-        let out = scratch("coreqa");
+        let (_folder, out) = scratch("coreqa");
         let settings = TrainConfig { learning_rate: 1e-2, ..config(30, 1) };
         let curve = train(&dataset, System::Coreqa, settings, &out);
         let (first, last) = (curve[0].train.total(), curve.last().unwrap().train.total());
@@ -369,7 +370,7 @@ mod tests {
     #[test]
     fn training_is_reproducible_from_the_seed() {
         let dataset = tiny(6);
-        let out = scratch("seed");
+        let (_folder, out) = scratch("seed");
         let weights = || std::fs::read(out.join("model.safetensors")).unwrap();
         let a = train(&dataset, System::Proposed, config(3, 5), &out);
         let wa = weights();

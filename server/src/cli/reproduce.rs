@@ -27,8 +27,8 @@ pub const LONG_ABOUT: &str = "Reproduce the paper's Table 4 end to end: simulate
     database cells. OUT/human-subset-predictions.csv holds that subset's predictions for \
     `shopkeeper import --format ours`. Interrupted runs resume: finished runs and folds are kept \
     (each written under a temporary name and renamed when complete). --quick: folds 0,1, \
-    6 epochs at learning rate 1e-3 (COREQA 1: its word-by-word decoder costs about 20 times as \
-    much per epoch), 100 interactions per database when simulating — under ten minutes on two \
+    6 epochs at learning rate 1e-3 for every system, 100 interactions per database when \
+    simulating — under ten minutes on two \
     cores.";
 
 #[derive(Debug, Args)]
@@ -42,7 +42,7 @@ pub struct ReproduceArgs {
     /// Comma-separated folds (default: all 11, or 0,1 with --quick).
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub folds: Option<Vec<usize>>,
-    /// Epochs of every system's runs (default 300; --quick: 6, COREQA 1).
+    /// Epochs of every system's runs (default 300; --quick: 6).
     #[arg(long, value_name = "N")]
     pub epochs: Option<usize>,
     /// The ten-minute settings (see --help).

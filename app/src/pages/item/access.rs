@@ -205,3 +205,40 @@ pub async fn resume_position(
     .fetch_one(pool)
     .await?)
 }
+
+/// What a label change needs, read in one query (the hot path of labeling): the item at
+/// `position` if it is in the evaluator's queue, and the study's error categories. Errors as
+/// [`access`] and [`queued_item`] give them.
+pub async fn labeling_target(
+    pool: &SqlitePool,
+    viewer: &Viewer,
+    study: i64,
+    position: i64,
+) -> Result<(QueuedItem, Vec<String>), AppError> {
+    let row = sqlx::query!(
+        r#"SELECT s.seed, s.error_categories, a.role AS "role?: String",
+                  i.id AS "item?: i64", i.overlap AS "overlap?: i64"
+           FROM studies s
+           LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = ?2
+           LEFT JOIN items i ON i.study_id = s.id AND i.position = ?3
+           WHERE s.id = ?1"#,
+        study,
+        viewer.id,
+        position
+    )
+    .fetch_optional(pool)
+    .await?
+    .ok_or(AppError::NotFound)?;
+    let access = match row.role.as_deref() {
+        Some("primary") => Access::Primary,
+        Some("second") => Access::Second,
+        _ => return Err(AppError::Forbidden),
+    };
+    let item = match (row.item, row.overlap) {
+        (Some(id), Some(overlap)) if access != Access::Second || overlap == 1 => id,
+        _ => return Err(AppError::NotFound),
+    };
+    let categories = serde_json::from_str(&row.error_categories)
+        .map_err(|e| AppError::internal("stored error categories", e))?;
+    Ok((QueuedItem { id: item, seed: row.seed }, categories))
+}

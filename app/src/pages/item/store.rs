@@ -4,7 +4,7 @@
 
 use sqlx::SqlitePool;
 
-use super::access::{self, Access, QueuedItem};
+use super::access::{self, QueuedItem};
 use crate::auth::{Role, Viewer, ssr as auth};
 use crate::error::AppError;
 use crate::state::AppState;
@@ -24,18 +24,18 @@ pub struct Change {
     pub duration_ms: i64,
 }
 
-/// The signed-in evaluator assigned to `study`, after the CSRF check; with the item and output.
+/// The signed-in evaluator assigned to `study`, after the CSRF check; with the item in their
+/// queue and the study's error categories.
 async fn labeler(
     csrf: &str,
     study: i64,
     position: i64,
-) -> Result<(AppState, Viewer, Access, QueuedItem), AppError> {
+) -> Result<(AppState, Viewer, QueuedItem, Vec<String>), AppError> {
     let state = leptos::prelude::expect_context::<AppState>();
     let viewer = auth::require(Some(Role::Evaluator)).await?;
     auth::check_csrf(&viewer, csrf)?;
-    let access = access::access(&state.pool, &viewer, study).await?;
-    let item = access::queued_item(&state.pool, study, position, access).await?;
-    Ok((state, viewer, access, item))
+    let (item, categories) = access::labeling_target(&state.pool, &viewer, study, position).await?;
+    Ok((state, viewer, item, categories))
 }
 
 async fn output_at(
@@ -94,8 +94,8 @@ pub async fn save(
     display: usize,
     change: Change,
 ) -> Result<i64, AppError> {
-    let (state, viewer, _, item) = labeler(&csrf, study, position).await?;
-    validate(&change, &categories(&state.pool, study).await?)?;
+    let (state, viewer, item, categories) = labeler(&csrf, study, position).await?;
+    validate(&change, &categories)?;
     let output = output_at(&state.pool, &item, &viewer, display).await?;
     let display = display as i64;
     let duration = change.duration_ms.clamp(0, MAX_DURATION_MS);
@@ -157,7 +157,7 @@ pub async fn clear(
     display: usize,
     revision: i64,
 ) -> Result<(), AppError> {
-    let (state, viewer, _, item) = labeler(&csrf, study, position).await?;
+    let (state, viewer, item, _) = labeler(&csrf, study, position).await?;
     let output = output_at(&state.pool, &item, &viewer, display).await?;
     sqlx::query!(
         "DELETE FROM labels WHERE output_id = ? AND evaluator_id = ? AND revision < ?",
@@ -176,7 +176,7 @@ pub async fn record_time(
     position: i64,
     duration_ms: i64,
 ) -> Result<(), AppError> {
-    let (state, viewer, _, item) = labeler(&csrf, study, position).await?;
+    let (state, viewer, item, _) = labeler(&csrf, study, position).await?;
     let mut conn = state.pool.acquire().await?;
     upsert_time(&mut conn, item.id, viewer.id, duration_ms.clamp(0, MAX_DURATION_MS)).await
 }

@@ -170,3 +170,54 @@ pub fn disagreements(labels: &[StoredLabel]) -> Vec<Disagreement> {
         })
         .collect()
 }
+
+/// The kinds of act the judge reads from an output's text, the heatmap's columns.
+pub const ACTS: [&str; 6] =
+    ["silent", "greeting", "let me know", "not sure", "information", "unrecognised"];
+
+/// For each system: ground-truth shopkeeper action (rows, in the paper's order) × the act read
+/// from the system's utterance by the judge (`learn::judge::speech::read`, columns [`ACTS`]),
+/// over every item of the study, labelled or not.
+pub async fn action_confusion(
+    pool: &SqlitePool,
+    study: i64,
+) -> Result<(Vec<String>, BTreeMap<String, Vec<Vec<u64>>>), AppError> {
+    use learn::judge::speech::{Act, read};
+    use learn::matching::Matcher;
+    use learn::shop::Database;
+    use learn::sim::action::ShopkeeperAction;
+
+    let rows = sqlx::query!(
+        r#"SELECT i.database_json, i.truth_json, o.system, o.utterance
+           FROM outputs o JOIN items i ON i.id = o.item_id WHERE i.study_id = ?
+           ORDER BY i.position, o.system"#,
+        study
+    )
+    .fetch_all(pool)
+    .await?;
+    let actions: Vec<String> = ShopkeeperAction::ALL.iter().map(|a| a.label().to_owned()).collect();
+    let mut matchers: BTreeMap<String, Matcher> = BTreeMap::new();
+    let mut tables: BTreeMap<String, Vec<Vec<u64>>> = BTreeMap::new();
+    for row in rows {
+        let truth: learn::evalset::Truth = serde_json::from_str(&row.truth_json)
+            .map_err(|e| AppError::internal("stored truth", e))?;
+        if !matchers.contains_key(&row.database_json) {
+            let database: Database = serde_json::from_str(&row.database_json)
+                .map_err(|e| AppError::internal("stored database", e))?;
+            matchers.insert(row.database_json.clone(), Matcher::new(&database));
+        }
+        let reading = read(&row.utterance, &matchers[&row.database_json]);
+        let column = match reading.act {
+            Act::Silent => 0,
+            Act::Greeting { .. } => 1,
+            Act::LetMeKnow => 2,
+            Act::NotSure => 3,
+            Act::Information => 4,
+            Act::Unrecognised => 5,
+        };
+        let table =
+            tables.entry(row.system).or_insert_with(|| vec![vec![0; ACTS.len()]; actions.len()]);
+        table[truth.action.index()][column] += 1;
+    }
+    Ok((actions, tables))
+}

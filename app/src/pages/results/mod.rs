@@ -81,6 +81,15 @@ pub struct JudgeView {
     pub kappa: String,
 }
 
+/// Ground-truth action × the act read from a system's output, over all the study's items.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActionView {
+    pub system: String,
+    pub actions: Vec<String>,
+    pub acts: Vec<String>,
+    pub counts: Vec<Vec<u64>>,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ResultsView {
     pub study_id: i64,
@@ -99,6 +108,7 @@ pub struct ResultsView {
     pub errors: Vec<ErrorView>,
     pub judge: Vec<JudgeView>,
     pub asr: Vec<RateView>,
+    pub actions: Vec<ActionView>,
     pub warnings: Vec<String>,
     pub methods: Vec<(String, String)>,
 }
@@ -349,6 +359,25 @@ fn Results(results: ResultsView) -> impl IntoView {
                     </figure>
                 }).collect_view().into_any()
             }}
+
+            <h2>"What each system did, by the shopkeeper's real action"</h2>
+            <p class="muted">
+                "Rows: the ground-truth action; columns: the kind of act the judge reads from the system's utterance (every item, labelled or not)."
+            </p>
+            <div class="action-confusion">
+                {results.actions.iter().map(|a| view! {
+                    <figure>
+                        <Heatmap
+                            title=format!("{}: real action × act of its output", a.system)
+                            row_title="real action".to_owned()
+                            column_title=format!("{} said", a.system)
+                            rows=a.actions.clone()
+                            columns=a.acts.clone()
+                            counts=a.counts.clone()
+                        />
+                    </figure>
+                }).collect_view()}
+            </div>
 
             <h2>"Customer turns with speech-recognition noise"</h2>
             {if results.asr.is_empty() {

@@ -30,6 +30,16 @@ pub async fn results(
         return Err(AppError::BadRequest(format!("{e:?} has no labels in this study")));
     }
     let report = data::report(&labels, evaluator.as_deref())?;
+    let (actions, confusion) = data::action_confusion(pool, study).await?;
+    let actions: Vec<super::ActionView> = confusion
+        .into_iter()
+        .map(|(system, counts)| super::ActionView {
+            system,
+            actions: actions.clone(),
+            acts: data::ACTS.iter().map(|a| (*a).to_owned()).collect(),
+            counts,
+        })
+        .collect();
     let Some(report) = report else {
         return Ok(ResultsView {
             study_id: study,
@@ -48,6 +58,7 @@ pub async fn results(
             errors: Vec::new(),
             judge: Vec::new(),
             asr: Vec::new(),
+            actions,
             warnings: vec!["No labels yet: the results appear as evaluators label.".into()],
             methods: Vec::new(),
         });
@@ -117,6 +128,7 @@ pub async fn results(
                 }
             })
             .collect(),
+        actions,
         warnings: report.warnings.clone(),
         methods: methods_of(&report),
     })

@@ -40,6 +40,18 @@
 //!   weights; those of §5.2 belong to the speech-cluster and attribute heads COREQA lacks).
 //! - The authors' own variant (`../shared/original/README.md`: 45 facts, 1,702 words, 83
 //!   steps) decoded all 83 steps and cut at the first end token; we stop at it.
+//!
+//! How a training batch stays cheap on two CPU cores (none of it changes the model; results
+//! move only by floating-point order):
+//! - Teacher forcing pads each batch to its own longest utterance (not 83 steps) and scores
+//!   only the real positions; the decoder recurrence runs on the rows longest first, so its
+//!   per-step products skip the rows that have ended (`nets::fused`). The fact BiGRU does the
+//!   same, and projects only the real value tokens (3.6 on average, 12 at most).
+//! - Each distinct database of a batch (shard) is encoded once, whatever its turns.
+//! - The retrieve keys, rows × candidates × hidden and the batch's largest tensor, are one
+//!   fused op forward and backward (`keys.rs`, with `nets::fused`'s one-`exp` tanh); the
+//!   joint loss gathers the few allowed entries per position instead of masking a dense copy
+//!   of the scores, and on the CPU is one op each way (`joint.rs`).
 
 pub mod bigru;
 pub mod facts;
