@@ -11,6 +11,10 @@ use sqlx::SqlitePool;
 pub struct AppState {
     pub leptos_options: LeptosOptions,
     pub pool: SqlitePool,
+    /// The connection label writes go through: one, so concurrent writers wait in line on
+    /// the pool (first come, first served) instead of in SQLite's sleeping busy handler.
+    #[from_ref(skip)]
+    pub writer: SqlitePool,
     /// Whether session cookies carry `Secure` (on when served over HTTPS).
     pub secure_cookies: bool,
 }
@@ -19,6 +23,6 @@ impl AppState {
     /// State for a workbench on plain HTTP (a local address or behind a proxy that
     /// terminates TLS without `--secure-cookies`).
     pub fn new(leptos_options: LeptosOptions, pool: SqlitePool) -> AppState {
-        AppState { leptos_options, pool, secure_cookies: false }
+        AppState { leptos_options, writer: pool.clone(), pool, secure_cookies: false }
     }
 }

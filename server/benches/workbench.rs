@@ -173,7 +173,11 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
     }
     drop(conn);
     let options = leptos::config::LeptosOptions::builder().output_name("shopkeeper").build();
-    let app = server::web::app(app::state::AppState::new(options, pool));
+    let writer = server::db::connect_writer(&url, &pool).await.expect("writer");
+    let app = server::web::app(app::state::AppState {
+        writer,
+        ..app::state::AppState::new(options, pool)
+    });
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("port");
     let base = format!("http://{}", listener.local_addr().expect("address"));
     tokio::spawn(async move { axum::serve(listener, app).await.expect("server") });

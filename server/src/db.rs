@@ -26,6 +26,25 @@ pub enum DbError {
     Migrate { url: String, source: sqlx::migrate::MigrateError },
 }
 
+/// A second pool on the database at `url` with a single connection, for the workbench's label
+/// writes (`AppState::writer`); an in-memory database has no second view, so it gets `pool`.
+pub async fn connect_writer(url: &str, pool: &SqlitePool) -> Result<SqlitePool, DbError> {
+    if url.contains(":memory:") || url.contains("mode=memory") {
+        return Ok(pool.clone());
+    }
+    let options = SqliteConnectOptions::from_str(url)
+        .map_err(|source| DbError::Url { url: url.to_owned(), source })?
+        .journal_mode(SqliteJournalMode::Wal)
+        .synchronous(SqliteSynchronous::Normal)
+        .foreign_keys(true)
+        .busy_timeout(Duration::from_secs(5));
+    SqlitePoolOptions::new()
+        .max_connections(1)
+        .connect_with(options)
+        .await
+        .map_err(|source| DbError::Open { url: url.to_owned(), source })
+}
+
 /// Opens (creating if needed) and migrates the database at `url`.
 ///
 /// Transactions that write start with `BEGIN IMMEDIATE` (`pool.begin_with`), so concurrent

@@ -51,7 +51,9 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     options.site_addr = args.addr;
 
     let pool = db::connect(&args.database).await?;
-    let state = AppState { secure_cookies: args.secure_cookies, ..AppState::new(options, pool) };
+    let writer = db::connect_writer(&args.database, &pool).await?;
+    let state =
+        AppState { secure_cookies: args.secure_cookies, writer, ..AppState::new(options, pool) };
     let accounts = sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&state.pool).await?;
     let listener = tokio::net::TcpListener::bind(args.addr)
         .await

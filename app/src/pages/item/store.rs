@@ -99,7 +99,7 @@ pub async fn save(
     let output = output_at(&state.pool, &item, &viewer, display).await?;
     let display = display as i64;
     let duration = change.duration_ms.clamp(0, MAX_DURATION_MS);
-    let mut tx = state.pool.begin_with("BEGIN IMMEDIATE").await?;
+    let mut tx = state.writer.begin_with("BEGIN IMMEDIATE").await?;
     let seen = sqlx::query!(
         r#"SELECT output_id, evaluator_id, revision AS "revision!: i64" FROM labels
            WHERE client_id = ?"#,
@@ -165,7 +165,7 @@ pub async fn clear(
         viewer.id,
         revision
     )
-    .execute(&state.pool)
+    .execute(&state.writer)
     .await?;
     Ok(())
 }
@@ -177,7 +177,7 @@ pub async fn record_time(
     duration_ms: i64,
 ) -> Result<(), AppError> {
     let (state, viewer, item, _) = labeler(&csrf, study, position).await?;
-    let mut conn = state.pool.acquire().await?;
+    let mut conn = state.writer.acquire().await?;
     upsert_time(&mut conn, item.id, viewer.id, duration_ms.clamp(0, MAX_DURATION_MS)).await
 }
 
