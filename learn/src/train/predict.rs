@@ -64,20 +64,7 @@ pub fn predict(
     let mut out = Vec::new();
     let input_dim = run.config.net.input_dim;
     for chunk in interactions.chunks(BATCH) {
-        let mut inputs = Vec::with_capacity(chunk.len());
-        let mut dbs = Vec::with_capacity(chunk.len());
-        for interaction in chunk {
-            let db =
-                databases.iter().find(|db| db.id == interaction.database).ok_or_else(|| {
-                    TrainError::UnknownDatabase {
-                        interaction: interaction.id,
-                        database: interaction.database.clone(),
-                    }
-                })?;
-            inputs.push(run.vocabularies.inputs(interaction)?);
-            dbs.push((db, db.has_matrix()));
-        }
-        let kept: Vec<usize> = (0..chunk.len()).filter(|&k| !inputs[k].is_empty()).collect();
+        let ChunkInputs { inputs, dbs, kept } = chunk_inputs(run, chunk, databases)?;
         if kept.is_empty() {
             continue;
         }
@@ -122,20 +109,7 @@ fn predict_coreqa(
     let input_dim = run.config.net.input_dim;
     let mut out = Vec::new();
     for chunk in interactions.chunks(COREQA_BATCH) {
-        let mut inputs = Vec::with_capacity(chunk.len());
-        let mut dbs: Vec<(&Database, Vec<[f32; crate::shop::ATTRIBUTES]>)> = Vec::new();
-        for interaction in chunk {
-            let db =
-                databases.iter().find(|db| db.id == interaction.database).ok_or_else(|| {
-                    TrainError::UnknownDatabase {
-                        interaction: interaction.id,
-                        database: interaction.database.clone(),
-                    }
-                })?;
-            inputs.push(run.vocabularies.inputs(interaction)?);
-            dbs.push((db, db.has_matrix()));
-        }
-        let kept: Vec<usize> = (0..chunk.len()).filter(|&k| !inputs[k].is_empty()).collect();
+        let ChunkInputs { inputs, dbs, kept } = chunk_inputs(run, chunk, databases)?;
         if kept.is_empty() {
             continue;
         }
@@ -217,6 +191,35 @@ fn predict_coreqa(
         }
     }
     Ok(out)
+}
+
+/// One chunk's inputs: each interaction's encoded turns and its database with `H`, and which
+/// interactions have any turn at all (the others are skipped).
+struct ChunkInputs<'d> {
+    inputs: Vec<Vec<Vec<u32>>>,
+    dbs: Vec<(&'d Database, Vec<[f32; crate::shop::ATTRIBUTES]>)>,
+    kept: Vec<usize>,
+}
+
+fn chunk_inputs<'d>(
+    run: &Run,
+    chunk: &[&Interaction],
+    databases: &'d [Database],
+) -> Result<ChunkInputs<'d>, TrainError> {
+    let mut inputs = Vec::with_capacity(chunk.len());
+    let mut dbs = Vec::with_capacity(chunk.len());
+    for interaction in chunk {
+        let db = databases.iter().find(|db| db.id == interaction.database).ok_or_else(|| {
+            TrainError::UnknownDatabase {
+                interaction: interaction.id,
+                database: interaction.database.clone(),
+            }
+        })?;
+        inputs.push(run.vocabularies.inputs(interaction)?);
+        dbs.push((db, db.has_matrix()));
+    }
+    let kept = (0..chunk.len()).filter(|&k| !inputs[k].is_empty()).collect();
+    Ok(ChunkInputs { inputs, dbs, kept })
 }
 
 fn prediction(
