@@ -327,6 +327,45 @@ async fn label_submits_are_idempotent_and_ordered() {
 }
 
 #[tokio::test]
+async fn time_on_item_follows_label_writes_and_only_grows() {
+    let bench = Bench::new().await;
+    let (eva, csrf) = bench.login("eva").await;
+    let study = bench.study;
+    let visit = || async {
+        sqlx::query_scalar::<_, i64>(
+            "SELECT v.duration_ms FROM item_visits v JOIN items i ON i.id = v.item_id
+             WHERE i.study_id = ? AND i.position = 3",
+        )
+        .bind(study)
+        .fetch_optional(&bench.pool)
+        .await
+        .unwrap()
+    };
+    assert_eq!(visit().await, None);
+    // A label write carries its time into the item's visit (save_form sends 1500 ms).
+    bench
+        .post("/api/save_label", Some(&eva), &save_form(&csrf, study, 3, 1, "t-1", 1, "correct"))
+        .await;
+    assert_eq!(visit().await, Some(1500));
+    let time = |ms: i64| format!("csrf={csrf}&study={study}&position=3&duration_ms={ms}");
+    bench.post("/api/record_time", Some(&eva), &time(9000)).await;
+    assert_eq!(visit().await, Some(9000));
+    // A late report or a label saved with less time never lowers it.
+    bench.post("/api/record_time", Some(&eva), &time(100)).await;
+    bench
+        .post("/api/save_label", Some(&eva), &save_form(&csrf, study, 3, 2, "t-2", 1, "correct"))
+        .await;
+    assert_eq!(visit().await, Some(9000));
+    // A client id already used for another output is refused, and nothing changes.
+    let reused = bench
+        .post("/api/save_label", Some(&eva), &save_form(&csrf, study, 3, 3, "t-1", 1, "correct"))
+        .await;
+    assert_eq!(reused.status, StatusCode::BAD_REQUEST, "{}", reused.body);
+    assert!(reused.body.contains("belongs to another label"), "{}", reused.body);
+    assert_eq!(bench.labels().await.len(), 2);
+}
+
+#[tokio::test]
 async fn bad_label_submits_are_refused_with_one_line() {
     let bench = Bench::new().await;
     let (eva, csrf) = bench.login("eva").await;

@@ -16,6 +16,10 @@ use learn::shop::Database;
 use learn::sim::action::{Actor, Location, ShopkeeperAction, SpatialFormation, StateTarget};
 use serde::Serialize;
 
+/// The allocator the `shopkeeper` binary runs with.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 const PASSWORD: &str = "load-test-password";
 
 #[derive(Serialize)]

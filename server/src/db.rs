@@ -26,18 +26,26 @@ pub enum DbError {
     Migrate { url: String, source: sqlx::migrate::MigrateError },
 }
 
+/// WAL journal (readers never wait for the writer), no fsync per commit (WAL with
+/// `synchronous = NORMAL` stays consistent after a crash, losing at most the last commits on
+/// power loss), foreign keys. (A memory-mapped file was measured slower under the load
+/// benchmark: the remaps as the file grows cost more than the reads they save.)
+fn options(url: &str) -> Result<SqliteConnectOptions, DbError> {
+    Ok(SqliteConnectOptions::from_str(url)
+        .map_err(|source| DbError::Url { url: url.to_owned(), source })?
+        .journal_mode(SqliteJournalMode::Wal)
+        .synchronous(SqliteSynchronous::Normal)
+        .foreign_keys(true)
+        .busy_timeout(Duration::from_secs(5)))
+}
+
 /// A second pool on the database at `url` with a single connection, for the workbench's label
 /// writes (`AppState::writer`); an in-memory database has no second view, so it gets `pool`.
 pub async fn connect_writer(url: &str, pool: &SqlitePool) -> Result<SqlitePool, DbError> {
     if url.contains(":memory:") || url.contains("mode=memory") {
         return Ok(pool.clone());
     }
-    let options = SqliteConnectOptions::from_str(url)
-        .map_err(|source| DbError::Url { url: url.to_owned(), source })?
-        .journal_mode(SqliteJournalMode::Wal)
-        .synchronous(SqliteSynchronous::Normal)
-        .foreign_keys(true)
-        .busy_timeout(Duration::from_secs(5));
+    let options = options(url)?;
     SqlitePoolOptions::new()
         .max_connections(1)
         .connect_with(options)
@@ -50,13 +58,7 @@ pub async fn connect_writer(url: &str, pool: &SqlitePool) -> Result<SqlitePool, 
 /// Transactions that write start with `BEGIN IMMEDIATE` (`pool.begin_with`), so concurrent
 /// writers queue on the busy timeout instead of failing when a read lock cannot be upgraded.
 pub async fn connect(url: &str) -> Result<SqlitePool, DbError> {
-    let options = SqliteConnectOptions::from_str(url)
-        .map_err(|source| DbError::Url { url: url.to_owned(), source })?
-        .create_if_missing(true)
-        .journal_mode(SqliteJournalMode::Wal)
-        .synchronous(SqliteSynchronous::Normal)
-        .foreign_keys(true)
-        .busy_timeout(Duration::from_secs(5));
+    let options = options(url)?.create_if_missing(true);
     let in_memory = url.contains(":memory:") || url.contains("mode=memory");
     if !in_memory
         && let Some(parent) = options.get_filename().parent().filter(|p| !p.as_os_str().is_empty())

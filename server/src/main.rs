@@ -3,6 +3,11 @@
 
 use clap::Parser;
 
+/// mimalloc instead of the system allocator: the workbench's requests and candle's training
+/// steps allocate many short-lived buffers (measured in the README's benchmark section).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(

@@ -93,16 +93,22 @@ pub async fn display_order(
     item: &QueuedItem,
     viewer: i64,
 ) -> Result<Vec<i64>, AppError> {
-    let mut ids = sqlx::query_scalar!(
+    let ids = sqlx::query_scalar!(
         r#"SELECT id AS "id!: i64" FROM outputs WHERE item_id = ? ORDER BY id"#,
         item.id
     )
     .fetch_all(pool)
     .await?;
+    Ok(shuffled(ids, item, viewer))
+}
+
+/// [`display_order`] of output ids already read (in any order).
+pub fn shuffled(mut ids: Vec<i64>, item: &QueuedItem, viewer: i64) -> Vec<i64> {
+    ids.sort_unstable();
     let seed =
         (item.seed as u64) ^ (item.id as u64).rotate_left(21) ^ (viewer as u64).rotate_left(42);
     ids.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
-    Ok(ids)
+    ids
 }
 
 /// Where the viewer is in their queue.
@@ -206,18 +212,38 @@ pub async fn resume_position(
     .await?)
 }
 
-/// What a label change needs, read in one query (the hot path of labeling): the item at
-/// `position` if it is in the evaluator's queue, and the study's error categories. Errors as
-/// [`access`] and [`queued_item`] give them.
+/// What a label change needs, read in one query (the hot path of labeling).
+pub struct LabelingTarget {
+    pub item: QueuedItem,
+    /// The study's error categories.
+    pub categories: Vec<String>,
+    /// The item's output ids in the order the evaluator sees them ([`display_order`]).
+    pub order: Vec<i64>,
+}
+
+impl LabelingTarget {
+    /// The stored output shown as "Output `display`" (1-based).
+    pub fn output_at(&self, display: usize) -> Result<i64, AppError> {
+        display.checked_sub(1).and_then(|i| self.order.get(i).copied()).ok_or_else(|| {
+            AppError::BadRequest(format!("there is no output {display} on this item"))
+        })
+    }
+}
+
+/// The item at `position` if it is in the evaluator's queue, the study's error categories and
+/// the item's outputs in the evaluator's order. Errors as [`access`] and [`queued_item`] give
+/// them.
 pub async fn labeling_target(
     pool: &SqlitePool,
     viewer: &Viewer,
     study: i64,
     position: i64,
-) -> Result<(QueuedItem, Vec<String>), AppError> {
+) -> Result<LabelingTarget, AppError> {
     let row = sqlx::query!(
         r#"SELECT s.seed, s.error_categories, a.role AS "role?: String",
-                  i.id AS "item?: i64", i.overlap AS "overlap?: i64"
+                  i.id AS "item?: i64", i.overlap AS "overlap?: i64",
+                  (SELECT group_concat(o.id) FROM outputs o WHERE o.item_id = i.id)
+                    AS "outputs?: String"
            FROM studies s
            LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = ?2
            LEFT JOIN items i ON i.study_id = s.id AND i.position = ?3
@@ -234,11 +260,21 @@ pub async fn labeling_target(
         Some("second") => Access::Second,
         _ => return Err(AppError::Forbidden),
     };
-    let item = match (row.item, row.overlap) {
+    let id = match (row.item, row.overlap) {
         (Some(id), Some(overlap)) if access != Access::Second || overlap == 1 => id,
         _ => return Err(AppError::NotFound),
     };
     let categories = serde_json::from_str(&row.error_categories)
         .map_err(|e| AppError::internal("stored error categories", e))?;
-    Ok((QueuedItem { id: item, seed: row.seed }, categories))
+    let ids = row
+        .outputs
+        .as_deref()
+        .unwrap_or_default()
+        .split(',')
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse::<i64>().map_err(|e| AppError::internal("stored output ids", e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let item = QueuedItem { id, seed: row.seed };
+    let order = shuffled(ids, &item, viewer.id);
+    Ok(LabelingTarget { item, categories, order })
 }

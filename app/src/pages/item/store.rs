@@ -4,7 +4,7 @@
 
 use sqlx::SqlitePool;
 
-use super::access::{self, QueuedItem};
+use super::access::{self, LabelingTarget};
 use crate::auth::{Role, Viewer, ssr as auth};
 use crate::error::AppError;
 use crate::state::AppState;
@@ -25,30 +25,17 @@ pub struct Change {
 }
 
 /// The signed-in evaluator assigned to `study`, after the CSRF check; with the item in their
-/// queue and the study's error categories.
+/// queue, its outputs in their order and the study's error categories.
 async fn labeler(
     csrf: &str,
     study: i64,
     position: i64,
-) -> Result<(AppState, Viewer, QueuedItem, Vec<String>), AppError> {
+) -> Result<(AppState, Viewer, LabelingTarget), AppError> {
     let state = leptos::prelude::expect_context::<AppState>();
     let viewer = auth::require(Some(Role::Evaluator)).await?;
     auth::check_csrf(&viewer, csrf)?;
-    let (item, categories) = access::labeling_target(&state.pool, &viewer, study, position).await?;
-    Ok((state, viewer, item, categories))
-}
-
-async fn output_at(
-    pool: &SqlitePool,
-    item: &QueuedItem,
-    viewer: &Viewer,
-    display: usize,
-) -> Result<i64, AppError> {
-    let order = access::display_order(pool, item, viewer.id).await?;
-    display
-        .checked_sub(1)
-        .and_then(|i| order.get(i).copied())
-        .ok_or_else(|| AppError::BadRequest(format!("there is no output {display} on this item")))
+    let target = access::labeling_target(&state.pool, &viewer, study, position).await?;
+    Ok((state, viewer, target))
 }
 
 fn validate(change: &Change, categories: &[String]) -> Result<(), AppError> {
@@ -87,6 +74,10 @@ pub async fn categories(pool: &SqlitePool, study: i64) -> Result<Vec<String>, Ap
     serde_json::from_str(&json).map_err(|e| AppError::internal("stored error categories", e))
 }
 
+/// Stores a label change in one statement on the writer connection: the upsert, which answers
+/// with the stored revision when it lands (a trigger carries its time into the item's visit,
+/// migration 3); when it was a retry or an outdated revision, a read answers with what is
+/// stored. A client id already used for another label is refused by its uniqueness constraint.
 pub async fn save(
     csrf: String,
     study: i64,
@@ -94,38 +85,23 @@ pub async fn save(
     display: usize,
     change: Change,
 ) -> Result<i64, AppError> {
-    let (state, viewer, item, categories) = labeler(&csrf, study, position).await?;
-    validate(&change, &categories)?;
-    let output = output_at(&state.pool, &item, &viewer, display).await?;
+    let (state, viewer, target) = labeler(&csrf, study, position).await?;
+    validate(&change, &target.categories)?;
+    let output = target.output_at(display)?;
     let display = display as i64;
     let duration = change.duration_ms.clamp(0, MAX_DURATION_MS);
-    let mut tx = state.writer.begin_with("BEGIN IMMEDIATE").await?;
-    let seen = sqlx::query!(
-        r#"SELECT output_id, evaluator_id, revision AS "revision!: i64" FROM labels
-           WHERE client_id = ?"#,
-        change.client_id
-    )
-    .fetch_optional(&mut *tx)
-    .await?;
-    if let Some(seen) = seen {
-        // A retry of a change the server already has: answer, write nothing.
-        return if seen.output_id == output && seen.evaluator_id == viewer.id {
-            Ok(seen.revision)
-        } else {
-            Err(AppError::BadRequest("this client id belongs to another label".into()))
-        };
-    }
-    sqlx::query!(
-        "INSERT INTO labels (client_id, output_id, evaluator_id, display_position, label,
-                             error_category, comment, duration_ms, revision)
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)
-         ON CONFLICT (output_id, evaluator_id) DO UPDATE SET
-             client_id = excluded.client_id, display_position = excluded.display_position,
-             label = excluded.label, error_category = excluded.error_category,
-             comment = excluded.comment, duration_ms = excluded.duration_ms,
-             revision = excluded.revision,
-             updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
-         WHERE excluded.revision > labels.revision",
+    let landed = sqlx::query_scalar!(
+        r#"INSERT INTO labels (client_id, output_id, evaluator_id, display_position, label,
+                               error_category, comment, duration_ms, revision)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)
+           ON CONFLICT (output_id, evaluator_id) DO UPDATE SET
+               client_id = excluded.client_id, display_position = excluded.display_position,
+               label = excluded.label, error_category = excluded.error_category,
+               comment = excluded.comment, duration_ms = excluded.duration_ms,
+               revision = excluded.revision,
+               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+           WHERE excluded.revision > labels.revision
+           RETURNING revision AS "revision!: i64""#,
         change.client_id,
         output,
         viewer.id,
@@ -136,18 +112,26 @@ pub async fn save(
         duration,
         change.revision
     )
-    .execute(&mut *tx)
-    .await?;
-    upsert_time(&mut tx, item.id, viewer.id, duration).await?;
-    let stored = sqlx::query_scalar!(
+    .fetch_optional(&state.writer)
+    .await
+    .map_err(|e| match &e {
+        sqlx::Error::Database(db) if db.is_unique_violation() => {
+            AppError::BadRequest("this client id belongs to another label".into())
+        }
+        _ => AppError::from(e),
+    })?;
+    if let Some(revision) = landed {
+        return Ok(revision);
+    }
+    // A retry of a change the server already has, or one overtaken by a newer revision:
+    // answer with what is stored.
+    Ok(sqlx::query_scalar!(
         r#"SELECT revision AS "revision!: i64" FROM labels WHERE output_id = ? AND evaluator_id = ?"#,
         output,
         viewer.id
     )
-    .fetch_one(&mut *tx)
-    .await?;
-    tx.commit().await?;
-    Ok(stored)
+    .fetch_one(&state.pool)
+    .await?)
 }
 
 pub async fn clear(
@@ -157,8 +141,8 @@ pub async fn clear(
     display: usize,
     revision: i64,
 ) -> Result<(), AppError> {
-    let (state, viewer, item, _) = labeler(&csrf, study, position).await?;
-    let output = output_at(&state.pool, &item, &viewer, display).await?;
+    let (state, viewer, target) = labeler(&csrf, study, position).await?;
+    let output = target.output_at(display)?;
     sqlx::query!(
         "DELETE FROM labels WHERE output_id = ? AND evaluator_id = ? AND revision < ?",
         output,
@@ -176,9 +160,9 @@ pub async fn record_time(
     position: i64,
     duration_ms: i64,
 ) -> Result<(), AppError> {
-    let (state, viewer, item, _) = labeler(&csrf, study, position).await?;
+    let (state, viewer, target) = labeler(&csrf, study, position).await?;
     let mut conn = state.writer.acquire().await?;
-    upsert_time(&mut conn, item.id, viewer.id, duration_ms.clamp(0, MAX_DURATION_MS)).await
+    upsert_time(&mut conn, target.item.id, viewer.id, duration_ms.clamp(0, MAX_DURATION_MS)).await
 }
 
 /// Time on item only grows: a late or repeated report never lowers it.
