@@ -27,6 +27,7 @@ pub mod gru;
 pub mod heads;
 pub mod init;
 pub mod input;
+pub mod kernels;
 pub mod proposed;
 
 use candle_core::{Device, Tensor};

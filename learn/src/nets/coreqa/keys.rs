@@ -21,10 +21,10 @@ fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a
     }
 }
 
-/// `tanh x = 2σ(2x) − 1` (as in `nets::fused`): within 2e-7 of `f32::tanh` and several times
-/// faster; the keys' tanh is most of their forward cost.
+/// `tanh x = 2σ(2x) − 1` with the vectorisable `exp` of `nets::kernels`: the keys' tanh is
+/// most of their forward cost.
 fn tanh(x: f32) -> f32 {
-    2.0 / (1.0 + (-2.0 * x).exp()) - 1.0
+    crate::nets::kernels::tanh(x)
 }
 
 impl CustomOp2 for FusedKeys {
