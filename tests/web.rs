@@ -20,6 +20,13 @@ async fn body_text(response: axum::response::Response) -> String {
     String::from_utf8(bytes.to_vec()).expect("utf-8 body")
 }
 
+/// The version of the newest migration embedded in the server.
+fn newest_migration() -> i64 {
+    let newest = server::db::MIGRATOR.iter().map(|m| m.version).max().expect("migrations");
+    assert!(newest >= 20261214000003, "the time-on-item trigger migration is embedded");
+    newest
+}
+
 #[tokio::test]
 async fn home_page_renders_status_from_the_database() {
     let response =
@@ -28,7 +35,7 @@ async fn home_page_renders_status_from_the_database() {
     let html = body_text(response).await;
     assert!(html.contains("Workbench status"), "{html}");
     // The schema version is the newest migration's timestamp.
-    assert!(html.contains("20261214000002"), "{html}");
+    assert!(html.contains(&newest_migration().to_string()), "{html}");
     assert!(html.contains(r#"data-table="labels""#), "{html}");
     assert!(html.contains("/pkg/shopkeeper.js"), "hydration script missing: {html}");
 }
@@ -47,7 +54,7 @@ async fn status_server_function_answers_json() {
         .unwrap();
     assert_eq!(response.status(), StatusCode::OK);
     let json: serde_json::Value = serde_json::from_str(&body_text(response).await).unwrap();
-    assert_eq!(json["schema_version"], 20261214000002_i64);
+    assert_eq!(json["schema_version"], newest_migration());
     let tables: Vec<&str> =
         json["tables"].as_array().unwrap().iter().map(|t| t["table"].as_str().unwrap()).collect();
     assert_eq!(tables, ["studies", "items", "outputs", "users", "labels"]);

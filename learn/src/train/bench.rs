@@ -14,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::error::TrainError;
+use super::examples::SequenceExample;
 use super::fit::{TrainConfig, TrainingData, fit};
 use super::folds::Fold;
 use super::pipeline::{Shape, coreqa_data, net_config};
@@ -99,12 +100,8 @@ pub fn coreqa_benchmark(
         return Err(TrainError::Data("coreqa was not built".to_owned()));
     };
     let candidates: Vec<usize> = prepared.facts.iter().map(|f| f.candidates.len()).collect();
-    let test = prepared.test();
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
     let (mut samples, mut said) = (Vec::with_capacity(turns), 0usize);
-    for _ in 0..turns {
-        let Some(sequence) = test.choose(&mut rng) else { break };
-        let t = rand::Rng::random_range(&mut rng, 0..sequence.turns.len());
+    for (sequence, t) in sample_turns(&prepared.test(), turns) {
         let prefix: Vec<&[u32]> = sequence.turns[..=t].iter().map(|x| x.input.as_slice()).collect();
         let clock = Instant::now();
         let batch = InputBatch::new(
@@ -135,6 +132,21 @@ pub fn coreqa_benchmark(
         predicted_turns: predicted,
         mean_words: said as f64 / predicted.max(1) as f64,
     })
+}
+
+/// `turns` (interaction, turn) pairs drawn from `test` with a fixed seed, the same for every
+/// system's inference timing.
+fn sample_turns<'a>(
+    test: &[&'a SequenceExample],
+    turns: usize,
+) -> Vec<(&'a SequenceExample, usize)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    (0..turns)
+        .map_while(|_| {
+            let sequence = *test.choose(&mut rng)?;
+            Some((sequence, rand::Rng::random_range(&mut rng, 0..sequence.turns.len())))
+        })
+        .collect()
 }
 
 fn percentiles(mut samples: Vec<f64>) -> Percentiles {
@@ -192,12 +204,8 @@ pub fn benchmark(
     let train_epoch_seconds =
         timed.iter().map(|r| r.seconds).sum::<f64>() / timed.len().max(1) as f64;
 
-    let test = prepared.test();
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut samples = Vec::with_capacity(turns);
-    for _ in 0..turns {
-        let Some(sequence) = test.choose(&mut rng) else { break };
-        let t = rand::Rng::random_range(&mut rng, 0..sequence.turns.len());
+    for (sequence, t) in sample_turns(&prepared.test(), turns) {
         let prefix: Vec<&[u32]> = sequence.turns[..=t].iter().map(|x| x.input.as_slice()).collect();
         let clock = Instant::now();
         let batch = InputBatch::new(
@@ -209,18 +217,15 @@ pub fn benchmark(
         std::hint::black_box(&decoded[t]);
         samples.push(clock.elapsed().as_secs_f64() * 1000.0);
     }
-    samples.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        samples.get(((samples.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0.0)
-    };
+    let predicted_turns = samples.len();
     Ok(NetBenchmark {
         system,
         fold: prepared.fold.index,
         shape: Shape::of(&prepared, &net, &config),
         epochs: timed.len(),
         train_epoch_seconds,
-        predict_turn_ms: Percentiles { p50: at(0.5), p95: at(0.95) },
-        predicted_turns: samples.len(),
+        predict_turn_ms: percentiles(samples),
+        predicted_turns,
         prepare_seconds,
         threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
     })
