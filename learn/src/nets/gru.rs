@@ -215,6 +215,38 @@ mod tests {
         }
     }
 
+    #[test]
+    fn fused_equals_stepped_on_batches_wider_than_the_axpy_path() {
+        // 20 rows: the per-step products go through gemm instead of the few-rows loop.
+        let (input, hidden, batch, steps) = (5, 4, 20, 6);
+        let mut weights = HashMap::new();
+        weights.insert("weight_ih_l0".to_owned(), ramp((3 * hidden, input), 0.5, 0.1));
+        weights.insert("weight_hh_l0".to_owned(), ramp((3 * hidden, hidden), 0.5, 0.7));
+        weights.insert(
+            "bias_ih_l0".to_owned(),
+            ramp((1, 3 * hidden), 0.2, 1.3).flatten_all().unwrap(),
+        );
+        weights.insert(
+            "bias_hh_l0".to_owned(),
+            ramp((1, 3 * hidden), 0.2, 2.9).flatten_all().unwrap(),
+        );
+        let layer =
+            gru(input, hidden, 0, VarBuilder::from_tensors(weights, DType::F32, &Device::Cpu))
+                .unwrap();
+        let xs = ramp((batch * steps, input), 1.0, 0.3).reshape((batch, steps, input)).unwrap();
+        let lengths: Vec<usize> = (0..batch).map(|b| steps - b * steps / batch).collect();
+        let fused = layer.forward(&xs, &lengths).unwrap().to_vec3::<f32>().unwrap();
+        let stepped = layer.forward_stepped(&xs).unwrap().to_vec3::<f32>().unwrap();
+        for (b, &len) in lengths.iter().enumerate() {
+            for t in 0..steps {
+                for k in 0..hidden {
+                    let expected = if t < len { stepped[b][t][k] } else { 0.0 };
+                    assert!((fused[b][t][k] - expected).abs() < 1e-6, "row {b} step {t}");
+                }
+            }
+        }
+    }
+
     /// Values and gradients of a loss through the fused and the stepped layer, on sequences
     /// of lengths 6, 4 and 1 (the loss ignores padded steps, as the training loss does).
     fn loss_and_grads(fused: bool) -> (f32, Vec<Vec<f32>>) {

@@ -220,6 +220,9 @@ mod tests {
         check(View::rows(&values, 3, 7), View::rows(&values[30..], 7, 5));
         check(View::rows(&values, 7, 3).t(), View::rows(&values[100..], 5, 7).t());
         check(View::rows(&values[1..], 1, 40), View::rows(&values, 40, 12));
+        // More rows than the AXPY loop takes: gemm, with plain and transposed views.
+        check(View::rows(&values, 20, 9), View::rows(&values[7..], 9, 11));
+        check(View::rows(&values, 9, 20).t(), View::rows(&values[3..], 11, 9).t());
     }
 
     #[test]
