@@ -189,21 +189,21 @@ mod tests {
         Tensor::from_vec(v, shape, &Device::Cpu).unwrap()
     }
 
-    #[test]
-    fn equals_candle_nn_gru_stepped() {
-        let (input, hidden, batch, steps) = (5, 4, 3, 6);
+    /// Layer 0's weights and biases as fixed ramps, under PyTorch's names.
+    fn fixed_weights(input: usize, hidden: usize) -> VarBuilder<'static> {
         let mut weights = HashMap::new();
         weights.insert("weight_ih_l0".to_owned(), ramp((3 * hidden, input), 0.5, 0.1));
         weights.insert("weight_hh_l0".to_owned(), ramp((3 * hidden, hidden), 0.5, 0.7));
-        weights.insert(
-            "bias_ih_l0".to_owned(),
-            ramp((1, 3 * hidden), 0.2, 1.3).flatten_all().unwrap(),
-        );
-        weights.insert(
-            "bias_hh_l0".to_owned(),
-            ramp((1, 3 * hidden), 0.2, 2.9).flatten_all().unwrap(),
-        );
-        let vb = VarBuilder::from_tensors(weights, DType::F32, &Device::Cpu);
+        let bias = |offset| ramp((1, 3 * hidden), 0.2, offset).flatten_all().unwrap();
+        weights.insert("bias_ih_l0".to_owned(), bias(1.3));
+        weights.insert("bias_hh_l0".to_owned(), bias(2.9));
+        VarBuilder::from_tensors(weights, DType::F32, &Device::Cpu)
+    }
+
+    #[test]
+    fn equals_candle_nn_gru_stepped() {
+        let (input, hidden, batch, steps) = (5, 4, 3, 6);
+        let vb = fixed_weights(input, hidden);
         let ours = gru(input, hidden, 0, vb.clone()).unwrap();
         let theirs = candle_nn::rnn::gru(input, hidden, GRUConfig::default(), vb).unwrap();
         let xs = ramp((batch * steps, input), 1.0, 0.3).reshape((batch, steps, input)).unwrap();
@@ -219,20 +219,7 @@ mod tests {
     fn fused_equals_stepped_on_batches_wider_than_the_axpy_path() {
         // 20 rows: the per-step products go through gemm instead of the few-rows loop.
         let (input, hidden, batch, steps) = (5, 4, 20, 6);
-        let mut weights = HashMap::new();
-        weights.insert("weight_ih_l0".to_owned(), ramp((3 * hidden, input), 0.5, 0.1));
-        weights.insert("weight_hh_l0".to_owned(), ramp((3 * hidden, hidden), 0.5, 0.7));
-        weights.insert(
-            "bias_ih_l0".to_owned(),
-            ramp((1, 3 * hidden), 0.2, 1.3).flatten_all().unwrap(),
-        );
-        weights.insert(
-            "bias_hh_l0".to_owned(),
-            ramp((1, 3 * hidden), 0.2, 2.9).flatten_all().unwrap(),
-        );
-        let layer =
-            gru(input, hidden, 0, VarBuilder::from_tensors(weights, DType::F32, &Device::Cpu))
-                .unwrap();
+        let layer = gru(input, hidden, 0, fixed_weights(input, hidden)).unwrap();
         let xs = ramp((batch * steps, input), 1.0, 0.3).reshape((batch, steps, input)).unwrap();
         let lengths: Vec<usize> = (0..batch).map(|b| steps - b * steps / batch).collect();
         let fused = layer.forward(&xs, &lengths).unwrap().to_vec3::<f32>().unwrap();

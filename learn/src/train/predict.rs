@@ -64,18 +64,12 @@ pub fn predict(
     let mut out = Vec::new();
     let input_dim = run.config.net.input_dim;
     for chunk in interactions.chunks(BATCH) {
-        let ChunkInputs { inputs, dbs, kept } = chunk_inputs(run, chunk, databases)?;
-        if kept.is_empty() {
+        let inputs = chunk_inputs(run, chunk, databases)?;
+        if inputs.kept.is_empty() {
             continue;
         }
-        let slices: Vec<Vec<&[u32]>> =
-            kept.iter().map(|&k| inputs[k].iter().map(Vec::as_slice).collect()).collect();
-        let sequences: Vec<Sequence<'_>> = kept
-            .iter()
-            .zip(&slices)
-            .map(|(&k, turns)| Sequence { turns, has: &dbs[k].1 })
-            .collect();
-        let batch = InputBatch::new(&sequences, input_dim, device)?;
+        let ChunkInputs { dbs, kept, .. } = &inputs;
+        let batch = inputs.batch(input_dim, device)?;
         let decoded = decode(&run.network.forward(&batch)?)?;
         for (b, &k) in kept.iter().enumerate() {
             let (interaction, db) = (chunk[k], dbs[k].0);
@@ -109,18 +103,12 @@ fn predict_coreqa(
     let input_dim = run.config.net.input_dim;
     let mut out = Vec::new();
     for chunk in interactions.chunks(COREQA_BATCH) {
-        let ChunkInputs { inputs, dbs, kept } = chunk_inputs(run, chunk, databases)?;
-        if kept.is_empty() {
+        let inputs = chunk_inputs(run, chunk, databases)?;
+        if inputs.kept.is_empty() {
             continue;
         }
-        let slices: Vec<Vec<&[u32]>> =
-            kept.iter().map(|&k| inputs[k].iter().map(Vec::as_slice).collect()).collect();
-        let sequences: Vec<Sequence<'_>> = kept
-            .iter()
-            .zip(&slices)
-            .map(|(&k, turns)| Sequence { turns, has: &dbs[k].1 })
-            .collect();
-        let batch = InputBatch::new(&sequences, input_dim, device)?;
+        let ChunkInputs { dbs, kept, .. } = &inputs;
+        let batch = inputs.batch(input_dim, device)?;
         // The distinct databases of the chunk, as facts.
         let mut ids: Vec<&str> = Vec::new();
         let mut facts: Vec<DatabaseFacts> = Vec::new();
@@ -135,7 +123,7 @@ fn predict_coreqa(
                     ids.len() - 1
                 }
             };
-            for t in 0..inputs[k].len() {
+            for t in 0..inputs.inputs[k].len() {
                 rows.push(b * batch.steps + t);
                 row_database.push(slot);
             }
@@ -199,6 +187,21 @@ struct ChunkInputs<'d> {
     inputs: Vec<Vec<Vec<u32>>>,
     dbs: Vec<(&'d Database, Vec<[f32; crate::shop::ATTRIBUTES]>)>,
     kept: Vec<usize>,
+}
+
+impl ChunkInputs<'_> {
+    /// The kept interactions as one padded network input.
+    fn batch(&self, input_dim: usize, device: &Device) -> Result<InputBatch, TrainError> {
+        let slices: Vec<Vec<&[u32]>> =
+            self.kept.iter().map(|&k| self.inputs[k].iter().map(Vec::as_slice).collect()).collect();
+        let sequences: Vec<Sequence<'_>> = self
+            .kept
+            .iter()
+            .zip(&slices)
+            .map(|(&k, turns)| Sequence { turns, has: &self.dbs[k].1 })
+            .collect();
+        Ok(InputBatch::new(&sequences, input_dim, device)?)
+    }
 }
 
 fn chunk_inputs<'d>(
