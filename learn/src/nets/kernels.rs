@@ -7,6 +7,7 @@
 //! - `exp`, `sigmoid` and `tanh` that the compiler vectorises (libm's `expf` is a call per
 //!   value, and the gates' transcendentals were most of the recurrence's time), within 2e-7
 //!   of `f32::exp` relative, tested against it;
+//! - the row reductions of a softmax ([`max`], [`sum_exp`], [`scaled_exp`]) in eight lanes;
 //! - [`avx2_dispatch!`], which runs a loop compiled for AVX2 + FMA when the CPU has them.
 
 /// A read-only matrix view: element `(i, j)` is `data[i * row_stride + j * col_stride]`.
@@ -114,12 +115,12 @@ pub fn has_avx2() -> bool {
 /// FMA when the CPU has them ([`has_avx2`]), and as it is otherwise.
 #[macro_export]
 macro_rules! avx2_dispatch {
-    ($vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) => $body:path) => {
-        $vis fn $name($($arg: $ty),*) {
+    ($vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $body:path) => {
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx2,fma")]
-                fn fast($($arg: $ty),*) {
+                fn fast($($arg: $ty),*) $(-> $ret)? {
                     $body($($arg),*)
                 }
                 if $crate::nets::kernels::has_avx2() {
@@ -160,6 +161,50 @@ pub fn sigmoid(x: f32) -> f32 {
 #[inline(always)]
 pub fn tanh(x: f32) -> f32 {
     2.0 * sigmoid(2.0 * x) - 1.0
+}
+
+/// Lanes of the reductions below: eight partial results, so the loops vectorise (a single
+/// running sum or maximum is a dependency chain the compiler must keep in order).
+const LANES: usize = 8;
+
+crate::avx2_dispatch!(pub fn max(x: &[f32]) -> f32 => max_portable);
+crate::avx2_dispatch!(pub fn sum_exp(x: &[f32], shift: f32) -> f32 => sum_exp_portable);
+crate::avx2_dispatch!(pub fn scaled_exp(out: &mut [f32], x: &[f32], shift: f32, scale: f32) => scaled_exp_portable);
+
+/// The largest value of `x`, NaN ignored (−∞ when there is none).
+#[inline(always)]
+fn max_portable(x: &[f32]) -> f32 {
+    let mut lanes = [f32::NEG_INFINITY; LANES];
+    let chunks = x.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for (m, &v) in lanes.iter_mut().zip(chunk) {
+            *m = if v > *m { v } else { *m };
+        }
+    }
+    tail.iter().chain(&lanes).copied().fold(f32::NEG_INFINITY, f32::max)
+}
+
+/// `Σ e^(x − shift)`.
+#[inline(always)]
+fn sum_exp_portable(x: &[f32], shift: f32) -> f32 {
+    let mut lanes = [0f32; LANES];
+    let chunks = x.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for (s, &v) in lanes.iter_mut().zip(chunk) {
+            *s += exp(v - shift);
+        }
+    }
+    tail.iter().map(|&v| exp(v - shift)).sum::<f32>() + lanes.iter().sum::<f32>()
+}
+
+/// `out = scale · e^(x − shift)`.
+#[inline(always)]
+fn scaled_exp_portable(out: &mut [f32], x: &[f32], shift: f32, scale: f32) {
+    for (o, &v) in out.iter_mut().zip(x) {
+        *o = scale * exp(v - shift);
+    }
 }
 
 #[inline(always)]
@@ -241,6 +286,23 @@ mod tests {
         assert_eq!(sigmoid(-1e4), sigmoid(-100.0));
         assert_eq!(sigmoid(1e4), 1.0);
         assert!((tanh(-1e4) + 1.0).abs() < 1e-7);
+    }
+
+    #[test]
+    fn reductions_match_plain_loops() {
+        for n in [0, 1, 7, 8, 9, 31, 674] {
+            let x: Vec<f32> = (0..n).map(|i| ((i as f32) * 1.37).sin() * 9.0 - 2.0).collect();
+            let top = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            assert_eq!(max(&x), top, "{n} values");
+            let sum: f32 = x.iter().map(|&v| (v - 3.0).exp()).sum();
+            assert!((sum_exp(&x, 3.0) - sum).abs() <= 1e-5 * sum.max(1.0), "{n} values");
+            let mut out = vec![0.0; n];
+            scaled_exp(&mut out, &x, 3.0, 0.5);
+            for (o, &v) in out.iter().zip(&x) {
+                assert!((o - 0.5 * (v - 3.0).exp()).abs() <= 1e-6 * o.abs().max(1e-3));
+            }
+        }
+        assert_eq!(max(&[f32::NAN, 2.0, f32::NEG_INFINITY]), 2.0);
     }
 
     #[test]

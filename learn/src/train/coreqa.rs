@@ -79,10 +79,10 @@ pub fn coreqa_loss(net: &Coreqa, batch: &Batch) -> Result<(Loss, Hits)> {
     let teacher = net.teacher(&view, &part.targets, &part.words)?;
     let targets = &batch.targets;
     let n = targets.denominator;
-    let ones =
-        Tensor::ones(teacher.scores.dim(0)?, teacher.scores.dtype(), teacher.scores.device())?;
-    let speech =
-        joint_nll(&teacher.scores, &teacher.allowed_index, &teacher.allowed_pad, &ones, n)?;
+    let generate = &teacher.generate;
+    let ones = Tensor::ones(generate.dim(0)?, generate.dtype(), generate.device())?;
+    let (index, pad) = (&teacher.allowed_index, &teacher.allowed_pad);
+    let speech = joint_nll(generate, &teacher.retrieve, index, pad, &ones, n)?;
     let heads = &teacher.heads;
     let location = weighted_cross_entropy(&heads.location, &targets.location, &targets.mask, n)?;
     let formation = weighted_cross_entropy(&heads.formation, &targets.formation, &targets.mask, n)?;
@@ -101,7 +101,7 @@ pub fn coreqa_loss(net: &Coreqa, batch: &Batch) -> Result<(Loss, Hits)> {
         },
     };
     // Hits: the heads' arg-max on real rows, and whole utterances right under teacher forcing.
-    let best = teacher.scores.argmax(D::Minus1)?.to_vec1::<u32>()?;
+    let best = teacher.best()?;
     let mut said = Vec::with_capacity(part.rows.len());
     let mut p = 0;
     for &steps in &teacher.steps {

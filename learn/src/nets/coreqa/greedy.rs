@@ -9,7 +9,7 @@ use candle_nn::Module;
 
 use super::facts::DatabaseFacts;
 use super::model::{Coreqa, CoreqaBatch, Heads, Read, selective_read};
-use super::retrieve::Retrieve;
+use super::scores::retrieve_scores;
 use super::words::Words;
 
 /// Where a generated word came from.
@@ -46,7 +46,7 @@ impl Coreqa {
         let ctx = self.context(batch, &encoding, words)?;
         let device = encoding.device();
         let (v, c) = (words.len(), ctx.width);
-        let mask = ctx.mask.squeeze(1)?;
+        let one_step = vec![1; rows];
         let mut h = Tensor::zeros((rows, self.decoder.hidden()), encoding.dtype(), device)?;
         let mut prev = vec![Words::END; rows];
         let mut reads: Vec<Read> = Vec::new();
@@ -56,8 +56,8 @@ impl Coreqa {
             let gi = (self.decoder_input(&prev, &reads, &ctx)? + &ctx.encoding_input)?;
             h = self.decoder.step_projected(&gi, &h)?;
             let generate = self.generate.forward(&h)?;
-            let retrieve = Retrieve::scores(&h.unsqueeze(1)?, &ctx.keys)?.squeeze(1)?;
-            let joint = Tensor::cat(&[generate, (retrieve + &mask)?], 1)?;
+            let retrieve = retrieve_scores(&h, &ctx.keys, &one_step, &ctx.counts)?;
+            let joint = Tensor::cat(&[generate, retrieve], 1)?;
             let best = joint.argmax(D::Minus1)?.to_vec1::<u32>()?;
             reads.clear();
             let mut open = false;

@@ -4,36 +4,44 @@
 //! `logsumexp(all) − logsumexp(allowed)`, both computed stably; the allowed entries (a few per
 //! position) are gathered by index rather than masked in a dense copy of the scores. On the
 //! CPU both, and the gradient `softmax − softmax over the allowed`, are one op each way
-//! ([`JointNll`]), since the scores, `(positions, words + candidates)`, are a large tensor.
+//! ([`JointNll`]) over the generate and retrieve scores side by side, never concatenated:
+//! they are the two largest tensors of a batch.
 
-use candle_core::{CpuStorage, CustomOp1, D, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp2, D, Layout, Result, Shape, Tensor};
 
-/// `Σ_p w_p · (lse(x_p) − lse(x_p | allowed_p)) / n`. `index (positions, K)` lists each
-/// position's allowed entries of `scores`, padded to `K` with any entry whose `pad` is
-/// `MASKED` (`pad` is 0 for a listed entry); every position lists at least one.
+use crate::nets::kernels;
+
+/// `Σ_p w_p · (lse(x_p) − lse(x_p | allowed_p)) / n` where row `x_p` is `[generate_p;
+/// retrieve_p]`. `index (positions, K)` lists each position's allowed entries of that row
+/// (retrieve entries offset by the generate width), padded to `K` with any entry whose `pad`
+/// is `MASKED` (`pad` is 0 for a listed entry); every position lists at least one.
 pub fn joint_nll(
-    scores: &Tensor,
+    generate: &Tensor,
+    retrieve: &Tensor,
     index: &Tensor,
     pad: &Tensor,
     weights: &Tensor,
     n: usize,
 ) -> Result<Tensor> {
-    let per_position = if scores.device().is_cpu() && scores.dtype() == candle_core::DType::F32 {
+    let per_position = if generate.device().is_cpu() && generate.dtype() == candle_core::DType::F32
+    {
         let op = JointNll {
             k: index.dim(1)?,
             index: index.flatten_all()?.to_vec1()?,
             pad: pad.flatten_all()?.to_vec1()?,
         };
-        scores.contiguous()?.apply_op1(op)?
+        generate.contiguous()?.apply_op2(&retrieve.contiguous()?, op)?
     } else {
-        let all = log_sum_exp(scores)?;
+        let scores = Tensor::cat(&[generate, retrieve], 1)?;
+        let all = log_sum_exp(&scores)?;
         let hit = log_sum_exp(&(scores.gather(index, 1)? + pad)?)?;
         (all - hit)?
     };
     ((per_position * weights)?.sum_all()? * (1.0 / n.max(1) as f64))?.reshape(())
 }
 
-/// `lse(x_p) − lse(x_p | allowed_p)` of every row of the scores, fused (CPU, f32).
+/// `lse(x_p) − lse(x_p | allowed_p)` of every row `x_p = [generate_p; retrieve_p]`, fused (CPU,
+/// f32).
 struct JointNll {
     /// Allowed entries, `k` per row, padding marked by a non-zero `pad`.
     index: Vec<u32>,
@@ -42,14 +50,15 @@ struct JointNll {
 }
 
 impl JointNll {
-    /// The two log-sum-exps of one row.
-    fn row(&self, x: &[f32], p: usize) -> (f32, f32) {
-        let max = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let all = x.iter().map(|&v| (v - max).exp()).sum::<f32>().ln() + max;
+    /// The two log-sum-exps of one row, split into its generate part `g` and retrieve part
+    /// `r`.
+    fn row(&self, g: &[f32], r: &[f32], p: usize) -> (f32, f32) {
+        let max = kernels::max(g).max(kernels::max(r));
+        let all = (kernels::sum_exp(g, max) + kernels::sum_exp(r, max)).ln() + max;
         let listed = || {
             (0..self.k)
                 .filter(move |&j| self.pad[p * self.k + j] == 0.0)
-                .map(move |j| x[self.index[p * self.k + j] as usize])
+                .map(move |j| entry(g, r, self.index[p * self.k + j] as usize))
         };
         let top = listed().fold(f32::NEG_INFINITY, f32::max);
         let hit = listed().map(|v| (v - top).exp()).sum::<f32>().ln() + top;
@@ -57,50 +66,81 @@ impl JointNll {
     }
 }
 
-impl CustomOp1 for JointNll {
+/// Entry `i` of the row `[g; r]`.
+fn entry(g: &[f32], r: &[f32], i: usize) -> f32 {
+    if i < g.len() { g[i] } else { r[i - g.len()] }
+}
+
+fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
+    match layout.contiguous_offsets() {
+        Some((start, end)) => Ok(&storage.as_slice::<f32>()?[start..end]),
+        None => candle_core::bail!("joint nll: the {what} scores must be contiguous"),
+    }
+}
+
+impl CustomOp2 for JointNll {
     fn name(&self) -> &'static str {
         "coreqa-joint-nll"
     }
 
-    fn cpu_fwd(&self, storage: &CpuStorage, layout: &Layout) -> Result<(CpuStorage, Shape)> {
-        let (n, m) = layout.shape().dims2()?;
-        let Some((start, end)) = layout.contiguous_offsets() else {
-            candle_core::bail!("joint nll: the scores must be contiguous");
-        };
-        if self.index.len() != n * self.k || self.index.iter().any(|&i| i as usize >= m) {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (n, v) = l1.shape().dims2()?;
+        let (n2, c) = l2.shape().dims2()?;
+        if n != n2 {
+            candle_core::bail!("joint nll: {n} generate rows but {n2} retrieve rows");
+        }
+        if self.index.len() != n * self.k || self.index.iter().any(|&i| i as usize >= v + c) {
             candle_core::bail!("joint nll: the allowed entries do not fit the scores");
         }
-        let x = &storage.as_slice::<f32>()?[start..end];
+        let (g, r) = (slice(s1, l1, "generate")?, slice(s2, l2, "retrieve")?);
         let out: Vec<f32> = (0..n)
             .map(|p| {
-                let (all, hit) = self.row(&x[p * m..(p + 1) * m], p);
+                let (all, hit) = self.row(&g[p * v..(p + 1) * v], &r[p * c..(p + 1) * c], p);
                 all - hit
             })
             .collect();
         Ok((CpuStorage::F32(out), Shape::from(n)))
     }
 
-    /// `∂/∂x_p = g_p (softmax(x_p) − softmax(x_p | allowed_p))`.
-    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
-        let (n, m) = arg.dims2()?;
-        let x = arg.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-        let g = grad_res.contiguous()?.to_vec1::<f32>()?;
-        let mut d = vec![0f32; n * m];
+    /// `∂/∂x_p = g_p (softmax(x_p) − softmax(x_p | allowed_p))`, split back into its generate
+    /// and retrieve parts.
+    fn bwd(
+        &self,
+        generate: &Tensor,
+        retrieve: &Tensor,
+        _res: &Tensor,
+        grad_res: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let ((n, v), c) = (generate.dims2()?, retrieve.dim(1)?);
+        let g = generate.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let r = retrieve.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let grad = grad_res.contiguous()?.to_vec1::<f32>()?;
+        let (mut d_g, mut d_r) = (vec![0f32; n * v], vec![0f32; n * c]);
         for p in 0..n {
-            let row = &x[p * m..(p + 1) * m];
-            let (all, hit) = self.row(row, p);
-            let out = &mut d[p * m..(p + 1) * m];
-            for (o, &v) in out.iter_mut().zip(row) {
-                *o = g[p] * (v - all).exp();
-            }
+            let (gp, rp) = (&g[p * v..(p + 1) * v], &r[p * c..(p + 1) * c]);
+            let (all, hit) = self.row(gp, rp, p);
+            let (dg, dr) = (&mut d_g[p * v..(p + 1) * v], &mut d_r[p * c..(p + 1) * c]);
+            kernels::scaled_exp(dg, gp, all, grad[p]);
+            kernels::scaled_exp(dr, rp, all, grad[p]);
             for j in 0..self.k {
                 if self.pad[p * self.k + j] == 0.0 {
                     let i = self.index[p * self.k + j] as usize;
-                    out[i] -= g[p] * (row[i] - hit).exp();
+                    let d = grad[p] * (entry(gp, rp, i) - hit).exp();
+                    if i < v { dg[i] -= d } else { dr[i - v] -= d }
                 }
             }
         }
-        Ok(Some(Tensor::from_vec(d, (n, m), arg.device())?))
+        let device = generate.device();
+        Ok((
+            Some(Tensor::from_vec(d_g, (n, v), device)?),
+            Some(Tensor::from_vec(d_r, (n, c), device)?),
+        ))
     }
 }
 
@@ -140,21 +180,53 @@ mod tests {
 
     use super::*;
 
+    /// The loss and its gradients with respect to `[generate; retrieve]`, side by side.
+    fn fused(
+        g: &Var,
+        r: &Var,
+        index: &Tensor,
+        pad: &Tensor,
+        w: &Tensor,
+        n: usize,
+    ) -> (f32, Vec<Vec<f32>>) {
+        let l = joint_nll(g.as_tensor(), r.as_tensor(), index, pad, w, n).unwrap();
+        let grads = l.backward().unwrap();
+        let both =
+            Tensor::cat(&[grads.get(g.as_tensor()).unwrap(), grads.get(r.as_tensor()).unwrap()], 1);
+        (l.to_scalar::<f32>().unwrap(), both.unwrap().to_vec2::<f32>().unwrap())
+    }
+
+    /// The same through candle's own ops (what other devices run).
+    fn unfused(
+        x: &Var,
+        index: &Tensor,
+        pad: &Tensor,
+        w: &Tensor,
+        n: usize,
+    ) -> (f32, Vec<Vec<f32>>) {
+        let all = log_sum_exp(x.as_tensor()).unwrap();
+        let hit = log_sum_exp(&(x.as_tensor().gather(index, 1).unwrap() + pad).unwrap());
+        let l = ((all - hit.unwrap()).unwrap() * w).unwrap().sum_all().unwrap();
+        let l = (l * (1.0 / n as f64)).unwrap();
+        let g = l.backward().unwrap().get(x.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
+        (l.to_scalar::<f32>().unwrap(), g)
+    }
+
     #[test]
     fn sums_the_probability_of_every_entry_that_says_the_word() {
         let d = Device::Cpu;
-        let x = Var::from_vec(vec![1.0f32, 2.0, 0.5, -1.0, 0.0, 3.0], (2, 3), &d).unwrap();
+        // Rows [1, 2 | 0.5] and [−1, 0 | 3]: two generate entries, one retrieve entry.
+        let g = Var::from_vec(vec![1.0f32, 2.0, -1.0, 0.0], (2, 2), &d).unwrap();
+        let r = Var::from_vec(vec![0.5f32, 3.0], (2, 1), &d).unwrap();
         let (index, pad) = allowed_index(&[vec![0, 2], vec![2]], -1e9, &d).unwrap();
         assert_eq!(index.to_vec2::<u32>().unwrap(), [[0, 2], [2, 2]]);
         let w = Tensor::from_vec(vec![1.0f32, 0.5], 2, &d).unwrap();
-        let l = joint_nll(x.as_tensor(), &index, &pad, &w, 2).unwrap();
+        let (got, grad) = fused(&g, &r, &index, &pad, &w, 2);
         let p0 = (1f32.exp() + 0.5f32.exp()) / (1f32.exp() + 2f32.exp() + 0.5f32.exp());
         let p1 = 3f32.exp() / ((-1f32).exp() + 1.0 + 3f32.exp());
         let expect = (-p0.ln() - 0.5 * p1.ln()) / 2.0;
-        let got = l.to_scalar::<f32>().unwrap();
         assert!((got - expect).abs() < 1e-5, "{got} vs {expect}");
         // ∂/∂x = w (softmax − softmax over the allowed entries) / n.
-        let g = l.backward().unwrap().get(x.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
         let z = 1f32.exp() + 2f32.exp() + 0.5f32.exp();
         let za = 1f32.exp() + 0.5f32.exp();
         let expect0 = [
@@ -162,25 +234,47 @@ mod tests {
             2f32.exp() / z / 2.0,
             (0.5f32.exp() / z - 0.5f32.exp() / za) / 2.0,
         ];
-        for (a, b) in g[0].iter().zip(expect0) {
-            assert!((a - b).abs() < 1e-5, "{g:?}");
+        for (a, b) in grad[0].iter().zip(expect0) {
+            assert!((a - b).abs() < 1e-5, "{grad:?}");
         }
         // The padded entry of row 1 neither counts nor gets a gradient.
-        let g1 = &g[1];
         let z1 = (-1f32).exp() + 1.0 + 3f32.exp();
-        assert!((g1[2] - 0.5 * (3f32.exp() / z1 - 1.0) / 2.0).abs() < 1e-5, "{g:?}");
+        assert!((grad[1][2] - 0.5 * (3f32.exp() / z1 - 1.0) / 2.0).abs() < 1e-5, "{grad:?}");
         // A masked-out score (−1e9) neither counts nor gets a gradient.
-        let far = Tensor::from_vec(vec![0.0f32, -1e9], (1, 2), &d).unwrap();
+        let (near, far) =
+            (Var::from_vec(vec![0.0f32], (1, 1), &d), Var::from_vec(vec![-1e9f32], (1, 1), &d));
         let (index, pad) = allowed_index(&[vec![0]], -1e9, &d).unwrap();
         let ones = Tensor::ones(1, candle_core::DType::F32, &d).unwrap();
-        let l = joint_nll(&far, &index, &pad, &ones, 1).unwrap().to_scalar::<f32>().unwrap();
-        assert!(l.abs() < 1e-6, "{l}");
-        // The unfused form (other devices) gives the same value.
-        let (index, pad) = allowed_index(&[vec![0, 2], vec![2]], -1e9, &d).unwrap();
-        let all = log_sum_exp(x.as_tensor()).unwrap();
-        let hit = log_sum_exp(&(x.as_tensor().gather(&index, 1).unwrap() + pad).unwrap());
-        let unfused = ((all - hit.unwrap()).unwrap() * &w).unwrap().sum_all().unwrap();
-        let unfused = unfused.to_scalar::<f32>().unwrap() / 2.0;
-        assert!((unfused - expect).abs() < 1e-5, "{unfused} vs {expect}");
+        let (l, grad) = fused(&near.unwrap(), &far.unwrap(), &index, &pad, &ones, 1);
+        assert!(l.abs() < 1e-6 && grad[0].iter().all(|x| x.abs() < 1e-6), "{l} {grad:?}");
+    }
+
+    /// Rows wider than the kernels' lanes, allowed entries on both sides of the split, padded
+    /// lists: the fused op equals candle's ops on the concatenated scores, value and gradient.
+    #[test]
+    fn equals_the_unfused_ops_on_the_concatenated_scores() {
+        let d = Device::Cpu;
+        let (n, v, c) = (5, 21, 11);
+        let values = |len: usize, seed: f32| -> Vec<f32> {
+            (0..len).map(|i| ((i as f32 * 0.71 + seed).sin()) * 4.0).collect()
+        };
+        let (gv, rv) = (values(n * v, 0.3), values(n * c, 1.9));
+        let mut both = Vec::new();
+        for p in 0..n {
+            both.extend_from_slice(&gv[p * v..(p + 1) * v]);
+            both.extend_from_slice(&rv[p * c..(p + 1) * c]);
+        }
+        let g = Var::from_vec(gv, (n, v), &d).unwrap();
+        let r = Var::from_vec(rv, (n, c), &d).unwrap();
+        let x = Var::from_vec(both, (n, v + c), &d).unwrap();
+        let lists = [vec![3], vec![1, 21, 30], vec![25], vec![0, 20], vec![22, 23]];
+        let (index, pad) = allowed_index(&lists, -1e9, &d).unwrap();
+        let w = Tensor::from_vec(vec![1.0f32, 0.5, 2.0, 1.0, 0.25], n, &d).unwrap();
+        let (a, ga) = fused(&g, &r, &index, &pad, &w, 4);
+        let (b, gb) = unfused(&x, &index, &pad, &w, 4);
+        assert!((a - b).abs() < 1e-5 * b.abs().max(1.0), "{a} vs {b}");
+        for (p, (x, y)) in ga.iter().zip(&gb).enumerate() {
+            assert!(x.iter().zip(y).all(|(x, y)| (x - y).abs() < 1e-5), "row {p}: {x:?} vs {y:?}");
+        }
     }
 }

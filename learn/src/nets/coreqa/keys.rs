@@ -21,10 +21,15 @@ fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a
     }
 }
 
-/// `tanh x = 2σ(2x) − 1` with the vectorisable `exp` of `nets::kernels`: the keys' tanh is
-/// most of their forward cost.
-fn tanh(x: f32) -> f32 {
-    crate::nets::kernels::tanh(x)
+// One key vector, `o = tanh(p + e)`, with the vectorisable tanh of `nets::kernels` compiled
+// for AVX2 + FMA where the CPU has them: the tanh is most of the keys' forward cost.
+crate::avx2_dispatch!(fn key(o: &mut [f32], p: &[f32], e: &[f32]) => key_portable);
+
+#[inline(always)]
+fn key_portable(o: &mut [f32], p: &[f32], e: &[f32]) {
+    for ((o, &p), &e) in o.iter_mut().zip(p).zip(e) {
+        *o = crate::nets::kernels::tanh(p + e);
+    }
 }
 
 impl CustomOp2 for FusedKeys {
@@ -56,10 +61,7 @@ impl CustomOp2 for FusedKeys {
             let er = &e[r * h..(r + 1) * h];
             for c in 0..w {
                 let p = &parts[(slot * w + c) * h..(slot * w + c + 1) * h];
-                let o = &mut out[(r * w + c) * h..(r * w + c + 1) * h];
-                for k in 0..h {
-                    o[k] = tanh(p[k] + er[k]);
-                }
+                key(&mut out[(r * w + c) * h..(r * w + c + 1) * h], p, er);
             }
         }
         Ok((CpuStorage::F32(out), Shape::from((rows, w, h))))

@@ -58,8 +58,10 @@ pub mod facts;
 pub mod greedy;
 pub mod joint;
 pub mod keys;
+pub mod layout;
 pub mod model;
 pub mod retrieve;
+pub mod scores;
 pub mod words;
 
 use serde::{Deserialize, Serialize};

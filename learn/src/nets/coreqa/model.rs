@@ -4,13 +4,15 @@
 //! utterances at once (teacher forcing); `greedy.rs` decodes step by step.
 
 use candle_core::{Result, Tensor};
-use candle_nn::{Linear, Module, VarBuilder};
+use candle_nn::{Linear, VarBuilder};
 
 use super::CoreqaConfig;
 use super::bigru::BiGru;
 use super::facts::{DatabaseFacts, FACTS, attribute_tokens, camera_tokens};
 use super::joint::allowed_index;
+use super::layout::{Layout3, lay_out};
 use super::retrieve::Retrieve;
+use super::scores::{generate_scores, retrieve_scores};
 use super::words::Words;
 use crate::nets::NetConfig;
 use crate::nets::dense::{dense, dense_leaky};
@@ -70,10 +72,10 @@ pub(super) struct Context {
     /// Token states of the candidates, database slot-major, `(databases × C, 2F)`, for the
     /// selective read.
     pub token_states: Tensor,
-    /// 0 for a row's candidates, [`MASKED`] past them, `(rows, 1, C)`.
-    pub mask: Tensor,
     /// Candidates per database slot (the widest database's count, at least 1).
     pub width: usize,
+    /// Each decoded row's own candidates (the first of its `width` columns).
+    pub counts: Vec<usize>,
 }
 
 /// One entry of a selective read: decoder input `position` reads candidate slot `slot` with
@@ -87,11 +89,14 @@ pub(super) struct Read {
 /// Teacher-forced scores of every target step.
 pub struct Teacher {
     pub heads: Heads,
-    /// `(positions, words + C)`: generate scores, then retrieve scores; one row per target
-    /// step of every decoded row, row by row.
-    pub scores: Tensor,
-    /// `(positions, K)`: the entries of `scores` that say the target word, each position's
-    /// list padded to the longest (see `joint::allowed_index`).
+    /// `(positions, words)`: generate scores; one row per target step of every decoded row,
+    /// row by row.
+    pub generate: Tensor,
+    /// `(positions, C)`: retrieve scores of the same positions ([`MASKED`] past a row's own
+    /// candidates). A position's joint scores are `[generate; retrieve]`.
+    pub retrieve: Tensor,
+    /// `(positions, K)`: the entries of the joint scores that say the target word, each
+    /// position's list padded to the longest (see `joint::allowed_index`).
     pub allowed_index: Tensor,
     /// `(positions, K)`: 0 for a listed entry, [`MASKED`] for padding.
     pub allowed_pad: Tensor,
@@ -203,22 +208,15 @@ impl Coreqa {
         let candidates = Tensor::cat(&[&token_states, &select(&fact_encodings, fact_at)?], 1)?;
         let parts = self.retrieve.candidate_part(&candidates)?;
         // Per decoded row.
-        let rows = batch.rows.len();
         let row_encoding = select(encoding, batch.rows.iter().map(|&r| r as u32).collect())?;
         let keys = self.retrieve.keys(&parts, width, &batch.row_database, &row_encoding)?;
         let (w_ih, b_ih) = self.decoder.input_weights();
         let e_cols = self.config.embedding + token_dim;
         let w_enc = w_ih.narrow(1, e_cols, w_ih.dim(1)? - e_cols)?;
         let encoding_input = row_encoding.matmul(&w_enc.t()?)?.broadcast_add(b_ih)?;
-        let mut mask = vec![0f32; rows * width];
-        for (i, &s) in batch.row_database.iter().enumerate() {
-            let n = batch.databases[s].candidates.len();
-            for m in &mut mask[i * width + n..(i + 1) * width] {
-                *m = MASKED;
-            }
-        }
-        let mask = Tensor::from_vec(mask, (rows, 1, width), device)?;
-        Ok(Context { encoding_input, keys, token_states, mask, width })
+        let counts =
+            batch.row_database.iter().map(|&s| batch.databases[s].candidates.len()).collect();
+        Ok(Context { encoding_input, keys, token_states, width, counts })
     }
 
     /// Teacher forcing: `targets[i]` are the utterance tokens of decoded row i (the end token
@@ -251,7 +249,6 @@ impl Coreqa {
         let sorted_steps: Vec<usize> = order.iter().map(|&i| steps[i]).collect();
         let mut input_ids = Vec::new();
         let mut reads = Vec::new();
-        let mut positions = Vec::new();
         let mut sorted_positions = Vec::new();
         let mut allowed_lists = Vec::new();
         for (i, target) in targets.iter().enumerate() {
@@ -261,7 +258,7 @@ impl Coreqa {
                 if t + 1 < steps[i] { &target[t] } else { super::words::END }
             };
             for t in 0..steps[i] {
-                let p = positions.len() as u32;
+                let p = sorted_positions.len() as u32;
                 if t == 0 {
                     input_ids.push(Words::END);
                 } else {
@@ -269,40 +266,45 @@ impl Coreqa {
                     input_ids.push(words.id_or_unk(prev));
                     selective_read(facts, prev, p, slot * c, &mut reads);
                 }
-                positions.push((i * width_t + t) as u32);
                 sorted_positions.push(rank[i] * width_t as u32 + t as u32);
                 allowed_lists.push(allowed(facts, words, word(t)));
             }
         }
-        let n = positions.len();
+        let n = sorted_positions.len();
         let (allowed_index, allowed_pad) = allowed_index(&allowed_lists, MASKED, device)?;
         let gi = self.decoder_input(&input_ids, &reads, &ctx)?;
-        let three_h = gi.dim(1)?;
-        let positions = Tensor::from_vec(positions, n, device)?;
-        let sorted_positions = Tensor::from_vec(sorted_positions, n, device)?;
-        let order: Vec<u32> = order.iter().map(|&i| i as u32).collect();
-        let order = Tensor::from_vec(order, rows, device)?;
-        let gi = Tensor::zeros((rows * width_t, three_h), gi.dtype(), device)?
-            .index_add(&sorted_positions, &gi, 0)?
-            .reshape((rows, width_t, three_h))?
-            .broadcast_add(&ctx.encoding_input.index_select(&order, 0)?.unsqueeze(1)?)?;
+        let rank = rank.iter().map(|&r| r as usize).collect();
+        let layout = Layout3 { rank, steps: steps.clone(), width: width_t };
+        let gi = lay_out(&gi, &ctx.encoding_input, &layout)?;
         let states = self.decoder.recur(&gi, &sorted_steps)?;
         let h = self.decoder.hidden();
+        let sorted_positions = Tensor::from_vec(sorted_positions, n, device)?;
         let packed = states.reshape((rows * width_t, h))?.index_select(&sorted_positions, 0)?;
-        let generate = self.generate.forward(&packed)?;
-        let states = states.index_select(&Tensor::from_vec(rank, rows, device)?, 0)?;
-        let retrieve = Retrieve::scores(&states, &ctx.keys)?
-            .broadcast_add(&ctx.mask)?
-            .reshape((rows * width_t, c))?
-            .index_select(&positions, 0)?;
-        Ok(Teacher {
-            heads,
-            scores: Tensor::cat(&[generate, retrieve], 1)?,
-            allowed_index,
-            allowed_pad,
-            allowed_lists,
-            steps,
-        })
+        let bias = match self.generate.bias() {
+            Some(b) => b.clone(),
+            None => Tensor::zeros(self.config.words, packed.dtype(), device)?,
+        };
+        let generate = generate_scores(&packed, self.generate.weight(), &bias)?;
+        let retrieve = retrieve_scores(&packed, &ctx.keys, &steps, &ctx.counts)?;
+        Ok(Teacher { heads, generate, retrieve, allowed_index, allowed_pad, allowed_lists, steps })
+    }
+}
+
+impl Teacher {
+    /// The joint scores `[generate; retrieve]`, `(positions, words + C)`.
+    pub fn scores(&self) -> Result<Tensor> {
+        Tensor::cat(&[&self.generate, &self.retrieve], 1)
+    }
+
+    /// Each position's arg-max entry of the joint scores (retrieve entries offset by the
+    /// vocabulary size; the first on ties, as `argmax` over the joint scores).
+    pub fn best(&self) -> Result<Vec<u32>> {
+        let v = self.generate.dim(1)?;
+        let g = self.generate.max_keepdim(1)?.flatten_all()?.to_vec1::<f32>()?;
+        let r = self.retrieve.max_keepdim(1)?.flatten_all()?.to_vec1::<f32>()?;
+        let gi = self.generate.argmax(1)?.to_vec1::<u32>()?;
+        let ri = self.retrieve.argmax(1)?.to_vec1::<u32>()?;
+        Ok((0..gi.len()).map(|p| if r[p] > g[p] { v as u32 + ri[p] } else { gi[p] }).collect())
     }
 }
 
@@ -433,10 +435,15 @@ mod tests {
         let teacher = model.teacher(&batch, &targets, &words).unwrap();
         let (v, width) = (words.len(), 7);
         assert_eq!(teacher.steps, [6, 1, 3, 3]);
-        assert_eq!(teacher.scores.dims(), [13, v + width]);
+        assert_eq!(teacher.scores().unwrap().dims(), [13, v + width]);
         assert_eq!(teacher.allowed_index.dims(), [13, 2]);
         assert_eq!(teacher.heads.location.dims(), [6, 6], "every input row, padding included");
-        let scores = teacher.scores.to_vec2::<f32>().unwrap();
+        let scores = teacher.scores().unwrap().to_vec2::<f32>().unwrap();
+        let best = teacher.best().unwrap();
+        for (p, row) in scores.iter().enumerate() {
+            let top = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            assert_eq!(row[best[p] as usize], top, "position {p}: the joint arg-max");
+        }
         let index = teacher.allowed_index.to_vec2::<u32>().unwrap();
         let pad = teacher.allowed_pad.to_vec2::<f32>().unwrap();
         for (p, (row, pad)) in index.iter().zip(&pad).enumerate() {
@@ -459,7 +466,8 @@ mod tests {
         assert!(scores[0][v..].iter().all(|&x| x.abs() < 1e3), "a has all 7");
         // Changing row 0's last word changes only the step after it.
         targets[0][4] = "there".to_owned();
-        let changed = model.teacher(&batch, &targets, &words).unwrap().scores.to_vec2::<f32>();
+        let changed =
+            model.teacher(&batch, &targets, &words).unwrap().scores().unwrap().to_vec2::<f32>();
         let changed = changed.unwrap();
         for p in 0..13 {
             let same = scores[p].iter().zip(&changed[p]).all(|(x, y)| (x - y).abs() < 1e-6);
@@ -481,7 +489,7 @@ mod tests {
                 row_database: vec![0],
             };
             let single = model.teacher(&alone, &targets[i..=i], &words).unwrap();
-            let single = single.scores.to_vec2::<f32>().unwrap();
+            let single = single.scores().unwrap().to_vec2::<f32>().unwrap();
             assert_eq!(single.len(), teacher.steps[i]);
             for (t, row) in single.iter().enumerate() {
                 let batched = &changed[offsets[i] + t];

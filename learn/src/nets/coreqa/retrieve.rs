@@ -2,7 +2,7 @@
 //! eq. 6, `σ(f_kᵀ W_r) s_t`): a dense tanh layer over [token state; fact encoding;
 //! interaction encoding] gives every candidate value token a key of the decoder's width, and
 //! a candidate's score at a step is its key's dot product with the decoder state. Keys do
-//! not depend on the step, so the scores of all steps are one batched matrix product.
+//! not depend on the step; the scores of every step are `scores.rs`'s op.
 
 use candle_core::{DType, Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
@@ -64,10 +64,5 @@ impl Retrieve {
         let slots = Tensor::from_vec(slots, rows * width, parts.device())?;
         let parts = parts.index_select(&slots, 0)?.reshape((rows, width, h))?;
         parts.broadcast_add(&e.unsqueeze(1)?)?.tanh()
-    }
-
-    /// Scores `(rows, steps, C)` of decoder states `(rows, steps, hidden)` against `keys`.
-    pub fn scores(states: &Tensor, keys: &Tensor) -> Result<Tensor> {
-        states.contiguous()?.matmul(&keys.transpose(1, 2)?)
     }
 }

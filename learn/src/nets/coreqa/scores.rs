@@ -1,0 +1,308 @@
+//! The two score tables of teacher forcing, each one candle op on the CPU, forward and
+//! backward: the generate scores `W s + b` of every target position over the vocabulary, and
+//! the retrieve scores `k_c · s` of every position over its own row's candidates. These are
+//! the largest tensors of a COREQA batch; built from tensor ops, the bias add costs a
+//! broadcast, two accumulations and a column reduce backward, and the retrieve scores were
+//! padded to the longest utterance, masked, reshaped and gathered back — each a full-size pass
+//! and a gradient buffer. Other devices run the same ops unfused.
+
+use candle_core::{CpuStorage, CustomOp2, CustomOp3, DType, Layout, Result, Shape, Tensor};
+
+use super::model::MASKED;
+use crate::nets::kernels::{View, product};
+
+fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
+    match layout.contiguous_offsets() {
+        Some((start, end)) => Ok(&storage.as_slice::<f32>()?[start..end]),
+        None => candle_core::bail!("coreqa scores: {what} must be contiguous"),
+    }
+}
+
+fn fused(t: &Tensor) -> bool {
+    t.device().is_cpu() && t.dtype() == DType::F32
+}
+
+/// `states (n, H) · weightᵀ + bias` → `(n, V)`, the generate layer over every position.
+pub fn generate_scores(states: &Tensor, weight: &Tensor, bias: &Tensor) -> Result<Tensor> {
+    if fused(states) {
+        return states.contiguous()?.apply_op3(
+            &weight.contiguous()?,
+            &bias.contiguous()?,
+            Generate,
+        );
+    }
+    states.matmul(&weight.t()?)?.broadcast_add(bias)
+}
+
+struct Generate;
+
+impl CustomOp3 for Generate {
+    fn name(&self) -> &'static str {
+        "coreqa-generate-scores"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (n, h) = l1.shape().dims2()?;
+        let (v, h2) = l2.shape().dims2()?;
+        if h != h2 || l3.shape().dims1()? != v {
+            candle_core::bail!("generate scores: shapes do not fit");
+        }
+        let (s, w, b) =
+            (slice(s1, l1, "states")?, slice(s2, l2, "weight")?, slice(s3, l3, "bias")?);
+        let mut out = Vec::with_capacity(n * v);
+        for _ in 0..n {
+            out.extend_from_slice(b);
+        }
+        product(&mut out, View::rows(s, n, h), View::rows(w, v, h).t(), true);
+        Ok((CpuStorage::F32(out), Shape::from((n, v))))
+    }
+
+    fn bwd(
+        &self,
+        states: &Tensor,
+        weight: &Tensor,
+        _bias: &Tensor,
+        _res: &Tensor,
+        grad_res: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let ((n, h), v) = (states.dims2()?, weight.dim(0)?);
+        let s = states.flatten_all()?.to_vec1::<f32>()?;
+        let w = weight.flatten_all()?.to_vec1::<f32>()?;
+        let g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let mut d_s = vec![0f32; n * h];
+        product(&mut d_s, View::rows(&g, n, v), View::rows(&w, v, h), false);
+        let mut d_w = vec![0f32; v * h];
+        product(&mut d_w, View::rows(&g, n, v).t(), View::rows(&s, n, h), false);
+        let mut d_b = vec![0f32; v];
+        for row in g.chunks_exact(v) {
+            for (d, &x) in d_b.iter_mut().zip(row) {
+                *d += x;
+            }
+        }
+        let device = states.device();
+        Ok((
+            Some(Tensor::from_vec(d_s, (n, h), device)?),
+            Some(Tensor::from_vec(d_w, (v, h), device)?),
+            Some(Tensor::from_vec(d_b, v, device)?),
+        ))
+    }
+}
+
+/// The retrieve scores of packed positions: `states (n, H)` holds each decoded row's
+/// positions one after another, `steps[r]` of them for row `r`; `keys (rows, C, H)`; row `r`
+/// has `counts[r]` candidates and its other columns are [`MASKED`]. Returns `(n, C)`.
+pub fn retrieve_scores(
+    states: &Tensor,
+    keys: &Tensor,
+    steps: &[usize],
+    counts: &[usize],
+) -> Result<Tensor> {
+    let (rows, c, _) = keys.dims3()?;
+    if steps.len() != rows || counts.len() != rows || counts.iter().any(|&k| k > c) {
+        candle_core::bail!("retrieve scores: {rows} rows of keys, {} of steps", steps.len());
+    }
+    let op = Retrieve { steps: steps.to_vec(), counts: counts.to_vec() };
+    if fused(states) {
+        return states.contiguous()?.apply_op2(&keys.contiguous()?, op);
+    }
+    retrieve_unfused(states, keys, steps, counts)
+}
+
+/// [`retrieve_scores`] from tensor ops (other devices): every position's row of keys.
+fn retrieve_unfused(
+    states: &Tensor,
+    keys: &Tensor,
+    steps: &[usize],
+    counts: &[usize],
+) -> Result<Tensor> {
+    let (rows, c, _) = keys.dims3()?;
+    let device = states.device();
+    let row_of: Vec<u32> =
+        steps.iter().enumerate().flat_map(|(r, &t)| std::iter::repeat_n(r as u32, t)).collect();
+    // Masked entries are constants (no gradient through them), as in the fused op.
+    let keep: Vec<f32> =
+        counts.iter().flat_map(|&k| (0..c).map(move |j| f32::from(u8::from(j < k)))).collect();
+    let n = row_of.len();
+    let row_of = Tensor::from_vec(row_of, n, device)?;
+    let keep = Tensor::from_vec(keep, (rows, c), device)?.index_select(&row_of, 0)?;
+    let fill = ((1.0 - &keep)? * f64::from(MASKED))?;
+    let keys = keys.index_select(&row_of, 0)?;
+    (keys.matmul(&states.unsqueeze(2)?)?.squeeze(2)? * keep)? + fill
+}
+
+struct Retrieve {
+    steps: Vec<usize>,
+    counts: Vec<usize>,
+}
+
+impl Retrieve {
+    /// Each row's first position.
+    fn starts(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.steps.iter().scan(0, |at, &t| {
+            let start = *at;
+            *at += t;
+            Some((start, t))
+        })
+    }
+}
+
+impl CustomOp2 for Retrieve {
+    fn name(&self) -> &'static str {
+        "coreqa-retrieve-scores"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (n, h) = l1.shape().dims2()?;
+        let (_, c, h2) = l2.shape().dims3()?;
+        if h != h2 || self.steps.iter().sum::<usize>() != n {
+            candle_core::bail!("retrieve scores: shapes do not fit");
+        }
+        let (s, k) = (slice(s1, l1, "states")?, slice(s2, l2, "keys")?);
+        let mut out = vec![MASKED; n * c];
+        for (r, (start, t)) in self.starts().enumerate() {
+            let block = &mut out[start * c..(start + t) * c];
+            let states = View::rows(&s[start * h..(start + t) * h], t, h);
+            let keys = View::rows(&k[r * c * h..(r + 1) * c * h], c, h).t();
+            product(block, states, keys, false);
+            for row in block.chunks_exact_mut(c) {
+                row[self.counts[r]..].fill(MASKED);
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from((n, c))))
+    }
+
+    fn bwd(
+        &self,
+        states: &Tensor,
+        keys: &Tensor,
+        _res: &Tensor,
+        grad_res: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let ((n, h), (rows, c, _)) = (states.dims2()?, keys.dims3()?);
+        let s = states.flatten_all()?.to_vec1::<f32>()?;
+        let k = keys.flatten_all()?.to_vec1::<f32>()?;
+        let mut g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let (mut d_s, mut d_k) = (vec![0f32; n * h], vec![0f32; rows * c * h]);
+        for (r, (start, t)) in self.starts().enumerate() {
+            // The masked columns are constants: no gradient flows through them.
+            let block = &mut g[start * c..(start + t) * c];
+            for row in block.chunks_exact_mut(c) {
+                row[self.counts[r]..].fill(0.0);
+            }
+            let block = View::rows(block, t, c);
+            let keys = View::rows(&k[r * c * h..(r + 1) * c * h], c, h);
+            product(&mut d_s[start * h..(start + t) * h], block, keys, false);
+            let states = View::rows(&s[start * h..(start + t) * h], t, h);
+            product(&mut d_k[r * c * h..(r + 1) * c * h], block.t(), states, false);
+        }
+        let device = states.device();
+        Ok((
+            Some(Tensor::from_vec(d_s, (n, h), device)?),
+            Some(Tensor::from_vec(d_k, (rows, c, h), device)?),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{Device, Var};
+
+    use super::*;
+
+    fn ramp(n: usize, offset: f32) -> Vec<f32> {
+        (0..n).map(|i| ((i as f32 * 0.43 + offset).sin()) * 1.5).collect()
+    }
+
+    /// The value of `f` and the gradients of a weighted sum of it with respect to `vars`.
+    fn run(f: &dyn Fn() -> Tensor, vars: &[&Var]) -> Vec<Vec<f32>> {
+        let out = f();
+        let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let weights = Tensor::from_vec(ramp(out.elem_count(), 2.1), out.shape(), out.device());
+        // Masked entries are constants: weight them too, so a gradient through them shows.
+        let loss = (&out * weights.unwrap()).unwrap().sum_all().unwrap();
+        let grads = loss.backward().unwrap();
+        let mut values = vec![flat(&out)];
+        values.extend(vars.iter().map(|v| flat(grads.get(v.as_tensor()).unwrap())));
+        values
+    }
+
+    fn assert_close(a: &[Vec<f32>], b: &[Vec<f32>]) {
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert_eq!(x.len(), y.len());
+            let close = x.iter().zip(y).all(|(p, q)| (p - q).abs() <= 1e-4 * q.abs().max(1.0));
+            assert!(close, "output {i}: {x:?} vs {y:?}");
+        }
+    }
+
+    /// Both ops equal candle's ops, forward and backward, with rows of 0, 1 and more
+    /// positions (more than the products' AXPY limit) and rows with fewer candidates.
+    #[test]
+    fn equal_the_unfused_ops_forward_and_backward() {
+        let d = Device::Cpu;
+        let (h, v, c) = (6, 9, 5);
+        let steps = [3, 0, 1, 20];
+        let counts = [5, 2, 4, 3];
+        let n: usize = steps.iter().sum();
+        let s = Var::from_vec(ramp(n * h, 0.1), (n, h), &d).unwrap();
+        let w = Var::from_vec(ramp(v * h, 0.7), (v, h), &d).unwrap();
+        let b = Var::from_vec(ramp(v, 1.3), v, &d).unwrap();
+        let k = Var::from_vec(ramp(steps.len() * c * h, 0.9), (steps.len(), c, h), &d).unwrap();
+        let fused = run(
+            &|| generate_scores(s.as_tensor(), w.as_tensor(), b.as_tensor()).unwrap(),
+            &[&s, &w, &b],
+        );
+        let plain = run(
+            &|| {
+                let x = s.as_tensor().matmul(&w.as_tensor().t().unwrap()).unwrap();
+                x.broadcast_add(b.as_tensor()).unwrap()
+            },
+            &[&s, &w, &b],
+        );
+        assert_close(&fused, &plain);
+        let fused = run(
+            &|| retrieve_scores(s.as_tensor(), k.as_tensor(), &steps, &counts).unwrap(),
+            &[&s, &k],
+        );
+        // By plain loops: the value, and the gradients of `Σ weight · value`.
+        let (sv, kv) = (ramp(n * h, 0.1), ramp(steps.len() * c * h, 0.9));
+        let w = ramp(n * c, 2.1);
+        let (mut out, mut d_s, mut d_k) =
+            (vec![MASKED; n * c], vec![0f32; n * h], vec![0f32; steps.len() * c * h]);
+        let mut p = 0;
+        for (r, (&t, &count)) in steps.iter().zip(&counts).enumerate() {
+            for _ in 0..t {
+                for j in 0..count {
+                    let key = &kv[(r * c + j) * h..][..h];
+                    let state = &sv[p * h..][..h];
+                    out[p * c + j] = state.iter().zip(key).map(|(a, b)| a * b).sum();
+                    for x in 0..h {
+                        d_s[p * h + x] += w[p * c + j] * key[x];
+                        d_k[(r * c + j) * h + x] += w[p * c + j] * state[x];
+                    }
+                }
+                p += 1;
+            }
+        }
+        assert_close(&fused, &[out, d_s, d_k]);
+        let unfused = run(
+            &|| retrieve_unfused(s.as_tensor(), k.as_tensor(), &steps, &counts).unwrap(),
+            &[&s, &k],
+        );
+        assert_close(&fused, &unfused);
+        assert!(fused[0].chunks(c).nth(3).unwrap()[4] == MASKED, "row 0 has 5, row 2 has 4");
+    }
+}
