@@ -3,7 +3,7 @@
 //! indices into the 2,226-wide layout, so `W x` is the sum of the rows of `W` at those indices
 //! (an embedding bag: `index_select` and `index_add`, never a dense input vector).
 
-use candle_core::{CpuStorage, CustomOp1, DType, Layout, Module, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, DType, Layout, Result, Shape, Tensor};
 use candle_nn::{Init, Linear, VarBuilder};
 
 use super::init::he_normal;
@@ -90,9 +90,9 @@ impl CustomOp1 for LeakyRelu {
     }
 }
 
-/// `leaky_relu(layer(xs))`.
+/// `leaky_relu(layer(xs))` (one fused op on the CPU, `nets::affine`).
 pub fn dense_leaky(layer: &Linear, xs: &Tensor, slope: f64) -> Result<Tensor> {
-    leaky_relu(&layer.forward(xs)?, slope)
+    super::affine::linear_leaky(layer, xs, slope)
 }
 
 #[cfg(test)]

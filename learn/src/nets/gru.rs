@@ -14,6 +14,7 @@
 use candle_core::{DType, Result, Tensor};
 use candle_nn::{Init, VarBuilder};
 
+use super::affine::affine;
 use super::fused::Recurrence;
 use super::init::glorot_normal;
 
@@ -73,9 +74,7 @@ impl Gru {
         steps: usize,
         in_dim: usize,
     ) -> Result<Tensor> {
-        xs.reshape((batch * steps, in_dim))?
-            .matmul(&self.w_ih.t()?)?
-            .broadcast_add(&self.b_ih)?
+        affine(&xs.reshape((batch * steps, in_dim))?, &self.w_ih, &self.b_ih)?
             .reshape((batch, steps, 3 * self.hidden))?
             .transpose(0, 1)?
             .contiguous()

@@ -17,6 +17,7 @@
 //! cannot do). As in their code, the four action heads apply leaky ReLU (slope 0.2, TensorFlow's
 //! default) before the softmax, and the index heads are sigmoids.
 
+pub mod affine;
 pub mod baseline;
 pub mod coreqa;
 pub mod decode;

@@ -4,8 +4,9 @@
 //! encoding, and the four action heads.
 
 use candle_core::{D, Result, Tensor};
-use candle_nn::{Linear, Module, VarBuilder};
+use candle_nn::{Linear, VarBuilder};
 
+use super::affine::linear;
 use super::dense::dense;
 use super::encoder::Encoder;
 use super::heads::ActionHeads;
@@ -35,8 +36,8 @@ impl Proposed {
 
     pub fn forward(&self, batch: &InputBatch) -> Result<Outputs> {
         let encoding = self.encoder.forward(batch)?;
-        let camera_logits = self.camera_index.forward(&encoding)?;
-        let attribute_logits = self.attribute_index.forward(&encoding)?;
+        let camera_logits = linear(&self.camera_index, &encoding)?;
+        let attribute_logits = linear(&self.attribute_index, &encoding)?;
         let has_information = has_information(
             &candle_nn::ops::sigmoid(&camera_logits)?,
             &candle_nn::ops::sigmoid(&attribute_logits)?,

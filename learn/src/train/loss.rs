@@ -13,6 +13,7 @@ use candle_core::{CpuStorage, CustomOp1, D, DType, Layout, Result, Shape, Tensor
 
 use super::batch::TargetBatch;
 use crate::nets::Outputs;
+use crate::nets::kernels;
 
 /// Every term of the loss of one batch, as tensors (the total is what is differentiated).
 #[derive(Clone, Debug)]
@@ -74,8 +75,8 @@ struct CrossEntropy {
 impl CrossEntropy {
     /// `log Σ_c e^{x_c}` of a row, stably.
     fn log_sum_exp(row: &[f32]) -> f32 {
-        let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        max + row.iter().map(|&x| (x - max).exp()).sum::<f32>().ln()
+        let max = kernels::max(row);
+        max + kernels::sum_exp(row, max).ln()
     }
 }
 
@@ -116,9 +117,7 @@ impl CustomOp1 for CrossEntropy {
                 continue;
             }
             let lse = CrossEntropy::log_sum_exp(row);
-            for (d, &x) in d.iter_mut().zip(row) {
-                *d = w * (x - lse).exp();
-            }
+            kernels::scaled_exp(d, row, lse, w);
             d[self.targets[r] as usize] -= w;
         }
         Ok(Some(Tensor::from_vec(out, arg.shape(), arg.device())?))

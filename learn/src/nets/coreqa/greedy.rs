@@ -5,12 +5,12 @@
 //! one decoder step, one generate product and one retrieve product per step.
 
 use candle_core::{D, Result, Tensor};
-use candle_nn::Module;
 
 use super::facts::DatabaseFacts;
 use super::model::{Coreqa, CoreqaBatch, Heads, Read, selective_read};
 use super::scores::retrieve_scores;
 use super::words::Words;
+use crate::nets::affine::linear;
 
 /// Where a generated word came from.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -55,7 +55,7 @@ impl Coreqa {
         for _ in 0..self.config.max_len {
             let gi = (self.decoder_input(&prev, &reads, &ctx)? + &ctx.encoding_input)?;
             h = self.decoder.step_projected(&gi, &h)?;
-            let generate = self.generate.forward(&h)?;
+            let generate = linear(&self.generate, &h)?;
             let retrieve = retrieve_scores(&h, &ctx.keys, &one_step, &ctx.counts)?;
             let joint = Tensor::cat(&[generate, retrieve], 1)?;
             let best = joint.argmax(D::Minus1)?.to_vec1::<u32>()?;

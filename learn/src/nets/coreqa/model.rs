@@ -12,9 +12,10 @@ use super::facts::{DatabaseFacts, FACTS, attribute_tokens, camera_tokens};
 use super::joint::allowed_index;
 use super::layout::{Layout3, lay_out};
 use super::retrieve::Retrieve;
-use super::scores::{generate_scores, retrieve_scores};
+use super::scores::retrieve_scores;
 use super::words::Words;
 use crate::nets::NetConfig;
+use crate::nets::affine::linear;
 use crate::nets::dense::{dense, dense_leaky};
 use crate::nets::encoder::Encoder;
 use crate::nets::gru::{Gru, gru};
@@ -280,11 +281,7 @@ impl Coreqa {
         let h = self.decoder.hidden();
         let sorted_positions = Tensor::from_vec(sorted_positions, n, device)?;
         let packed = states.reshape((rows * width_t, h))?.index_select(&sorted_positions, 0)?;
-        let bias = match self.generate.bias() {
-            Some(b) => b.clone(),
-            None => Tensor::zeros(self.config.words, packed.dtype(), device)?,
-        };
-        let generate = generate_scores(&packed, self.generate.weight(), &bias)?;
+        let generate = linear(&self.generate, &packed)?;
         let retrieve = retrieve_scores(&packed, &ctx.keys, &steps, &ctx.counts)?;
         Ok(Teacher { heads, generate, retrieve, allowed_index, allowed_pad, allowed_lists, steps })
     }

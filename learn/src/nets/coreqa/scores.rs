@@ -1,12 +1,11 @@
-//! The two score tables of teacher forcing, each one candle op on the CPU, forward and
-//! backward: the generate scores `W s + b` of every target position over the vocabulary, and
-//! the retrieve scores `k_c · s` of every position over its own row's candidates. These are
-//! the largest tensors of a COREQA batch; built from tensor ops, the bias add costs a
-//! broadcast, two accumulations and a column reduce backward, and the retrieve scores were
-//! padded to the longest utterance, masked, reshaped and gathered back — each a full-size pass
-//! and a gradient buffer. Other devices run the same ops unfused.
+//! The retrieve scores of teacher forcing as one candle op on the CPU, forward and backward:
+//! `k_c · s` of every target position over its own row's candidates (the generate scores are
+//! `nets::affine`'s op). With the generate scores these are the largest tensors of a COREQA
+//! batch; built from tensor ops they were padded to the longest utterance, masked, reshaped
+//! and gathered back — each a full-size pass and a gradient buffer. Other devices run the
+//! same ops unfused.
 
-use candle_core::{CpuStorage, CustomOp2, CustomOp3, DType, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
 use super::model::MASKED;
 use crate::nets::kernels::{View, product};
@@ -20,80 +19,6 @@ fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a
 
 fn fused(t: &Tensor) -> bool {
     t.device().is_cpu() && t.dtype() == DType::F32
-}
-
-/// `states (n, H) · weightᵀ + bias` → `(n, V)`, the generate layer over every position.
-pub fn generate_scores(states: &Tensor, weight: &Tensor, bias: &Tensor) -> Result<Tensor> {
-    if fused(states) {
-        return states.contiguous()?.apply_op3(
-            &weight.contiguous()?,
-            &bias.contiguous()?,
-            Generate,
-        );
-    }
-    states.matmul(&weight.t()?)?.broadcast_add(bias)
-}
-
-struct Generate;
-
-impl CustomOp3 for Generate {
-    fn name(&self) -> &'static str {
-        "coreqa-generate-scores"
-    }
-
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
-    ) -> Result<(CpuStorage, Shape)> {
-        let (n, h) = l1.shape().dims2()?;
-        let (v, h2) = l2.shape().dims2()?;
-        if h != h2 || l3.shape().dims1()? != v {
-            candle_core::bail!("generate scores: shapes do not fit");
-        }
-        let (s, w, b) =
-            (slice(s1, l1, "states")?, slice(s2, l2, "weight")?, slice(s3, l3, "bias")?);
-        let mut out = Vec::with_capacity(n * v);
-        for _ in 0..n {
-            out.extend_from_slice(b);
-        }
-        product(&mut out, View::rows(s, n, h), View::rows(w, v, h).t(), true);
-        Ok((CpuStorage::F32(out), Shape::from((n, v))))
-    }
-
-    fn bwd(
-        &self,
-        states: &Tensor,
-        weight: &Tensor,
-        _bias: &Tensor,
-        _res: &Tensor,
-        grad_res: &Tensor,
-    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
-        let ((n, h), v) = (states.dims2()?, weight.dim(0)?);
-        let s = states.flatten_all()?.to_vec1::<f32>()?;
-        let w = weight.flatten_all()?.to_vec1::<f32>()?;
-        let g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-        let mut d_s = vec![0f32; n * h];
-        product(&mut d_s, View::rows(&g, n, v), View::rows(&w, v, h), false);
-        let mut d_w = vec![0f32; v * h];
-        product(&mut d_w, View::rows(&g, n, v).t(), View::rows(&s, n, h), false);
-        let mut d_b = vec![0f32; v];
-        for row in g.chunks_exact(v) {
-            for (d, &x) in d_b.iter_mut().zip(row) {
-                *d += x;
-            }
-        }
-        let device = states.device();
-        Ok((
-            Some(Tensor::from_vec(d_s, (n, h), device)?),
-            Some(Tensor::from_vec(d_w, (v, h), device)?),
-            Some(Tensor::from_vec(d_b, v, device)?),
-        ))
-    }
 }
 
 /// The retrieve scores of packed positions: `states (n, H)` holds each decoded row's
@@ -248,31 +173,17 @@ mod tests {
         }
     }
 
-    /// Both ops equal candle's ops, forward and backward, with rows of 0, 1 and more
-    /// positions (more than the products' AXPY limit) and rows with fewer candidates.
+    /// The op equals plain loops and candle's ops, forward and backward, with rows of 0, 1
+    /// and more positions (more than the products' AXPY limit) and rows with fewer candidates.
     #[test]
     fn equal_the_unfused_ops_forward_and_backward() {
         let d = Device::Cpu;
-        let (h, v, c) = (6, 9, 5);
+        let (h, c) = (6, 5);
         let steps = [3, 0, 1, 20];
         let counts = [5, 2, 4, 3];
         let n: usize = steps.iter().sum();
         let s = Var::from_vec(ramp(n * h, 0.1), (n, h), &d).unwrap();
-        let w = Var::from_vec(ramp(v * h, 0.7), (v, h), &d).unwrap();
-        let b = Var::from_vec(ramp(v, 1.3), v, &d).unwrap();
         let k = Var::from_vec(ramp(steps.len() * c * h, 0.9), (steps.len(), c, h), &d).unwrap();
-        let fused = run(
-            &|| generate_scores(s.as_tensor(), w.as_tensor(), b.as_tensor()).unwrap(),
-            &[&s, &w, &b],
-        );
-        let plain = run(
-            &|| {
-                let x = s.as_tensor().matmul(&w.as_tensor().t().unwrap()).unwrap();
-                x.broadcast_add(b.as_tensor()).unwrap()
-            },
-            &[&s, &w, &b],
-        );
-        assert_close(&fused, &plain);
         let fused = run(
             &|| retrieve_scores(s.as_tensor(), k.as_tensor(), &steps, &counts).unwrap(),
             &[&s, &k],
