@@ -82,10 +82,11 @@ fn bad_arguments_are_one_line_errors() {
     tiny(&data);
     let out = dir.join("out");
     let base = ["--data", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
-    let cases: [(&[&str], &str); 3] = [
+    let cases: [(&[&str], &str); 4] = [
         (&["--folds", "9", "--epochs", "1"], "fold 9 is outside 0–3"),
         (&["--epochs", "0"], "--epochs must be at least 1"),
         (&["--folds", "x"], "invalid value"),
+        (&["--jobs", "0"], "invalid value '0' for '--jobs <N>'"),
     ];
     for (extra, expect) in cases {
         let err = reproduce(&[&base[..], extra].concat()).unwrap_err();

@@ -103,6 +103,8 @@ pub enum ReproduceError {
     OtherSettings { path: PathBuf, found: String },
     #[error("no folds requested")]
     NoFolds,
+    #[error("a training thread panicked")]
+    Panicked,
 }
 
 /// What the reproduction reports as it goes.
@@ -216,17 +218,20 @@ struct Job<'a> {
     settings: &'a Settings,
     device: &'a Device,
     clustering: &'a dyn Progress,
+    jobs: usize,
 }
 
 /// Trains (when not done) every system on `fold` and predicts its test interactions (when not
-/// done); returns the fold's predictions.
+/// done); returns the fold's predictions. Up to `job.jobs` of the speech-cluster systems'
+/// runs train at once (their epochs are bound by per-batch overhead, so two share two cores
+/// with more work done than one alone: measured 1.2–1.45×); COREQA's, bound by memory
+/// traffic and already using every worker, trains alone.
 fn fold(
     job: &Job<'_>,
     fold: usize,
-    observe: &mut impl FnMut(Event<'_>),
+    observe: &mut (impl FnMut(Event<'_>) + Send),
 ) -> Result<Vec<Prediction>, ReproduceError> {
-    let Job { data, dataset, out, settings, device, clustering } = *job;
-    let dir = out.join("folds").join(format!("fold-{fold}"));
+    let dir = job.out.join("folds").join(format!("fold-{fold}"));
     let predictions = dir.join("predictions.csv");
     let systems = System::ALL;
     if predictions.is_file() && systems.iter().all(|&s| run_complete(&dir.join(s.name()), s, fold))
@@ -235,47 +240,88 @@ fn fold(
         return Ok(read_predictions(&predictions)?);
     }
     std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
+    let mut pending = Vec::new();
     for (index, &system) in systems.iter().enumerate() {
-        let run = dir.join(system.name());
-        if run_complete(&run, system, fold) {
+        if run_complete(&dir.join(system.name()), system, fold) {
             observe(Event::Skipped { fold, what: format!("{system} run") });
-            continue;
+        } else {
+            pending.push((index, system));
         }
-        // Training writes under a hidden name (never mistaken for a run) and renames at the end.
-        let partial = dir.join(format!(".{}.partial", system.name()));
-        let _ = std::fs::remove_dir_all(&partial);
-        std::fs::create_dir_all(&partial).map_err(write_err(&partial))?;
-        let request = FoldRequest {
-            dataset,
-            data_dir: Some(data),
-            system,
-            fold,
-            config: settings.train_config(system),
-            hidden: settings.hidden,
-            out: &partial,
-        };
-        train_fold(&request, device, clustering, |train| {
-            observe(Event::Training { system, fold, index, of: systems.len(), train })
-        })?;
-        let _ = std::fs::remove_dir_all(&run);
-        std::fs::rename(&partial, &run).map_err(write_err(&run))?;
+    }
+    let (together, alone): (Vec<_>, Vec<_>) = pending
+        .into_iter()
+        .partition(|(_, system)| job.jobs > 1 && System::CLUSTERING.contains(system));
+    for group in together.chunks(job.jobs.max(1)) {
+        let shared = std::sync::Mutex::new(&mut *observe);
+        let results: Vec<Result<(), ReproduceError>> = std::thread::scope(|scope| {
+            let (shared, dir) = (&shared, &dir);
+            let handles: Vec<_> = group
+                .iter()
+                .map(|&(index, system)| {
+                    scope.spawn(move || {
+                        train_run(job, dir, fold, index, system, &mut |event| {
+                            let mut observe = shared.lock().unwrap_or_else(|e| e.into_inner());
+                            (*observe)(event)
+                        })
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap_or(Err(ReproduceError::Panicked))).collect()
+        });
+        results.into_iter().collect::<Result<(), _>>()?;
+    }
+    for (index, system) in alone {
+        train_run(job, &dir, fold, index, system, observe)?;
     }
     observe(Event::Predicting { fold });
-    let predicted = predict_fold(dataset, &dir, fold, device)?;
+    let predicted = predict_fold(job.dataset, &dir, fold, job.device)?;
     let partial = partial_name(&predictions);
     write_predictions(&partial, &predicted)?;
     std::fs::rename(&partial, &predictions).map_err(write_err(&predictions))?;
     Ok(predicted)
 }
 
+/// Trains `system` (run `index` of the fold's) into `dir/<system>`: under a hidden name,
+/// never mistaken for a run, renamed when complete.
+fn train_run(
+    job: &Job<'_>,
+    dir: &Path,
+    fold: usize,
+    index: usize,
+    system: System,
+    observe: &mut impl FnMut(Event<'_>),
+) -> Result<(), ReproduceError> {
+    let run = dir.join(system.name());
+    let partial = dir.join(format!(".{}.partial", system.name()));
+    let _ = std::fs::remove_dir_all(&partial);
+    std::fs::create_dir_all(&partial).map_err(write_err(&partial))?;
+    let request = FoldRequest {
+        dataset: job.dataset,
+        data_dir: Some(job.data),
+        system,
+        fold,
+        config: job.settings.train_config(system),
+        hidden: job.settings.hidden,
+        out: &partial,
+    };
+    train_fold(&request, job.device, job.clustering, |train| {
+        observe(Event::Training { system, fold, index, of: System::ALL.len(), train })
+    })?;
+    let _ = std::fs::remove_dir_all(&run);
+    std::fs::rename(&partial, &run).map_err(write_err(&run))?;
+    Ok(())
+}
+
 /// Runs the whole reproduction; see the module documentation.
+/// `jobs`: how many speech-cluster runs may train at once (results do not depend on it).
 pub fn reproduce(
     data: &Path,
     out: &Path,
     settings: &Settings,
     device: &Device,
     clustering: &dyn Progress,
-    mut observe: impl FnMut(Event<'_>),
+    jobs: usize,
+    mut observe: impl FnMut(Event<'_>) + Send,
 ) -> Result<Reproduction, ReproduceError> {
     if settings.folds.is_empty() {
         return Err(ReproduceError::NoFolds);
@@ -285,7 +331,7 @@ pub fn reproduce(
         crate::train::Fold::new(k, dataset.databases.len()).map_err(TrainError::from)?;
     }
     claim(out, settings)?;
-    let job = Job { data, dataset: &dataset, out, settings, device, clustering };
+    let job = Job { data, dataset: &dataset, out, settings, device, clustering, jobs };
     let mut files = Vec::new();
     for &k in &settings.folds {
         let predicted = fold(&job, k, &mut observe)?;

@@ -1,5 +1,6 @@
-//! The reproduction end to end on a tiny dataset: the report's shape, the human subset, resuming
-//! from finished folds, and refusing a folder made with other settings.
+//! The reproduction end to end on a tiny dataset: the report's shape, the human subset, the
+//! same predictions with runs trained at once or one by one, resuming from finished folds,
+//! and refusing a folder made with other settings.
 
 use super::*;
 use crate::sim::fixtures;
@@ -30,15 +31,17 @@ fn reproduces_resumes_and_refuses_other_settings() {
     let root = scratch.path();
     let (data, out) = (root.join("data"), root.join("out"));
     tiny(&data);
-    let run = |settings: &Settings| {
+    let run_into = |out: &Path, settings: &Settings, jobs: usize| {
         let mut skipped = Vec::new();
-        let result = reproduce(&data, &out, settings, &Device::Cpu, &(), |e| {
+        let result = reproduce(&data, out, settings, &Device::Cpu, &(), jobs, |e| {
             if let Event::Skipped { what, .. } = e {
                 skipped.push(what);
             }
         });
         (result, skipped)
     };
+    // Proposed and baseline train at once here.
+    let run = |settings: &Settings| run_into(&out, settings, 2);
     let (first, skipped) = run(&settings());
     let first = first.unwrap();
     assert!(skipped.is_empty(), "{skipped:?}");
@@ -71,6 +74,14 @@ fn reproduces_resumes_and_refuses_other_settings() {
     }
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("| proposed |") && md.contains("[90 %]"), "{md}");
+
+    // One run at a time gives the same predictions: concurrency changes no result.
+    let (alone, _) = run_into(&root.join("alone"), &settings(), 1);
+    assert_eq!(alone.unwrap().all_turns, first.all_turns);
+    assert_eq!(
+        std::fs::read_to_string(root.join("alone/folds/fold-1/predictions.csv")).unwrap(),
+        std::fs::read_to_string(out.join("folds/fold-1/predictions.csv")).unwrap()
+    );
 
     // A rerun finds the fold complete and gives the same report.
     let (again, skipped) = run(&settings());

@@ -2,6 +2,7 @@
 //! system on every requested fold, predict, judge automatically, write the report. The work is
 //! `learn::reproduce`'s; this file parses arguments and shows progress.
 
+use std::collections::HashMap;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -48,6 +49,10 @@ pub struct ReproduceArgs {
     /// The ten-minute settings (see --help).
     #[arg(long)]
     pub quick: bool,
+    /// How many proposed/baseline runs train at once (COREQA's always train alone). Results
+    /// do not depend on it; 2 does more work per hour on two cores.
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=16))]
+    pub jobs: usize,
     /// Print report.json instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -93,56 +98,65 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
     let overall =
         bars.add(ProgressBar::new((settings.folds.len() * learn::nets::System::ALL.len()) as u64));
     overall.set_style(style("runs [{bar:30}] {pos}/{len} {msg} ({elapsed})"));
-    let epochs = bars.add(ProgressBar::new(settings.train.epochs as u64));
-    epochs.set_style(style("{prefix} [{bar:30}] epoch {pos}/{len} {msg}"));
-    let stages = Stages(epochs.clone());
-    let result =
-        reproduce(
-            &args.data,
-            &args.out,
-            &settings,
-            &default_device(),
-            &stages,
-            |event| match event {
-                Event::Simulating { done, total } => {
-                    overall.set_message(format!("simulating {done}/{total} interactions"));
+    // One bar per run in training (proposed and baseline train at once with --jobs 2).
+    let mut runs: HashMap<(&'static str, usize), ProgressBar> = HashMap::new();
+    let stages = Stages(overall.clone());
+    let result = reproduce(
+        &args.data,
+        &args.out,
+        &settings,
+        &default_device(),
+        &stages,
+        args.jobs,
+        |event| match event {
+            Event::Simulating { done, total } => {
+                overall.set_message(format!("simulating {done}/{total} interactions"));
+            }
+            Event::Training { system, fold, train, .. } => match train {
+                TrainEvent::Prepared(shape) => {
+                    overall.set_message(format!("training on fold {fold}"));
+                    let epochs = settings.train_config(system).epochs;
+                    let bar = bars.add(ProgressBar::new(epochs as u64));
+                    bar.set_style(style("{prefix} [{bar:30}] epoch {pos}/{len} {msg}"));
+                    bar.set_prefix(format!("{system} fold {fold}"));
+                    bar.set_message(format!(
+                        "{} interactions, {} speech classes",
+                        shape.training_interactions, shape.speech_classes
+                    ));
+                    runs.insert((system.name(), fold), bar);
                 }
-                Event::Training { system, fold, index, of, train } => match train {
-                    TrainEvent::Prepared(shape) => {
-                        overall
-                            .set_position((settings_position(&settings, fold) * of + index) as u64);
-                        overall.set_message(format!("training {system} on fold {fold}"));
-                        epochs.set_prefix(format!("{system} fold {fold}"));
-                        epochs.set_position(0);
-                        epochs.set_message(format!(
-                            "{} interactions, {} speech classes",
-                            shape.training_interactions, shape.speech_classes
-                        ));
+                TrainEvent::Epoch(report) => {
+                    let Some(bar) = runs.get(&(system.name(), fold)) else { return };
+                    bar.set_position(report.epoch as u64);
+                    bar.set_message(format!(
+                        "validation loss {:.3} · speech accuracy {:.1} %",
+                        report.validation.total(),
+                        100.0 * report.validation_hits.speech_accuracy()
+                    ));
+                    if report.epoch as u64 >= bar.length().unwrap_or(0) {
+                        bar.finish_and_clear();
+                        runs.remove(&(system.name(), fold));
+                        overall.inc(1);
                     }
-                    TrainEvent::Epoch(report) => {
-                        epochs.set_position(report.epoch as u64);
-                        epochs.set_message(format!(
-                            "validation loss {:.3} · speech accuracy {:.1} %",
-                            report.validation.total(),
-                            100.0 * report.validation_hits.speech_accuracy()
-                        ));
-                    }
-                },
-                Event::Skipped { fold, what } => {
-                    overall.inc(if what.contains("predictions") { 0 } else { 1 });
-                    overall.println(format!("fold {fold}: {what} already complete, kept"));
                 }
-                Event::Predicting { fold } => {
-                    overall.set_position(
-                        ((settings_position(&settings, fold) + 1) * learn::nets::System::ALL.len())
-                            as u64,
-                    );
-                    overall.set_message(format!("predicting fold {fold}"));
-                }
-                Event::Judging => overall.set_message("judging"),
             },
-        );
-    epochs.finish_and_clear();
+            Event::Skipped { fold, what } => {
+                overall.inc(if what.contains("predictions") { 0 } else { 1 });
+                overall.println(format!("fold {fold}: {what} already complete, kept"));
+            }
+            Event::Predicting { fold } => {
+                overall.set_position(
+                    ((settings_position(&settings, fold) + 1) * learn::nets::System::ALL.len())
+                        as u64,
+                );
+                overall.set_message(format!("predicting fold {fold}"));
+            }
+            Event::Judging => overall.set_message("judging"),
+        },
+    );
+    for bar in runs.values() {
+        bar.finish_and_clear();
+    }
     overall.finish_and_clear();
     let reproduction = result.map_err(|e| anyhow::anyhow!("{e}")).with_context(|| {
         format!("cannot reproduce into {} (rerun to resume)", args.out.display())
