@@ -42,6 +42,9 @@ pub struct Settings {
     /// Epochs of particular systems (by name) instead of `train.epochs`.
     #[serde(default)]
     pub epochs_of: std::collections::BTreeMap<String, usize>,
+    /// Worker threads per batch of particular systems (by name) instead of `train.workers`.
+    #[serde(default)]
+    pub workers_of: std::collections::BTreeMap<String, usize>,
     pub hidden: usize,
     /// Interactions per database when the data folder has to be simulated.
     pub interactions_per_database: usize,
@@ -50,12 +53,14 @@ pub struct Settings {
 
 impl Settings {
     /// The paper's: all 11 folds, 300 epochs at the authors' settings, 200 interactions per
-    /// database.
+    /// database. Proposed and baseline train with one worker thread each, since two of their
+    /// runs train at once (`reproduce`'s `jobs`); COREQA with `TrainConfig`'s two.
     pub fn paper() -> Settings {
         Settings {
             folds: (0..11).collect(),
             train: TrainConfig::default(),
             epochs_of: std::collections::BTreeMap::new(),
+            workers_of: System::CLUSTERING.iter().map(|s| (s.name().to_owned(), 1)).collect(),
             hidden: 100,
             interactions_per_database: crate::sim::INTERACTIONS_PER_DATABASE,
             simulation_seed: 0,
@@ -77,7 +82,8 @@ impl Settings {
     /// The training settings of `system`.
     pub fn train_config(&self, system: System) -> TrainConfig {
         let epochs = self.epochs_of.get(system.name()).copied().unwrap_or(self.train.epochs);
-        TrainConfig { epochs, ..self.train }
+        let workers = self.workers_of.get(system.name()).copied().unwrap_or(self.train.workers);
+        TrainConfig { epochs, workers, ..self.train }
     }
 }
 
@@ -223,9 +229,10 @@ struct Job<'a> {
 
 /// Trains (when not done) every system on `fold` and predicts its test interactions (when not
 /// done); returns the fold's predictions. Up to `job.jobs` of the speech-cluster systems'
-/// runs train at once (their epochs are bound by per-batch overhead, so two share two cores
-/// with more work done than one alone: measured 1.2–1.45×); COREQA's, bound by memory
-/// traffic and already using every worker, trains alone.
+/// runs train at once (their epochs are bound by per-batch overhead, so two one-worker runs
+/// get more done on two cores than one two-worker run: measured 1.4×); COREQA's, bound by
+/// memory traffic and using every worker, trains alone. Which runs share the machine never
+/// changes a result: each run's arithmetic depends only on its settings.
 fn fold(
     job: &Job<'_>,
     fold: usize,
@@ -313,7 +320,8 @@ fn train_run(
 }
 
 /// Runs the whole reproduction; see the module documentation.
-/// `jobs`: how many speech-cluster runs may train at once (results do not depend on it).
+/// `jobs`: how many speech-cluster runs may train at once (results do not depend on it; see
+/// [`Settings::paper`] for the threads each run uses).
 pub fn reproduce(
     data: &Path,
     out: &Path,

@@ -19,6 +19,7 @@ fn settings() -> Settings {
         folds: vec![1],
         train: TrainConfig { epochs: 1, learning_rate: 1e-3, ..TrainConfig::default() },
         epochs_of: Default::default(),
+        workers_of: Default::default(),
         hidden: 8,
         interactions_per_database: 4,
         simulation_seed: 0,

@@ -49,6 +49,20 @@ pub struct Percentiles {
     pub p95: f64,
 }
 
+/// What the paired benchmark measured: proposed and baseline training at once on one fold, as
+/// `shopkeeper reproduce --jobs 2` trains them.
+#[derive(Clone, Debug, Serialize)]
+pub struct PairedBenchmark {
+    pub fold: usize,
+    /// Epochs timed per run (after one warm-up epoch each).
+    pub epochs: usize,
+    /// Mean wall-clock seconds of one epoch of each run while the other trains.
+    pub proposed_epoch_seconds: f64,
+    pub baseline_epoch_seconds: f64,
+    /// Both systems' 300 epochs on all 11 folds this way, in hours.
+    pub cross_validation_hours: f64,
+}
+
 /// What the COREQA benchmark measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct CoreqaBenchmark {
@@ -170,6 +184,54 @@ pub fn default_dataset() -> Result<Dataset, TrainError> {
         fixtures::DATABASES_DIR,
         fixtures::UTTERANCES_DIR,
     ))
+}
+
+/// Times `epochs` training epochs (plus one warm-up) of the proposed and the baseline network
+/// training at once on `fold` of `dataset`, each with `workers` threads per batch.
+pub fn paired_benchmark(
+    dataset: &Dataset,
+    fold: usize,
+    epochs: usize,
+    workers: usize,
+    device: &Device,
+) -> Result<PairedBenchmark, TrainError> {
+    let fold = Fold::new(fold, dataset.databases.len())?;
+    let config = TrainConfig { epochs: epochs + 1, workers, ..TrainConfig::default() };
+    let mut prepared = Vec::new();
+    for system in System::CLUSTERING {
+        prepared.push((system, prepare(dataset, system, fold.clone(), None, &())?));
+    }
+    let seconds = std::thread::scope(|scope| {
+        let handles: Vec<_> = prepared
+            .iter()
+            .map(|(system, prepared)| {
+                scope.spawn(move || -> Result<f64, TrainError> {
+                    let net = net_config(prepared, 100);
+                    let training = prepared.training();
+                    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
+                    let validation = prepared.validation();
+                    let data =
+                        TrainingData { training, validation, weights: &weights, coreqa: None };
+                    let trained = fit(*system, &net, &config, &data, device, |_| {})?;
+                    let timed = &trained.curve[1..];
+                    Ok(timed.iter().map(|r| r.seconds).sum::<f64>() / timed.len().max(1) as f64)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err(TrainError::Data("a run panicked".into()))))
+            .collect::<Result<Vec<f64>, _>>()
+    })?;
+    let (proposed, baseline) = (seconds[0], seconds[1]);
+    let paper = TrainConfig::default().epochs as f64;
+    Ok(PairedBenchmark {
+        fold: fold.index,
+        epochs,
+        proposed_epoch_seconds: proposed,
+        baseline_epoch_seconds: baseline,
+        cross_validation_hours: 11.0 * paper * proposed.max(baseline) / 3600.0,
+    })
 }
 
 /// Times `epochs` training epochs (plus one warm-up) of the proposed network on `fold` of

@@ -5,9 +5,10 @@
 
 use anyhow::Context;
 use clap::Args;
-use learn::nets::default_device;
+use learn::nets::{System, default_device};
+use learn::reproduce::Settings;
 use learn::train::TrainConfig;
-use learn::train::bench::{benchmark, coreqa_benchmark, default_dataset};
+use learn::train::bench::{benchmark, coreqa_benchmark, default_dataset, paired_benchmark};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -51,6 +52,14 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         &default_device(),
     )
     .context("network benchmark")?;
+    eprintln!(
+        "[bench] training proposed and baseline at once, {} epochs (+1 warm-up) each, on fold 0",
+        args.epochs
+    );
+    // With the threads per run that `shopkeeper reproduce` gives them.
+    let paired_workers = Settings::paper().train_config(System::Proposed).workers;
+    let paired = paired_benchmark(&dataset, 0, args.epochs, paired_workers, &default_device())
+        .context("paired network benchmark")?;
     eprintln!("[bench] training {} epoch(s) of COREQA on fold 0", args.coreqa_epochs);
     let coreqa = coreqa_benchmark(
         &dataset,
@@ -71,6 +80,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             "train_epoch_seconds": nets.train_epoch_seconds,
             "predict_turn_ms": nets.predict_turn_ms,
             "nets": nets,
+            "cross_validation_hours": paired.cross_validation_hours,
+            "paired": paired,
             "coreqa_epoch_seconds": coreqa.epoch_seconds,
             "coreqa_predict_turn_ms": coreqa.predict_turn_ms,
             "coreqa_cross_validation_hours": coreqa_cv_hours,
@@ -87,6 +98,13 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         println!(
             "proposed network, fold 0: {:.2} s per training epoch; one-turn inference p50 {:.2} ms, p95 {:.2} ms",
             nets.train_epoch_seconds, nets.predict_turn_ms.p50, nets.predict_turn_ms.p95
+        );
+        println!(
+            "proposed + baseline training at once (reproduce --jobs 2): {:.2} / {:.2} s per epoch each; \
+             11 folds × {epochs} epochs of both ≈ {:.1} h",
+            paired.proposed_epoch_seconds,
+            paired.baseline_epoch_seconds,
+            paired.cross_validation_hours
         );
         println!(
             "coreqa, fold 0: {:.1} s per training epoch ({} words, {:.0} candidates per database); \
