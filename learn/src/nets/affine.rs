@@ -8,6 +8,7 @@
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Module, Result, Shape, Tensor};
 use candle_nn::Linear;
 
+use super::cpu::with_values;
 use super::kernels::{View, product};
 
 /// `layer(xs)`, through the fused op where it applies.
@@ -109,8 +110,6 @@ impl CustomOp3 for Affine {
         grad_res: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let ((n, k), m) = (xs.dims2()?, weight.dim(0)?);
-        let x = xs.flatten_all()?.to_vec1::<f32>()?;
-        let w = weight.flatten_all()?.to_vec1::<f32>()?;
         let mut g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         if let Some(slope) = self.slope {
             let y = res.flatten_all()?.to_vec1::<f32>()?;
@@ -120,10 +119,14 @@ impl CustomOp3 for Affine {
                 }
             }
         }
-        let mut d_x = vec![0f32; n * k];
-        product(&mut d_x, View::rows(&g, n, m), View::rows(&w, m, k), false);
-        let mut d_w = vec![0f32; m * k];
-        product(&mut d_w, View::rows(&g, n, m).t(), View::rows(&x, n, k), false);
+        let (mut d_x, mut d_w) = (vec![0f32; n * k], vec![0f32; m * k]);
+        with_values(xs, |x| {
+            with_values(weight, |w| {
+                product(&mut d_x, View::rows(&g, n, m), View::rows(w, m, k), false);
+                product(&mut d_w, View::rows(&g, n, m).t(), View::rows(x, n, k), false);
+                Ok(())
+            })
+        })?;
         let mut d_b = vec![0f32; m];
         for row in g.chunks_exact(m) {
             for (d, &v) in d_b.iter_mut().zip(row) {

@@ -20,6 +20,7 @@
 pub mod affine;
 pub mod baseline;
 pub mod coreqa;
+pub mod cpu;
 pub mod decode;
 pub mod dense;
 pub mod encoder;

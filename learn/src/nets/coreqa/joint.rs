@@ -9,6 +9,7 @@
 
 use candle_core::{CpuStorage, CustomOp2, D, Layout, Result, Shape, Tensor};
 
+use crate::nets::cpu::with_values;
 use crate::nets::kernels;
 
 /// `Σ_p w_p · (lse(x_p) − lse(x_p | allowed_p)) / n` where row `x_p` is `[generate_p;
@@ -118,24 +119,27 @@ impl CustomOp2 for JointNll {
         grad_res: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>)> {
         let ((n, v), c) = (generate.dims2()?, retrieve.dim(1)?);
-        let g = generate.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-        let r = retrieve.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let grad = grad_res.contiguous()?.to_vec1::<f32>()?;
         let (mut d_g, mut d_r) = (vec![0f32; n * v], vec![0f32; n * c]);
-        for p in 0..n {
-            let (gp, rp) = (&g[p * v..(p + 1) * v], &r[p * c..(p + 1) * c]);
-            let (all, hit) = self.row(gp, rp, p);
-            let (dg, dr) = (&mut d_g[p * v..(p + 1) * v], &mut d_r[p * c..(p + 1) * c]);
-            kernels::scaled_exp(dg, gp, all, grad[p]);
-            kernels::scaled_exp(dr, rp, all, grad[p]);
-            for j in 0..self.k {
-                if self.pad[p * self.k + j] == 0.0 {
-                    let i = self.index[p * self.k + j] as usize;
-                    let d = grad[p] * (entry(gp, rp, i) - hit).exp();
-                    if i < v { dg[i] -= d } else { dr[i - v] -= d }
+        with_values(generate, |g| {
+            with_values(retrieve, |r| {
+                for p in 0..n {
+                    let (gp, rp) = (&g[p * v..(p + 1) * v], &r[p * c..(p + 1) * c]);
+                    let (all, hit) = self.row(gp, rp, p);
+                    let (dg, dr) = (&mut d_g[p * v..(p + 1) * v], &mut d_r[p * c..(p + 1) * c]);
+                    kernels::scaled_exp(dg, gp, all, grad[p]);
+                    kernels::scaled_exp(dr, rp, all, grad[p]);
+                    for j in 0..self.k {
+                        if self.pad[p * self.k + j] == 0.0 {
+                            let i = self.index[p * self.k + j] as usize;
+                            let d = grad[p] * (entry(gp, rp, i) - hit).exp();
+                            if i < v { dg[i] -= d } else { dr[i - v] -= d }
+                        }
+                    }
                 }
-            }
-        }
+                Ok(())
+            })
+        })?;
         let device = generate.device();
         Ok((
             Some(Tensor::from_vec(d_g, (n, v), device)?),

@@ -6,6 +6,8 @@
 
 use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 
+use crate::nets::cpu::with_values;
+
 /// Keys of rows whose candidate parts are `parts[row_slot[r] · width + c]`.
 pub struct FusedKeys {
     pub width: usize,
@@ -77,23 +79,27 @@ impl CustomOp2 for FusedKeys {
         let (slots_width, h) = parts.dims2()?;
         let rows = self.row_slot.len();
         let w = self.width;
-        let keys = res.flatten_all()?.to_vec1::<f32>()?;
-        let grad = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-        let mut d_parts = vec![0f32; slots_width * h];
-        let mut d_e = vec![0f32; rows * h];
-        for (r, &slot) in self.row_slot.iter().enumerate() {
-            let de = &mut d_e[r * h..(r + 1) * h];
-            for c in 0..w {
-                let at = (r * w + c) * h;
-                let dp = &mut d_parts[(slot * w + c) * h..(slot * w + c + 1) * h];
-                for k in 0..h {
-                    let y = keys[at + k];
-                    let d = grad[at + k] * (1.0 - y * y);
-                    dp[k] += d;
-                    de[k] += d;
+        let grad_res = grad_res.contiguous()?;
+        let (d_parts, d_e) = with_values(res, |keys| {
+            with_values(&grad_res, |grad| {
+                let mut d_parts = vec![0f32; slots_width * h];
+                let mut d_e = vec![0f32; rows * h];
+                for (r, &slot) in self.row_slot.iter().enumerate() {
+                    let de = &mut d_e[r * h..(r + 1) * h];
+                    for c in 0..w {
+                        let at = (r * w + c) * h;
+                        let dp = &mut d_parts[(slot * w + c) * h..(slot * w + c + 1) * h];
+                        for k in 0..h {
+                            let y = keys[at + k];
+                            let d = grad[at + k] * (1.0 - y * y);
+                            dp[k] += d;
+                            de[k] += d;
+                        }
+                    }
                 }
-            }
-        }
+                Ok((d_parts, d_e))
+            })
+        })?;
         let device = parts.device();
         Ok((
             Some(Tensor::from_vec(d_parts, (slots_width, h), device)?),

@@ -8,6 +8,7 @@
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
 use super::model::MASKED;
+use crate::nets::cpu::with_values;
 use crate::nets::kernels::{View, product};
 
 fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
@@ -118,22 +119,25 @@ impl CustomOp2 for Retrieve {
         grad_res: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>)> {
         let ((n, h), (rows, c, _)) = (states.dims2()?, keys.dims3()?);
-        let s = states.flatten_all()?.to_vec1::<f32>()?;
-        let k = keys.flatten_all()?.to_vec1::<f32>()?;
         let mut g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let (mut d_s, mut d_k) = (vec![0f32; n * h], vec![0f32; rows * c * h]);
-        for (r, (start, t)) in self.starts().enumerate() {
-            // The masked columns are constants: no gradient flows through them.
-            let block = &mut g[start * c..(start + t) * c];
-            for row in block.chunks_exact_mut(c) {
-                row[self.counts[r]..].fill(0.0);
-            }
-            let block = View::rows(block, t, c);
-            let keys = View::rows(&k[r * c * h..(r + 1) * c * h], c, h);
-            product(&mut d_s[start * h..(start + t) * h], block, keys, false);
-            let states = View::rows(&s[start * h..(start + t) * h], t, h);
-            product(&mut d_k[r * c * h..(r + 1) * c * h], block.t(), states, false);
-        }
+        with_values(states, |s| {
+            with_values(keys, |k| {
+                for (r, (start, t)) in self.starts().enumerate() {
+                    // The masked columns are constants: no gradient flows through them.
+                    let block = &mut g[start * c..(start + t) * c];
+                    for row in block.chunks_exact_mut(c) {
+                        row[self.counts[r]..].fill(0.0);
+                    }
+                    let block = View::rows(block, t, c);
+                    let keys = View::rows(&k[r * c * h..(r + 1) * c * h], c, h);
+                    product(&mut d_s[start * h..(start + t) * h], block, keys, false);
+                    let states = View::rows(&s[start * h..(start + t) * h], t, h);
+                    product(&mut d_k[r * c * h..(r + 1) * c * h], block.t(), states, false);
+                }
+                Ok(())
+            })
+        })?;
         let device = states.device();
         Ok((
             Some(Tensor::from_vec(d_s, (n, h), device)?),
