@@ -30,7 +30,8 @@ pub const LONG_ABOUT: &str = "Reproduce the paper's Table 4 end to end: simulate
     (each written under a temporary name and renamed when complete). --quick: folds 0,1, \
     6 epochs at learning rate 1e-3 for every system, 100 interactions per database when \
     simulating — under ten minutes on two \
-    cores.";
+    cores. --jobs N (default 2): proposed and baseline runs train N at once, one worker thread \
+    each, so no result depends on N; COREQA runs train alone on every core.";
 
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
