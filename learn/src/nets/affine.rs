@@ -8,7 +8,7 @@
 use candle_core::{CpuStorage, CustomOp3, DType, Layout, Module, Result, Shape, Tensor};
 use candle_nn::Linear;
 
-use super::cpu::with_values;
+use super::cpu::{values, with_values};
 use super::kernels::{View, product};
 
 /// `layer(xs)`, through the fused op where it applies.
@@ -59,13 +59,6 @@ struct Affine {
     slope: Option<f32>,
 }
 
-fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
-    match layout.contiguous_offsets() {
-        Some((start, end)) => Ok(&storage.as_slice::<f32>()?[start..end]),
-        None => candle_core::bail!("dense layer: the {what} must be contiguous"),
-    }
-}
-
 impl CustomOp3 for Affine {
     fn name(&self) -> &'static str {
         "dense-affine"
@@ -85,7 +78,11 @@ impl CustomOp3 for Affine {
         if k != k2 || l3.shape().dims1()? != m {
             candle_core::bail!("dense layer: a {n}×{k} input for a {m}×{k2} weight");
         }
-        let (x, w, b) = (slice(s1, l1, "input")?, slice(s2, l2, "weight")?, slice(s3, l3, "bias")?);
+        let (x, w, b) = (
+            values(s1, l1, "dense layer: the input")?,
+            values(s2, l2, "dense layer: the weight")?,
+            values(s3, l3, "dense layer: the bias")?,
+        );
         let mut out = Vec::with_capacity(n * m);
         for _ in 0..n {
             out.extend_from_slice(b);

@@ -15,6 +15,7 @@ use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
 
+use super::cpu::values;
 use super::kernels::{self, View, product};
 
 /// One application of the recurrence (a fresh op per forward pass holds its gates).
@@ -29,14 +30,6 @@ pub struct Recurrence {
 impl Recurrence {
     pub fn new(hidden: usize, lengths: Vec<usize>) -> Recurrence {
         Recurrence { hidden, lengths, gates: Mutex::new(Vec::new()) }
-    }
-}
-
-fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
-    let data = storage.as_slice::<f32>()?;
-    match layout.contiguous_offsets() {
-        Some((start, end)) => Ok(&data[start..end]),
-        None => candle_core::bail!("gru recurrence: {what} must be contiguous"),
     }
 }
 
@@ -161,9 +154,9 @@ impl CustomOp3 for Recurrence {
         if self.lengths.len() != batch {
             candle_core::bail!("gru recurrence: {} lengths for {batch} rows", self.lengths.len());
         }
-        let gi = slice(s1, l1, "gi")?;
-        let w = slice(s2, l2, "w_hh")?;
-        let b = slice(s3, l3, "b_hh")?;
+        let gi = values(s1, l1, "gru recurrence: gi")?;
+        let w = values(s2, l2, "gru recurrence: w_hh")?;
+        let b = values(s3, l3, "gru recurrence: b_hh")?;
         // W_hh transposed, (H, 3H) row-major, for the per-step products h_{t−1} W_hhᵀ.
         let mut w_t = vec![0f32; 3 * h * h];
         for (j, row) in w.chunks_exact(h).enumerate() {

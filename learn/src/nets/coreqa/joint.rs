@@ -9,7 +9,7 @@
 
 use candle_core::{CpuStorage, CustomOp2, D, Layout, Result, Shape, Tensor};
 
-use crate::nets::cpu::with_values;
+use crate::nets::cpu::{values, with_values};
 use crate::nets::kernels;
 
 /// `Σ_p w_p · (lse(x_p) − lse(x_p | allowed_p)) / n` where row `x_p` is `[generate_p;
@@ -72,13 +72,6 @@ fn entry(g: &[f32], r: &[f32], i: usize) -> f32 {
     if i < g.len() { g[i] } else { r[i - g.len()] }
 }
 
-fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
-    match layout.contiguous_offsets() {
-        Some((start, end)) => Ok(&storage.as_slice::<f32>()?[start..end]),
-        None => candle_core::bail!("joint nll: the {what} scores must be contiguous"),
-    }
-}
-
 impl CustomOp2 for JointNll {
     fn name(&self) -> &'static str {
         "coreqa-joint-nll"
@@ -99,7 +92,10 @@ impl CustomOp2 for JointNll {
         if self.index.len() != n * self.k || self.index.iter().any(|&i| i as usize >= v + c) {
             candle_core::bail!("joint nll: the allowed entries do not fit the scores");
         }
-        let (g, r) = (slice(s1, l1, "generate")?, slice(s2, l2, "retrieve")?);
+        let (g, r) = (
+            values(s1, l1, "joint nll: the generate")?,
+            values(s2, l2, "joint nll: the retrieve")?,
+        );
         let out: Vec<f32> = (0..n)
             .map(|p| {
                 let (all, hit) = self.row(&g[p * v..(p + 1) * v], &r[p * c..(p + 1) * c], p);

@@ -4,23 +4,14 @@
 //! cost a gather, a broadcast add and a tanh forward and about eight passes backward; fused,
 //! one pass each. Other devices use the same ops unfused (`Retrieve::keys`).
 
+use crate::nets::cpu::{values, with_values};
 use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
-
-use crate::nets::cpu::with_values;
 
 /// Keys of rows whose candidate parts are `parts[row_slot[r] · width + c]`.
 pub struct FusedKeys {
     pub width: usize,
     /// The database slot of each decoded row.
     pub row_slot: Vec<usize>,
-}
-
-fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
-    let data = storage.as_slice::<f32>()?;
-    match layout.contiguous_offsets() {
-        Some((start, end)) => Ok(&data[start..end]),
-        None => candle_core::bail!("retrieve keys: {what} must be contiguous"),
-    }
 }
 
 // One key vector, `o = tanh(p + e)`, with the vectorisable tanh of `nets::kernels` compiled
@@ -55,8 +46,8 @@ impl CustomOp2 for FusedKeys {
         if self.row_slot.iter().any(|&s| (s + 1) * self.width > slots_width) {
             candle_core::bail!("retrieve keys: a row's slot is past the candidate parts");
         }
-        let parts = slice(s1, l1, "parts")?;
-        let e = slice(s2, l2, "the encoding share")?;
+        let parts = values(s1, l1, "retrieve keys: parts")?;
+        let e = values(s2, l2, "retrieve keys: the encoding share")?;
         let w = self.width;
         let mut out = vec![0f32; rows * w * h];
         for (r, &slot) in self.row_slot.iter().enumerate() {

@@ -5,6 +5,7 @@
 //! zero tensor, a scatter, a reshape, a gather and a broadcast add — five full-size buffers
 //! and gradients, and a strided column reduce backward; fused it is one pass each way.
 
+use crate::nets::cpu::{row_starts, values};
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
 /// Where each decoded row goes: `rank[r]` is row r's place, `steps[r]` its positions, and
@@ -61,24 +62,6 @@ fn unfused(words: &Tensor, encoding: &Tensor, layout: &Layout3) -> Result<Tensor
     padded.broadcast_add(&encoding)?.broadcast_mul(&keep)
 }
 
-fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
-    match layout.contiguous_offsets() {
-        Some((start, end)) => Ok(&storage.as_slice::<f32>()?[start..end]),
-        None => candle_core::bail!("decoder inputs: {what} must be contiguous"),
-    }
-}
-
-impl Layout3 {
-    /// Each row's first packed position.
-    fn starts(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        self.steps.iter().scan(0, |at, &t| {
-            let start = *at;
-            *at += t;
-            Some((start, t))
-        })
-    }
-}
-
 impl CustomOp2 for Layout3 {
     fn name(&self) -> &'static str {
         "coreqa-decoder-inputs"
@@ -92,10 +75,11 @@ impl CustomOp2 for Layout3 {
         l2: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
         let (_, d) = l1.shape().dims2()?;
-        let (words, encoding) = (slice(s1, l1, "words")?, slice(s2, l2, "encoding")?);
+        let (words, encoding) =
+            (values(s1, l1, "decoder inputs: words")?, values(s2, l2, "decoder inputs: encoding")?);
         let rows = self.rank.len();
         let mut out = vec![0f32; rows * self.width * d];
-        for (r, (start, t)) in self.starts().enumerate() {
+        for (r, (start, t)) in row_starts(&self.steps).enumerate() {
             let e = &encoding[r * d..(r + 1) * d];
             let dst = &mut out[self.rank[r] * self.width * d..][..t * d];
             for (o, w) in
@@ -120,7 +104,7 @@ impl CustomOp2 for Layout3 {
         let rows = self.rank.len();
         let g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let (mut d_words, mut d_encoding) = (vec![0f32; n * d], vec![0f32; rows * d]);
-        for (r, (start, t)) in self.starts().enumerate() {
+        for (r, (start, t)) in row_starts(&self.steps).enumerate() {
             let src = &g[self.rank[r] * self.width * d..][..t * d];
             d_words[start * d..(start + t) * d].copy_from_slice(src);
             let de = &mut d_encoding[r * d..(r + 1) * d];

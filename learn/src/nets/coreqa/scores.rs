@@ -8,15 +8,8 @@
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
 
 use super::model::MASKED;
-use crate::nets::cpu::with_values;
+use crate::nets::cpu::{row_starts, values, with_values};
 use crate::nets::kernels::{View, product};
-
-fn slice<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Result<&'a [f32]> {
-    match layout.contiguous_offsets() {
-        Some((start, end)) => Ok(&storage.as_slice::<f32>()?[start..end]),
-        None => candle_core::bail!("coreqa scores: {what} must be contiguous"),
-    }
-}
 
 fn fused(t: &Tensor) -> bool {
     t.device().is_cpu() && t.dtype() == DType::F32
@@ -35,8 +28,8 @@ pub fn retrieve_scores(
     if steps.len() != rows || counts.len() != rows || counts.iter().any(|&k| k > c) {
         candle_core::bail!("retrieve scores: {rows} rows of keys, {} of steps", steps.len());
     }
-    let op = Retrieve { steps: steps.to_vec(), counts: counts.to_vec() };
     if fused(states) {
+        let op = Retrieve { steps: steps.to_vec(), counts: counts.to_vec() };
         return states.contiguous()?.apply_op2(&keys.contiguous()?, op);
     }
     retrieve_unfused(states, keys, steps, counts)
@@ -69,17 +62,6 @@ struct Retrieve {
     counts: Vec<usize>,
 }
 
-impl Retrieve {
-    /// Each row's first position.
-    fn starts(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        self.steps.iter().scan(0, |at, &t| {
-            let start = *at;
-            *at += t;
-            Some((start, t))
-        })
-    }
-}
-
 impl CustomOp2 for Retrieve {
     fn name(&self) -> &'static str {
         "coreqa-retrieve-scores"
@@ -97,9 +79,10 @@ impl CustomOp2 for Retrieve {
         if h != h2 || self.steps.iter().sum::<usize>() != n {
             candle_core::bail!("retrieve scores: shapes do not fit");
         }
-        let (s, k) = (slice(s1, l1, "states")?, slice(s2, l2, "keys")?);
+        let (s, k) =
+            (values(s1, l1, "coreqa scores: states")?, values(s2, l2, "coreqa scores: keys")?);
         let mut out = vec![MASKED; n * c];
-        for (r, (start, t)) in self.starts().enumerate() {
+        for (r, (start, t)) in row_starts(&self.steps).enumerate() {
             let block = &mut out[start * c..(start + t) * c];
             let states = View::rows(&s[start * h..(start + t) * h], t, h);
             let keys = View::rows(&k[r * c * h..(r + 1) * c * h], c, h).t();
@@ -123,7 +106,7 @@ impl CustomOp2 for Retrieve {
         let (mut d_s, mut d_k) = (vec![0f32; n * h], vec![0f32; rows * c * h]);
         with_values(states, |s| {
             with_values(keys, |k| {
-                for (r, (start, t)) in self.starts().enumerate() {
+                for (r, (start, t)) in row_starts(&self.steps).enumerate() {
                     // The masked columns are constants: no gradient flows through them.
                     let block = &mut g[start * c..(start + t) * c];
                     for row in block.chunks_exact_mut(c) {
