@@ -5,10 +5,10 @@
 //! fused, the products run on slices (`kernels::product`) and the bias gradient is a row-wise
 //! sum. Other devices, and inputs of other ranks, use candle's ops.
 
-use candle_core::{CpuStorage, CustomOp3, DType, Layout, Module, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp3, Layout, Module, Result, Shape, Tensor};
 use candle_nn::Linear;
 
-use super::cpu::{values, with_values};
+use super::cpu::{fusable, values, with_values};
 use super::kernels::{View, product};
 
 /// `layer(xs)`, through the fused op where it applies.
@@ -24,7 +24,7 @@ pub fn linear_leaky(layer: &Linear, xs: &Tensor, slope: f64) -> Result<Tensor> {
 /// `xs (n, in) · weightᵀ + bias` for weights held outside a `Linear` (the GRU's input
 /// projection).
 pub fn affine(xs: &Tensor, weight: &Tensor, bias: &Tensor) -> Result<Tensor> {
-    if fusable(xs, None) {
+    if fits(xs, None) {
         return xs.contiguous()?.apply_op3(
             &weight.contiguous()?,
             &bias.contiguous()?,
@@ -34,15 +34,14 @@ pub fn affine(xs: &Tensor, weight: &Tensor, bias: &Tensor) -> Result<Tensor> {
     xs.broadcast_matmul(&weight.t()?)?.broadcast_add(bias)
 }
 
-fn fusable(xs: &Tensor, slope: Option<f32>) -> bool {
-    xs.device().is_cpu()
-        && xs.dtype() == DType::F32
-        && xs.rank() == 2
-        && slope.is_none_or(|s| s > 0.0)
+/// The fused op takes CPU f32 matrices, and a positive slope (backward reads the
+/// pre-activation's sign from the output).
+fn fits(xs: &Tensor, slope: Option<f32>) -> bool {
+    fusable(xs) && xs.rank() == 2 && slope.is_none_or(|s| s > 0.0)
 }
 
 fn apply(layer: &Linear, xs: &Tensor, slope: Option<f32>) -> Result<Tensor> {
-    match (layer.bias(), fusable(xs, slope), slope) {
+    match (layer.bias(), fits(xs, slope), slope) {
         (Some(b), true, _) => xs.contiguous()?.apply_op3(
             &layer.weight().contiguous()?,
             &b.contiguous()?,
@@ -109,12 +108,14 @@ impl CustomOp3 for Affine {
         let ((n, k), m) = (xs.dims2()?, weight.dim(0)?);
         let mut g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         if let Some(slope) = self.slope {
-            let y = res.flatten_all()?.to_vec1::<f32>()?;
-            for (g, &y) in g.iter_mut().zip(&y) {
-                if y <= 0.0 {
-                    *g *= slope;
+            with_values(res, |y| {
+                for (g, &y) in g.iter_mut().zip(y) {
+                    if y <= 0.0 {
+                        *g *= slope;
+                    }
                 }
-            }
+                Ok(())
+            })?;
         }
         let (mut d_x, mut d_w) = (vec![0f32; n * k], vec![0f32; m * k]);
         with_values(xs, |x| {

@@ -1,9 +1,16 @@
-//! Reading f32 values in place inside the fused CPU ops: a forward pass gets storages and
-//! layouts ([`values`]); a backward pass gets tensors, where `to_vec1` would copy each (the
-//! COREQA keys alone are ~1 M values per shard) and the storage guard lends the slice instead
-//! ([`with_values`]). Both refuse non-contiguous data, naming it.
+//! What the fused CPU ops share: whether a tensor can take the fused path ([`fusable`]), and
+//! reading f32 values in place — a forward pass gets storages and layouts ([`values`]); a
+//! backward pass gets tensors, where `to_vec1` would copy each (the COREQA keys alone are ~1 M
+//! values per shard) and the storage guard lends the slice instead ([`with_values`]). Both
+//! refuse non-contiguous data, naming it.
 
-use candle_core::{CpuStorage, Layout, Result, Storage, Tensor};
+use candle_core::{CpuStorage, DType, Layout, Result, Storage, Tensor};
+
+/// Whether `t` can go through the fused ops: f32 on the CPU (other devices and types use
+/// candle's ops).
+pub fn fusable(t: &Tensor) -> bool {
+    t.device().is_cpu() && t.dtype() == DType::F32
+}
 
 /// The contiguous f32 values of a storage; `what` names the operand in the error (e.g. "dense
 /// layer: the input").
@@ -12,16 +19,6 @@ pub fn values<'a>(storage: &'a CpuStorage, layout: &Layout, what: &str) -> Resul
         Some((start, end)) => Ok(&storage.as_slice::<f32>()?[start..end]),
         None => candle_core::bail!("{what} must be contiguous"),
     }
-}
-
-/// Each row's first position and its length, for rows of `steps[r]` positions packed one after
-/// another.
-pub fn row_starts(steps: &[usize]) -> impl Iterator<Item = (usize, usize)> + '_ {
-    steps.iter().scan(0, |at, &t| {
-        let start = *at;
-        *at += t;
-        Some((start, t))
-    })
 }
 
 /// Runs `f` on the contiguous f32 values of `t` (a CPU tensor), without copying them.

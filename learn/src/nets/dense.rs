@@ -3,7 +3,7 @@
 //! indices into the 2,226-wide layout, so `W x` is the sum of the rows of `W` at those indices
 //! (an embedding bag: `index_select` and `index_add`, never a dense input vector).
 
-use candle_core::{CpuStorage, CustomOp1, DType, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
 use candle_nn::{Init, Linear, VarBuilder};
 
 use super::init::he_normal;
@@ -56,7 +56,7 @@ impl SparseDense {
 /// Leaky ReLU, `max(x, 0) + slope · min(x, 0)`: on the CPU one op forward and one backward
 /// (candle-nn's composes five, and their backward passes ten more).
 pub fn leaky_relu(xs: &Tensor, slope: f64) -> Result<Tensor> {
-    if xs.device().is_cpu() && xs.dtype() == DType::F32 {
+    if super::cpu::fusable(xs) {
         xs.contiguous()?.apply_op1(LeakyRelu { slope: slope as f32 })
     } else {
         candle_nn::ops::leaky_relu(xs, slope)

@@ -11,10 +11,11 @@
 //! only the recurrence, which on the CPU is one fused op (`fused.rs`). Tests check both forms
 //! against candle-nn's GRU and each other's gradients.
 
-use candle_core::{DType, Result, Tensor};
+use candle_core::{Result, Tensor};
 use candle_nn::{Init, VarBuilder};
 
 use super::affine::affine;
+use super::cpu::fusable;
 use super::fused::Recurrence;
 use super::init::glorot_normal;
 
@@ -55,7 +56,7 @@ impl Gru {
     /// hidden state, `(batch, steps, hidden)`. `lengths[b]`: the real steps of sequence b
     /// (the outputs after them are 0 on the CPU, unspecified elsewhere).
     pub fn forward(&self, xs: &Tensor, lengths: &[usize]) -> Result<Tensor> {
-        if !xs.device().is_cpu() || xs.dtype() != DType::F32 {
+        if !fusable(xs) {
             return self.forward_stepped(xs);
         }
         let (batch, steps, in_dim) = xs.dims3()?;
@@ -90,7 +91,7 @@ impl Gru {
     /// `(batch, steps, 3H)`.
     pub fn recur(&self, gi: &Tensor, lengths: &[usize]) -> Result<Tensor> {
         let gi = gi.transpose(0, 1)?.contiguous()?;
-        if gi.device().is_cpu() && gi.dtype() == DType::F32 {
+        if fusable(&gi) {
             let op = Recurrence::new(self.hidden, lengths.to_vec());
             let hs = gi.apply_op3(&self.w_hh.contiguous()?, &self.b_hh, op)?;
             return hs.transpose(0, 1)?.contiguous();

@@ -15,14 +15,14 @@ use serde::Serialize;
 
 use super::error::TrainError;
 use super::examples::SequenceExample;
-use super::fit::{TrainConfig, TrainingData, fit};
+use super::fit::{TrainConfig, Trained, TrainingData, fit};
 use super::folds::Fold;
 use super::pipeline::{Shape, coreqa_data, net_config};
-use super::prepare::prepare;
+use super::prepare::{Prepared, prepare};
 use super::weights::ClassWeights;
 use crate::nets::coreqa::CoreqaBatch;
 use crate::nets::input::Sequence;
-use crate::nets::{InputBatch, Network, System, decode::decode};
+use crate::nets::{InputBatch, NetConfig, Network, System, decode::decode};
 use crate::sim::{Dataset, SimConfig, fixtures, simulate};
 
 /// What the benchmark measured.
@@ -186,6 +186,29 @@ pub fn default_dataset() -> Result<Dataset, TrainError> {
     ))
 }
 
+/// Trains a speech-cluster `system` (hidden 100) on `prepared` for `config.epochs`; returns the
+/// network, its shape and the mean seconds of every epoch but the first (the warm-up).
+fn timed_fit(
+    system: System,
+    prepared: &Prepared,
+    config: &TrainConfig,
+    device: &Device,
+) -> Result<(Trained, NetConfig, f64), TrainError> {
+    let net = net_config(prepared, 100);
+    let training = prepared.training();
+    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
+    let data = TrainingData {
+        training,
+        validation: prepared.validation(),
+        weights: &weights,
+        coreqa: None,
+    };
+    let trained = fit(system, &net, config, &data, device, |_| {})?;
+    let timed = &trained.curve[1..];
+    let seconds = timed.iter().map(|r| r.seconds).sum::<f64>() / timed.len().max(1) as f64;
+    Ok((trained, net, seconds))
+}
+
 /// Times `epochs` training epochs (plus one warm-up) of the proposed and the baseline network
 /// training at once on `fold` of `dataset`, each with `workers` threads per batch.
 pub fn paired_benchmark(
@@ -206,15 +229,7 @@ pub fn paired_benchmark(
             .iter()
             .map(|(system, prepared)| {
                 scope.spawn(move || -> Result<f64, TrainError> {
-                    let net = net_config(prepared, 100);
-                    let training = prepared.training();
-                    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
-                    let validation = prepared.validation();
-                    let data =
-                        TrainingData { training, validation, weights: &weights, coreqa: None };
-                    let trained = fit(*system, &net, &config, &data, device, |_| {})?;
-                    let timed = &trained.curve[1..];
-                    Ok(timed.iter().map(|r| r.seconds).sum::<f64>() / timed.len().max(1) as f64)
+                    Ok(timed_fit(*system, prepared, &config, device)?.2)
                 })
             })
             .collect();
@@ -251,20 +266,8 @@ pub fn benchmark(
     let fold = Fold::new(fold, dataset.databases.len())?;
     let prepared = prepare(dataset, system, fold, cache, &())?;
     let prepare_seconds = clock.elapsed().as_secs_f64();
-    let net = net_config(&prepared, 100);
     let config = TrainConfig { epochs: epochs + 1, workers, ..TrainConfig::default() };
-    let training = prepared.training();
-    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
-    let data = TrainingData {
-        training,
-        validation: prepared.validation(),
-        weights: &weights,
-        coreqa: None,
-    };
-    let trained = fit(system, &net, &config, &data, device, |_| {})?;
-    let timed = &trained.curve[1..];
-    let train_epoch_seconds =
-        timed.iter().map(|r| r.seconds).sum::<f64>() / timed.len().max(1) as f64;
+    let (trained, net, train_epoch_seconds) = timed_fit(system, &prepared, &config, device)?;
 
     let mut samples = Vec::with_capacity(turns);
     for (sequence, t) in sample_turns(&prepared.test(), turns) {
@@ -284,7 +287,7 @@ pub fn benchmark(
         system,
         fold: prepared.fold.index,
         shape: Shape::of(&prepared, &net, &config),
-        epochs: timed.len(),
+        epochs,
         train_epoch_seconds,
         predict_turn_ms: percentiles(samples),
         predicted_turns,

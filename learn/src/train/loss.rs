@@ -9,7 +9,7 @@
 //! cross-entropy, which applies the sigmoid again; we apply it once, on the logits, in the
 //! numerically stable form `max(x, 0) − x y + log(1 + e^(−|x|))`.
 
-use candle_core::{CpuStorage, CustomOp1, D, DType, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, D, Layout, Result, Shape, Tensor};
 
 use super::batch::TargetBatch;
 use crate::nets::Outputs;
@@ -42,7 +42,7 @@ pub fn weighted_cross_entropy(
     weights: &Tensor,
     n: usize,
 ) -> Result<Tensor> {
-    if logits.device().is_cpu() && logits.dtype() == DType::F32 {
+    if crate::nets::cpu::fusable(logits) {
         let op = CrossEntropy {
             targets: targets.to_vec1::<u32>()?,
             weights: weights.to_vec1::<f32>()?,

@@ -9,7 +9,7 @@
 
 use candle_core::{CpuStorage, CustomOp2, D, Layout, Result, Shape, Tensor};
 
-use crate::nets::cpu::{values, with_values};
+use crate::nets::cpu::{fusable, values, with_values};
 use crate::nets::kernels;
 
 /// `Σ_p w_p · (lse(x_p) − lse(x_p | allowed_p)) / n` where row `x_p` is `[generate_p;
@@ -24,8 +24,7 @@ pub fn joint_nll(
     weights: &Tensor,
     n: usize,
 ) -> Result<Tensor> {
-    let per_position = if generate.device().is_cpu() && generate.dtype() == candle_core::DType::F32
-    {
+    let per_position = if fusable(generate) {
         let op = JointNll {
             k: index.dim(1)?,
             index: index.flatten_all()?.to_vec1()?,

@@ -4,8 +4,9 @@
 //! cost a gather, a broadcast add and a tanh forward and about eight passes backward; fused,
 //! one pass each. Other devices use the same ops unfused (`Retrieve::keys`).
 
-use crate::nets::cpu::{values, with_values};
 use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
+
+use crate::nets::cpu::{values, with_values};
 
 /// Keys of rows whose candidate parts are `parts[row_slot[r] · width + c]`.
 pub struct FusedKeys {

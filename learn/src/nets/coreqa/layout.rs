@@ -5,8 +5,9 @@
 //! zero tensor, a scatter, a reshape, a gather and a broadcast add — five full-size buffers
 //! and gradients, and a strided column reduce backward; fused it is one pass each way.
 
-use crate::nets::cpu::{row_starts, values};
-use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
+
+use crate::nets::cpu::{fusable, values};
 
 /// Where each decoded row goes: `rank[r]` is row r's place, `steps[r]` its positions, and
 /// every row is padded to `width` steps.
@@ -29,10 +30,20 @@ pub fn lay_out(words: &Tensor, encoding: &Tensor, layout: &Layout3) -> Result<Te
     {
         candle_core::bail!("decoder inputs: the layout does not fit {positions} positions");
     }
-    if words.device().is_cpu() && words.dtype() == DType::F32 {
+    if fusable(words) {
         return words.contiguous()?.apply_op2(&encoding.contiguous()?, layout.clone());
     }
     unfused(words, encoding, layout)
+}
+
+/// Each row's first position and its length, for rows of `steps[r]` positions packed one after
+/// another (the decoder inputs here, the retrieve scores in `scores.rs`).
+pub(super) fn row_starts(steps: &[usize]) -> impl Iterator<Item = (usize, usize)> + '_ {
+    steps.iter().scan(0, |at, &t| {
+        let start = *at;
+        *at += t;
+        Some((start, t))
+    })
 }
 
 /// [`lay_out`] from tensor ops (other devices).

@@ -4,10 +4,11 @@
 //! a candidate's score at a step is its key's dot product with the decoder state. Keys do
 //! not depend on the step; the scores of every step are `scores.rs`'s op.
 
-use candle_core::{DType, Result, Tensor};
+use candle_core::{Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
 
 use super::keys::FusedKeys;
+use crate::nets::cpu::fusable;
 use crate::nets::dense::dense;
 
 /// Weights under `weight` / `bias` (`(hidden, candidate + encoding)`).
@@ -51,7 +52,7 @@ impl Retrieve {
         if let Some(b) = self.layer.bias() {
             e = e.broadcast_add(b)?;
         }
-        if parts.device().is_cpu() && parts.dtype() == DType::F32 {
+        if fusable(parts) {
             let op = FusedKeys { width, row_slot: row_slot.to_vec() };
             return parts.contiguous()?.apply_op2(&e.contiguous()?, op);
         }

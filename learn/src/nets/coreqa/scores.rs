@@ -5,15 +5,12 @@
 //! and gathered back — each a full-size pass and a gradient buffer. Other devices run the
 //! same ops unfused.
 
-use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 
+use super::layout::row_starts;
 use super::model::MASKED;
-use crate::nets::cpu::{row_starts, values, with_values};
+use crate::nets::cpu::{fusable, values, with_values};
 use crate::nets::kernels::{View, product};
-
-fn fused(t: &Tensor) -> bool {
-    t.device().is_cpu() && t.dtype() == DType::F32
-}
 
 /// The retrieve scores of packed positions: `states (n, H)` holds each decoded row's
 /// positions one after another, `steps[r]` of them for row `r`; `keys (rows, C, H)`; row `r`
@@ -28,7 +25,7 @@ pub fn retrieve_scores(
     if steps.len() != rows || counts.len() != rows || counts.iter().any(|&k| k > c) {
         candle_core::bail!("retrieve scores: {rows} rows of keys, {} of steps", steps.len());
     }
-    if fused(states) {
+    if fusable(states) {
         let op = Retrieve { steps: steps.to_vec(), counts: counts.to_vec() };
         return states.contiguous()?.apply_op2(&keys.contiguous()?, op);
     }
