@@ -149,7 +149,11 @@ pub fn exp(x: f32) -> f32 {
         * r
         + 0.5;
     let y = p * r * r + r + 1.0;
-    y * f32::from_bits(((n as i32 + 127) as u32) << 23)
+    // 2ⁿ: n + 127 ∈ [1, 254] lands in the low mantissa bits of `n + 127 + 2²³`, and the shift
+    // moves it into the exponent field. (`n as i32` would saturate, which keeps the loop
+    // from vectorising: eight scalar conversions per vector.)
+    let biased = (n + 127.0 + 8_388_608.0).to_bits();
+    y * f32::from_bits(biased << 23)
 }
 
 #[inline(always)]
@@ -281,6 +285,10 @@ mod tests {
             let s = 1.0 / (1.0 + (-x).exp());
             assert!((sigmoid(x) - s).abs() < 1e-7, "sigmoid({x})");
             assert!((tanh(x) - x.tanh()).abs() < 3e-7, "tanh({x}) = {} vs {}", tanh(x), x.tanh());
+        }
+        // The ends of the clamp, where 2ⁿ is 2⁻¹²⁶ and 2¹²⁷.
+        for x in [-87.0f32, 88.0] {
+            assert!((exp(x) - x.exp()).abs() <= 2e-7 * x.exp(), "exp({x})");
         }
         // Clamped, not infinite or NaN, far out.
         assert_eq!(sigmoid(-1e4), sigmoid(-100.0));

@@ -13,16 +13,17 @@ use rand::seq::IndexedRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use super::batch::Batch;
 use super::error::TrainError;
 use super::examples::SequenceExample;
-use super::fit::{TrainConfig, Trained, TrainingData, fit};
+use super::fit::{TrainConfig, Trained, TrainingData, batch_loss, fit};
 use super::folds::Fold;
 use super::pipeline::{Shape, coreqa_data, net_config};
 use super::prepare::{Prepared, prepare};
 use super::weights::ClassWeights;
 use crate::nets::coreqa::CoreqaBatch;
 use crate::nets::input::Sequence;
-use crate::nets::{InputBatch, NetConfig, Network, System, decode::decode};
+use crate::nets::{InputBatch, NetConfig, Network, SeededInit, System, decode::decode};
 use crate::sim::{Dataset, SimConfig, fixtures, simulate};
 
 /// What the benchmark measured.
@@ -145,6 +146,77 @@ pub fn coreqa_benchmark(
         predict_turn_ms: percentiles(samples),
         predicted_turns: predicted,
         mean_words: said as f64 / predicted.max(1) as f64,
+    })
+}
+
+/// What the COREQA batch benchmark measured: the forward and backward pass of training (no
+/// optimiser step) on one thread, over the same `batches` batches of a fold, `repeats` times.
+/// The fastest and the median repeat are steadier on a shared machine than one epoch's time,
+/// so this is the figure to compare two builds by.
+#[derive(Clone, Debug, Serialize)]
+pub struct CoreqaBatchBenchmark {
+    pub fold: usize,
+    pub batches: usize,
+    pub repeats: usize,
+    /// Milliseconds per batch in the fastest repeat and in the median one, wall clock.
+    pub min_batch_ms: f64,
+    pub median_batch_ms: f64,
+    /// The same in the thread's CPU time, which leaves out the time other tenants of a
+    /// virtual machine held the core.
+    pub min_batch_cpu_ms: f64,
+    pub median_batch_cpu_ms: f64,
+}
+
+/// Times COREQA's training passes over the first `batches` batches of `fold`'s training
+/// interactions (in their order), `repeats` times, with freshly initialised weights.
+pub fn coreqa_batch_benchmark(
+    dataset: &Dataset,
+    fold: usize,
+    batches: usize,
+    repeats: usize,
+    device: &Device,
+) -> Result<CoreqaBatchBenchmark, TrainError> {
+    let system = System::Coreqa;
+    let fold = Fold::new(fold, dataset.databases.len())?;
+    let prepared = prepare(dataset, system, fold, None, &())?;
+    let net = net_config(&prepared, 100);
+    let config = TrainConfig::default();
+    let training = prepared.training();
+    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
+    let Some(coreqa) = coreqa_data(&prepared, 100) else {
+        return Err(TrainError::Data("coreqa was not built".to_owned()));
+    };
+    let init = SeededInit::new(config.seed);
+    let network = Network::build(system, &net, Some(&coreqa.config), init.var_builder(device))?;
+    let built = training
+        .chunks(config.batch_size)
+        .take(batches.max(1))
+        .map(|chunk| {
+            let turns = chunk.iter().map(|s| s.turns.len()).sum();
+            Batch::build(chunk, turns, &weights, Some(&coreqa), net.input_dim, device)
+        })
+        .collect::<candle_core::Result<Vec<_>>>()?;
+    let (mut wall, mut cpu) = (Vec::new(), Vec::new());
+    let per_batch = |seconds: f64| seconds * 1000.0 / built.len() as f64;
+    for _ in 0..repeats.max(1) {
+        let (clock, thread) = (Instant::now(), cpu_time::ThreadTime::now());
+        for batch in &built {
+            let (loss, _) = batch_loss(&network, batch, config.attribute_loss_weight)?;
+            loss.total.backward()?;
+        }
+        wall.push(per_batch(clock.elapsed().as_secs_f64()));
+        cpu.push(per_batch(thread.elapsed().as_secs_f64()));
+    }
+    wall.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
+    Ok(CoreqaBatchBenchmark {
+        fold: prepared.fold.index,
+        batches: built.len(),
+        repeats: wall.len(),
+        min_batch_ms: wall[0],
+        median_batch_ms: wall[wall.len() / 2],
+        min_batch_cpu_ms: cpu[0],
+        median_batch_cpu_ms: cpu[cpu.len() / 2],
     })
 }
 

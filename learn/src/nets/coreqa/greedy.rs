@@ -8,6 +8,7 @@ use candle_core::{D, Result, Tensor};
 
 use super::facts::DatabaseFacts;
 use super::model::{Coreqa, CoreqaBatch, Heads, Read, selective_read};
+use super::retrieve::keys;
 use super::scores::retrieve_scores;
 use super::words::Words;
 use crate::nets::affine::linear;
@@ -47,6 +48,7 @@ impl Coreqa {
         let device = encoding.device();
         let (v, c) = (words.len(), ctx.width);
         let one_step = vec![1; rows];
+        let keys = keys(&ctx.parts, &ctx.key_encoding, c, &batch.row_database)?;
         let mut h = Tensor::zeros((rows, self.decoder.hidden()), encoding.dtype(), device)?;
         let mut prev = vec![Words::END; rows];
         let mut reads: Vec<Read> = Vec::new();
@@ -56,7 +58,7 @@ impl Coreqa {
             let gi = (self.decoder_input(&prev, &reads, &ctx)? + &ctx.encoding_input)?;
             h = self.decoder.step_projected(&gi, &h)?;
             let generate = linear(&self.generate, &h)?;
-            let retrieve = retrieve_scores(&h, &ctx.keys, &one_step, &ctx.counts)?;
+            let retrieve = retrieve_scores(&h, &keys, &one_step, &ctx.counts)?;
             let joint = Tensor::cat(&[generate, retrieve], 1)?;
             let best = joint.argmax(D::Minus1)?.to_vec1::<u32>()?;
             reads.clear();

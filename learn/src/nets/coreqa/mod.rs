@@ -48,8 +48,9 @@
 //!   per-step products skip the rows that have ended (`nets::fused`). The fact BiGRU does the
 //!   same, and projects only the real value tokens (3.6 on average, 12 at most).
 //! - Each distinct database of a batch (shard) is encoded once, whatever its turns.
-//! - The retrieve keys, rows × candidates × hidden and the batch's largest tensor, are one
-//!   fused op forward and backward (`keys.rs`, with `nets::fused`'s one-`exp` tanh); the
+//! - The retrieve keys, rows × candidates × hidden, would be the batch's largest tensor; in
+//!   teacher forcing they never become one: one fused op keys each row in a cache-sized
+//!   scratch block and scores its positions, forward and backward (`keyed.rs`); the
 //!   joint loss gathers the few allowed entries per position instead of masking a dense copy
 //!   of the scores, and on the CPU is one op each way (`joint.rs`).
 
@@ -57,7 +58,7 @@ pub mod bigru;
 pub mod facts;
 pub mod greedy;
 pub mod joint;
-pub mod keys;
+pub mod keyed;
 pub mod layout;
 pub mod model;
 pub mod retrieve;

@@ -10,9 +10,9 @@ use super::CoreqaConfig;
 use super::bigru::BiGru;
 use super::facts::{DatabaseFacts, FACTS, attribute_tokens, camera_tokens};
 use super::joint::allowed_index;
+use super::keyed::{KeyedRows, keyed_scores};
 use super::layout::{Layout3, lay_out};
 use super::retrieve::Retrieve;
-use super::scores::retrieve_scores;
 use super::words::Words;
 use crate::nets::NetConfig;
 use crate::nets::affine::linear;
@@ -68,8 +68,11 @@ pub(super) struct Context {
     /// The decoder input's encoding share, `W_ih,enc e + b_ih`, `(rows, 3H)`: the same at
     /// every step.
     pub encoding_input: Tensor,
-    /// Retrieve keys, `(rows, C, H)`.
-    pub keys: Tensor,
+    /// The retrieve keys' candidate share, `(databases × C, H)`, database slot-major.
+    pub parts: Tensor,
+    /// The retrieve keys' encoding share of each decoded row, `(rows, H)`, bias included: a
+    /// row's keys are `tanh(parts[its slot] + key_encoding[row])` (`retrieve::keys`).
+    pub key_encoding: Tensor,
     /// Token states of the candidates, database slot-major, `(databases × C, 2F)`, for the
     /// selective read.
     pub token_states: Tensor,
@@ -210,14 +213,14 @@ impl Coreqa {
         let parts = self.retrieve.candidate_part(&candidates)?;
         // Per decoded row.
         let row_encoding = select(encoding, batch.rows.iter().map(|&r| r as u32).collect())?;
-        let keys = self.retrieve.keys(&parts, width, &batch.row_database, &row_encoding)?;
+        let key_encoding = self.retrieve.encoding_part(&row_encoding)?;
         let (w_ih, b_ih) = self.decoder.input_weights();
         let e_cols = self.config.embedding + token_dim;
         let w_enc = w_ih.narrow(1, e_cols, w_ih.dim(1)? - e_cols)?;
         let encoding_input = row_encoding.matmul(&w_enc.t()?)?.broadcast_add(b_ih)?;
         let counts =
             batch.row_database.iter().map(|&s| batch.databases[s].candidates.len()).collect();
-        Ok(Context { encoding_input, keys, token_states, width, counts })
+        Ok(Context { encoding_input, parts, key_encoding, token_states, width, counts })
     }
 
     /// Teacher forcing: `targets[i]` are the utterance tokens of decoded row i (the end token
@@ -282,7 +285,13 @@ impl Coreqa {
         let sorted_positions = Tensor::from_vec(sorted_positions, n, device)?;
         let packed = states.reshape((rows * width_t, h))?.index_select(&sorted_positions, 0)?;
         let generate = linear(&self.generate, &packed)?;
-        let retrieve = retrieve_scores(&packed, &ctx.keys, &steps, &ctx.counts)?;
+        let rows = KeyedRows {
+            steps: steps.clone(),
+            counts: ctx.counts.clone(),
+            row_slot: batch.row_database.clone(),
+            width: c,
+        };
+        let retrieve = keyed_scores(&packed, &ctx.parts, &ctx.key_encoding, &rows)?;
         Ok(Teacher { heads, generate, retrieve, allowed_index, allowed_pad, allowed_lists, steps })
     }
 }
@@ -315,7 +324,7 @@ impl Coreqa {
         reads: &[Read],
         ctx: &Context,
     ) -> Result<Tensor> {
-        let device = ctx.keys.device();
+        let device = ctx.token_states.device();
         let n = ids.len();
         let (w_ih, _) = self.decoder.input_weights();
         let e = self.config.embedding;

@@ -1,0 +1,26 @@
+//! COREQA's training pass per batch (issue 7), printed as JSON: the forward and backward pass
+//! of the first BATCHES batches of fold 0 of the default simulated data on one thread,
+//! REPEATS times, as the fastest and the median repeat's milliseconds per batch (wall clock
+//! and the thread's CPU time). Steadier on a shared machine than `shopkeeper bench`'s
+//! one-epoch figure: compare two builds by it.
+//!
+//!     cargo bench -p learn --bench coreqa          (`-- BATCHES REPEATS`, default 40 5)
+
+use learn::nets::default_device;
+// As the `shopkeeper` binary trains.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+use learn::train::bench::{coreqa_batch_benchmark, default_dataset};
+
+fn main() {
+    // SAFETY: nothing else runs yet. One thread, as each training worker runs its shard.
+    unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
+    let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let batches = args.first().copied().unwrap_or(40);
+    let repeats = args.get(1).copied().unwrap_or(5);
+    let dataset = default_dataset().expect("the default simulation runs");
+    let report = coreqa_batch_benchmark(&dataset, 0, batches, repeats, &default_device())
+        .expect("the benchmark runs");
+    println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
+}
