@@ -3,6 +3,8 @@
 //! formation and target heads. [`Coreqa::teacher`] scores every step of the target
 //! utterances at once (teacher forcing); `greedy.rs` decodes step by step.
 
+use std::collections::HashMap;
+
 use candle_core::{Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
 
@@ -12,7 +14,7 @@ use super::facts::{DatabaseFacts, FACTS, attribute_tokens, camera_tokens};
 use super::joint::allowed_index;
 use super::keyed::{KeyedRows, keyed_scores};
 use super::layout::{Layout3, lay_out};
-use super::retrieve::Retrieve;
+use super::retrieve::{Part, Retrieve};
 use super::words::Words;
 use crate::nets::NetConfig;
 use crate::nets::affine::linear;
@@ -116,7 +118,6 @@ impl Coreqa {
         let h = net.hidden;
         let f = config.fact_hidden;
         let facts = BiGru::new(config.embedding, f, vb.pp("facts"))?;
-        let candidate_dim = facts.dim() * 4; // token state + [camera; attribute; value]
         Ok(Coreqa {
             encoder: Encoder::new(net, vb.pp("encoder"))?,
             embedding: vb.get_with_hints(
@@ -125,7 +126,7 @@ impl Coreqa {
                 he_normal(config.embedding),
             )?,
             facts,
-            retrieve: Retrieve::new(candidate_dim, enc, h, vb.pp("retrieve"))?,
+            retrieve: Retrieve::new(2 * f, enc, h, vb.pp("retrieve"))?,
             decoder: gru(config.embedding + 2 * f + enc, h, 0, vb.pp("decoder"))?,
             generate: dense(h, config.words, vb.pp("generate"))?,
             location: dense(enc, LOCATIONS, vb.pp("location"))?,
@@ -161,39 +162,57 @@ impl Coreqa {
         let device = encoding.device();
         let ids =
             |tokens: &[String]| -> Vec<u32> { tokens.iter().map(|t| words.id_or_unk(t)).collect() };
-        // Camera and attribute parts: the same for every database.
-        let mut fixed: Vec<Vec<u32>> = (0..CAMERAS).map(|c| ids(&camera_tokens(c))).collect();
-        fixed.extend(Attribute::ALL.iter().map(|&a| ids(&attribute_tokens(a))));
-        let fixed = self.facts.encode(&fixed, &self.embedding)?.sequences;
-        let values: Vec<Vec<u32>> =
-            batch.databases.iter().flat_map(|d| d.values.iter().map(|v| ids(v))).collect();
-        let encoded = self.facts.encode(&values, &self.embedding)?;
-        let d = batch.databases.len();
-        let fact_rows = d * FACTS;
-        let camera_of: Vec<u32> =
-            (0..fact_rows).map(|k| ((k % FACTS) / ATTRIBUTES) as u32).collect();
-        let attribute_of: Vec<u32> =
-            (0..fact_rows).map(|k| (CAMERAS + (k % FACTS) % ATTRIBUTES) as u32).collect();
         let select = |t: &Tensor, idx: Vec<u32>| -> Result<Tensor> {
             let n = idx.len();
             t.index_select(&Tensor::from_vec(idx, n, device)?, 0)
         };
-        let fact_encodings = Tensor::cat(
-            &[select(&fixed, camera_of)?, select(&fixed, attribute_of)?, encoded.sequences],
-            1,
-        )?;
+        // Camera and attribute parts: the same for every database.
+        let mut fixed: Vec<Vec<u32>> = (0..CAMERAS).map(|c| ids(&camera_tokens(c))).collect();
+        fixed.extend(Attribute::ALL.iter().map(|&a| ids(&attribute_tokens(a))));
+        let fixed = self.facts.encode(&fixed, &self.embedding)?.sequences;
+        // Values: each distinct token sequence of the batch's databases once (databases share
+        // many cells); `value_of[slot · FACTS + k]` is fact k's.
+        let (mut distinct, mut seen) = (Vec::new(), HashMap::new());
+        let value_of: Vec<usize> = batch
+            .databases
+            .iter()
+            .flat_map(|d| d.values.iter())
+            .map(|v| {
+                *seen.entry(ids(v)).or_insert_with_key(|key| {
+                    distinct.push(key.clone());
+                    distinct.len() - 1
+                })
+            })
+            .collect();
+        let mut value_start = Vec::with_capacity(distinct.len());
+        distinct.iter().fold(0, |at, v: &Vec<u32>| {
+            value_start.push(at);
+            at + v.len()
+        });
+        let encoded = self.facts.encode(&distinct, &self.embedding)?;
+        // The keys' fact share, `(databases × FACTS, H)`: the projections of the 3 cameras, 15
+        // attributes and distinct values, each once, gathered per fact.
+        let fact_rows = value_of.len();
+        let camera_of = (0..fact_rows).map(|k| ((k % FACTS) / ATTRIBUTES) as u32).collect();
+        let attribute_of = (0..fact_rows).map(|k| ((k % FACTS) % ATTRIBUTES) as u32).collect();
+        let retrieve = &self.retrieve;
+        let cameras = retrieve.part(Part::Camera, &fixed.narrow(0, 0, CAMERAS)?)?;
+        let attributes = retrieve.part(Part::Attribute, &fixed.narrow(0, CAMERAS, ATTRIBUTES)?)?;
+        let values = retrieve.part(Part::Value, &encoded.sequences)?;
+        let value_of_fact = value_of.iter().map(|&u| u as u32).collect();
+        let fact_part = ((select(&values, value_of_fact)? + select(&cameras, camera_of)?)?
+            + select(&attributes, attribute_of)?)?;
         // Candidate slots: database-major, `width` each; padding points at a zero token row.
         let width = batch.databases.iter().map(|d| d.candidates.len()).max().unwrap_or(0).max(1);
-        let total_tokens = encoded.tokens.dim(0)?;
-        let zero_token = total_tokens as u32;
+        let zero_token = encoded.tokens.dim(0)? as u32;
         let (mut token_at, mut fact_at) = (Vec::new(), Vec::new());
-        let mut offset = 0;
         for (slot, facts) in batch.databases.iter().enumerate() {
             for c in 0..width {
                 match facts.candidates.get(c) {
-                    Some(&(k, _)) => {
-                        token_at.push((offset + c) as u32);
-                        fact_at.push((slot * FACTS + k) as u32);
+                    Some(&(k, position)) => {
+                        let fact = slot * FACTS + k;
+                        token_at.push((value_start[value_of[fact]] + position) as u32);
+                        fact_at.push(fact as u32);
                     }
                     None => {
                         token_at.push(zero_token);
@@ -201,7 +220,6 @@ impl Coreqa {
                     }
                 }
             }
-            offset += facts.candidates.len();
         }
         let token_dim = self.facts.dim();
         let tokens = Tensor::cat(
@@ -209,11 +227,10 @@ impl Coreqa {
             0,
         )?;
         let token_states = select(&tokens, token_at)?;
-        let candidates = Tensor::cat(&[&token_states, &select(&fact_encodings, fact_at)?], 1)?;
-        let parts = self.retrieve.candidate_part(&candidates)?;
+        let parts = (retrieve.part(Part::Token, &token_states)? + select(&fact_part, fact_at)?)?;
         // Per decoded row.
         let row_encoding = select(encoding, batch.rows.iter().map(|&r| r as u32).collect())?;
-        let key_encoding = self.retrieve.encoding_part(&row_encoding)?;
+        let key_encoding = retrieve.encoding_part(&row_encoding)?;
         let (w_ih, b_ih) = self.decoder.input_weights();
         let e_cols = self.config.embedding + token_dim;
         let w_enc = w_ih.narrow(1, e_cols, w_ih.dim(1)? - e_cols)?;
@@ -377,6 +394,7 @@ mod tests {
     use std::path::Path;
 
     use candle_core::Device;
+    use candle_nn::Module;
 
     use super::*;
     use crate::nets::SeededInit;
@@ -402,6 +420,65 @@ mod tests {
 
     fn strings(words: &[&str]) -> Vec<String> {
         words.iter().map(|w| w.to_string()).collect()
+    }
+
+    /// The keys built from the parts' shares (each distinct camera, attribute and value
+    /// projected once, values shared between databases encoded once) are §5.1's dense tanh
+    /// layer over the whole [token state; camera; attribute; value; interaction encoding].
+    #[test]
+    fn keys_are_the_dense_layer_over_the_whole_candidate() {
+        let device = Device::Cpu;
+        let net = NetConfig { input_dim: 10, hidden: 8, speech_classes: 1, leaky_slope: 0.2 };
+        let words = Words::build(["it costs $350 .", "alpha one"]);
+        let config = CoreqaConfig { words: words.len(), embedding: 6, fact_hidden: 5, max_len: 83 };
+        let model = Coreqa::new(&net, &config, SeededInit::new(3).var_builder(&device)).unwrap();
+        let price = Attribute::Price.index();
+        // b shares a's price cell, so that value is encoded once for both.
+        let a = DatabaseFacts::new(&database(&[(price, "$350"), (1, "Alpha One")]));
+        let b = DatabaseFacts::new(&database(&[(price, "$350")]));
+        let has = vec![[1.0; ATTRIBUTES]; CAMERAS];
+        let turns: Vec<&[u32]> = vec![&[0, 3], &[1]];
+        let input = InputBatch::new(&[Sequence { turns: &turns, has: &has }], 10, &device).unwrap();
+        let batch = CoreqaBatch {
+            input: &input,
+            databases: vec![&a, &b],
+            rows: vec![0, 1],
+            row_database: vec![0, 1],
+        };
+        let (encoding, _) = model.encode(&input).unwrap();
+        let ctx = model.context(&batch, &encoding, &words).unwrap();
+        let keys = super::super::retrieve::keys(&ctx.parts, &ctx.key_encoding, ctx.width, &[0, 1]);
+        let keys = keys.unwrap().to_vec3::<f32>().unwrap();
+        let ids = |t: &[String]| -> Vec<u32> { t.iter().map(|w| words.id_or_unk(w)).collect() };
+        let layer = model.retrieve.layer();
+        let encoding = encoding.to_vec2::<f32>().unwrap();
+        for (row, facts) in [(0, &a), (1, &b)] {
+            for (c, &(k, position)) in facts.candidates.iter().enumerate() {
+                let cell = super::super::facts::cell_of(k);
+                let parts = [
+                    ids(&camera_tokens(cell.camera)),
+                    ids(&attribute_tokens(cell.attribute)),
+                    ids(&facts.values[k]),
+                ];
+                let encoded = model.facts.encode(&parts, &model.embedding).unwrap();
+                let token = encoded.tokens.get(parts[0].len() + parts[1].len() + position);
+                let token = token.unwrap();
+                let whole = Tensor::cat(
+                    &[
+                        token,
+                        encoded.sequences.flatten_all().unwrap(),
+                        Tensor::new(encoding[row].as_slice(), &device).unwrap(),
+                    ],
+                    0,
+                )
+                .unwrap();
+                let expected = layer.forward(&whole.unsqueeze(0).unwrap()).unwrap().tanh();
+                let expected = expected.unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+                for (x, y) in keys[row][c].iter().zip(&expected) {
+                    assert!((x - y).abs() < 1e-5, "row {row} candidate {c}: {x} vs {y}");
+                }
+            }
+        }
     }
 
     /// Shapes, the candidate mask of a database with fewer candidates, the allowed entries of

@@ -10,36 +10,55 @@ use candle_nn::{Linear, VarBuilder};
 
 use crate::nets::dense::dense;
 
-/// Weights under `weight` / `bias` (`(hidden, candidate + encoding)`).
+/// Weights under `weight` / `bias` (`(hidden, 4 × part + encoding)`).
 #[derive(Clone, Debug)]
 pub struct Retrieve {
     layer: Linear,
-    candidate_dim: usize,
+    part_dim: usize,
+}
+
+/// The four parts of a candidate, each `part` wide, in the layer's column order: the value
+/// token's BiGRU state, then its fact's camera, attribute and value encodings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    Token = 0,
+    Camera = 1,
+    Attribute = 2,
+    Value = 3,
 }
 
 impl Retrieve {
-    /// `candidate_dim`: width of [token state; fact encoding]; `hidden`: the decoder's.
+    /// `part_dim`: width of each of a candidate's four parts; `hidden`: the decoder's.
     pub fn new(
-        candidate_dim: usize,
+        part_dim: usize,
         encoding_dim: usize,
         hidden: usize,
         vb: VarBuilder,
     ) -> Result<Retrieve> {
-        Ok(Retrieve { layer: dense(candidate_dim + encoding_dim, hidden, vb)?, candidate_dim })
+        Ok(Retrieve { layer: dense(4 * part_dim + encoding_dim, hidden, vb)?, part_dim })
     }
 
-    /// The candidates' share of the pre-activation, `(n, candidate_dim)` → `(n, hidden)`.
-    pub fn candidate_part(&self, candidates: &Tensor) -> Result<Tensor> {
-        let w = self.layer.weight().narrow(1, 0, self.candidate_dim)?;
-        candidates.matmul(&w.t()?)
+    /// The whole dense layer, over [token; camera; attribute; value; encoding].
+    pub fn layer(&self) -> &Linear {
+        &self.layer
+    }
+
+    /// One part's share of the keys' pre-activation, `(n, part)` → `(n, hidden)`. The key of a
+    /// candidate sums its four parts' shares and its row's [`Retrieve::encoding_part`]; the
+    /// camera, attribute and value shares are computed once per distinct part and gathered,
+    /// so the layer's product runs over far fewer rows than there are candidates.
+    pub fn part(&self, part: Part, x: &Tensor) -> Result<Tensor> {
+        let w = self.layer.weight().narrow(1, part as usize * self.part_dim, self.part_dim)?;
+        x.matmul(&w.t()?)
     }
 
     /// Each decoded row's share of the pre-activation, bias included: `(rows, encoding)` →
     /// `(rows, hidden)`.
     pub fn encoding_part(&self, encoding: &Tensor) -> Result<Tensor> {
         let w = self.layer.weight();
-        let enc_dim = w.dim(1)? - self.candidate_dim;
-        let e = encoding.matmul(&w.narrow(1, self.candidate_dim, enc_dim)?.t()?)?;
+        let candidate_dim = 4 * self.part_dim;
+        let enc_dim = w.dim(1)? - candidate_dim;
+        let e = encoding.matmul(&w.narrow(1, candidate_dim, enc_dim)?.t()?)?;
         match self.layer.bias() {
             Some(b) => e.broadcast_add(b),
             None => Ok(e),
