@@ -106,31 +106,39 @@ impl CustomOp3 for Affine {
         grad_res: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let ((n, k), m) = (xs.dims2()?, weight.dim(0)?);
-        let mut g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-        if let Some(slope) = self.slope {
-            with_values(res, |y| {
-                for (g, &y) in g.iter_mut().zip(y) {
-                    if y <= 0.0 {
-                        *g *= slope;
-                    }
-                }
-                Ok(())
+        let grad_res = grad_res.contiguous()?;
+        // Through the leaky ReLU the gradient is scaled where the output is negative (a copy);
+        // without one it is read in place.
+        let scaled = match self.slope {
+            Some(slope) => Some(with_values(&grad_res, |g| {
+                with_values(res, |y| {
+                    let scale = |(&g, &y): (&f32, &f32)| if y <= 0.0 { g * slope } else { g };
+                    Ok(g.iter().zip(y).map(scale).collect::<Vec<f32>>())
+                })
+            })?),
+            None => None,
+        };
+        let backward = |g: &[f32]| -> Result<(Vec<f32>, Vec<f32>, Vec<f32>)> {
+            let (mut d_x, mut d_w) = (vec![0f32; n * k], vec![0f32; m * k]);
+            with_values(xs, |x| {
+                with_values(weight, |w| {
+                    product(&mut d_x, View::rows(g, n, m), View::rows(w, m, k), false);
+                    product(&mut d_w, View::rows(g, n, m).t(), View::rows(x, n, k), false);
+                    Ok(())
+                })
             })?;
-        }
-        let (mut d_x, mut d_w) = (vec![0f32; n * k], vec![0f32; m * k]);
-        with_values(xs, |x| {
-            with_values(weight, |w| {
-                product(&mut d_x, View::rows(&g, n, m), View::rows(w, m, k), false);
-                product(&mut d_w, View::rows(&g, n, m).t(), View::rows(x, n, k), false);
-                Ok(())
-            })
-        })?;
-        let mut d_b = vec![0f32; m];
-        for row in g.chunks_exact(m) {
-            for (d, &v) in d_b.iter_mut().zip(row) {
-                *d += v;
+            let mut d_b = vec![0f32; m];
+            for row in g.chunks_exact(m) {
+                for (d, &v) in d_b.iter_mut().zip(row) {
+                    *d += v;
+                }
             }
-        }
+            Ok((d_x, d_w, d_b))
+        };
+        let (d_x, d_w, d_b) = match &scaled {
+            Some(g) => backward(g)?,
+            None => with_values(&grad_res, backward)?,
+        };
         let device = xs.device();
         Ok((
             Some(Tensor::from_vec(d_x, (n, k), device)?),

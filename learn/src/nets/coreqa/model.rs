@@ -18,6 +18,7 @@ use super::retrieve::{Part, Retrieve};
 use super::words::Words;
 use crate::nets::NetConfig;
 use crate::nets::affine::linear;
+use crate::nets::cpu::{fusable, with_values};
 use crate::nets::dense::{dense, dense_leaky};
 use crate::nets::encoder::Encoder;
 use crate::nets::gru::{Gru, gru};
@@ -320,15 +321,39 @@ impl Teacher {
     }
 
     /// Each position's arg-max entry of the joint scores (retrieve entries offset by the
-    /// vocabulary size; the first on ties, as `argmax` over the joint scores).
+    /// vocabulary size; the first on ties, as `argmax` over the joint scores). On the CPU one
+    /// pass over each table in place; elsewhere candle's reductions.
     pub fn best(&self) -> Result<Vec<u32>> {
         let v = self.generate.dim(1)?;
+        if fusable(&self.generate) {
+            let (generate, retrieve) = (self.generate.contiguous()?, self.retrieve.contiguous()?);
+            let c = retrieve.dim(1)?;
+            return with_values(&generate, |g| {
+                with_values(&retrieve, |r| {
+                    let rows = g.chunks_exact(v.max(1)).zip(r.chunks_exact(c.max(1)));
+                    Ok(rows
+                        .map(|(g, r)| {
+                            let (gi, gm) = arg_max(g);
+                            let (ri, rm) = arg_max(r);
+                            if rm > gm { (v + ri) as u32 } else { gi as u32 }
+                        })
+                        .collect())
+                })
+            });
+        }
         let g = self.generate.max_keepdim(1)?.flatten_all()?.to_vec1::<f32>()?;
         let r = self.retrieve.max_keepdim(1)?.flatten_all()?.to_vec1::<f32>()?;
         let gi = self.generate.argmax(1)?.to_vec1::<u32>()?;
         let ri = self.retrieve.argmax(1)?.to_vec1::<u32>()?;
         Ok((0..gi.len()).map(|p| if r[p] > g[p] { v as u32 + ri[p] } else { gi[p] }).collect())
     }
+}
+
+/// The first largest entry of `x` and its value.
+fn arg_max(x: &[f32]) -> (usize, f32) {
+    x.iter()
+        .enumerate()
+        .fold((0, f32::NEG_INFINITY), |(i, m), (j, &y)| if y > m { (j, y) } else { (i, m) })
 }
 
 impl Coreqa {
