@@ -47,7 +47,11 @@
 //!   only the real positions; the decoder recurrence runs on the rows longest first, so its
 //!   per-step products skip the rows that have ended (`nets::fused`). The fact BiGRU does the
 //!   same, and projects only the real value tokens (3.6 on average, 12 at most).
-//! - Each distinct database of a batch (shard) is encoded once, whatever its turns.
+//! - Each distinct database of a batch (shard) is encoded once, whatever its turns, and each
+//!   distinct value of those databases once (databases share many cells). The retrieve
+//!   layer's candidate share is summed from its parts — token state, camera, attribute, value —
+//!   each distinct part projected once (`retrieve.rs`), not the 800-wide concatenation per
+//!   candidate.
 //! - The retrieve keys, rows × candidates × hidden, would be the batch's largest tensor; in
 //!   teacher forcing they never become one: one fused op keys each row in a cache-sized
 //!   scratch block and scores its positions, forward and backward (`keyed.rs`); the
