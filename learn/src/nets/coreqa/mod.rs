@@ -59,6 +59,7 @@
 //!   of the scores, and on the CPU is one op each way (`joint.rs`).
 
 pub mod bigru;
+pub mod context;
 pub mod facts;
 pub mod greedy;
 pub mod joint;
