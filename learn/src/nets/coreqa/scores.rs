@@ -1,9 +1,9 @@
-//! The retrieve scores of teacher forcing as one candle op on the CPU, forward and backward:
-//! `k_c · s` of every target position over its own row's candidates (the generate scores are
-//! `nets::affine`'s op). With the generate scores these are the largest tensors of a COREQA
-//! batch; built from tensor ops they were padded to the longest utterance, masked, reshaped
-//! and gathered back — each a full-size pass and a gradient buffer. Other devices run the
-//! same ops unfused.
+//! Retrieve scores over keys already built, as one candle op on the CPU, forward and
+//! backward: `k_c · s` of every position over its own row's candidates. Greedy decoding builds
+//! its keys once per batch and scores each step with this; teacher forcing uses `keyed.rs`,
+//! which builds the keys inside its op, and falls back to this on other devices. Built from
+//! tensor ops the scores were padded to the longest utterance, masked, reshaped and gathered
+//! back — each a full-size pass and a gradient buffer. Other devices run those ops unfused.
 
 use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 
