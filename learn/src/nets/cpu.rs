@@ -32,3 +32,41 @@ pub fn with_values<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> Result<R>) -> Result
         None => candle_core::bail!("fused op: a contiguous tensor was expected"),
     }
 }
+
+/// What the fused ops' tests share: smooth test values, an op's value with the gradients of a
+/// weighted sum of it, and the tolerance the fused and unfused paths must agree within.
+#[cfg(test)]
+pub(crate) mod checks {
+    use candle_core::{Tensor, Var};
+
+    /// `n` smooth values in [−1.5, 1.5], different for each `offset`.
+    pub fn ramp(n: usize, offset: f32) -> Vec<f32> {
+        (0..n).map(|i| ((i as f32 * 0.43 + offset).sin()) * 1.5).collect()
+    }
+
+    /// The offset of the weights in [`value_and_gradients`]: `ramp(len, WEIGHT_OFFSET)`.
+    pub const WEIGHT_OFFSET: f32 = 2.1;
+
+    /// The value of `f` and the gradients of `Σ weight · value` with respect to `vars`.
+    /// Masked entries are weighted too, so a gradient through one shows.
+    pub fn value_and_gradients(f: &dyn Fn() -> Tensor, vars: &[&Var]) -> Vec<Vec<f32>> {
+        let out = f();
+        let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let weights = ramp(out.elem_count(), WEIGHT_OFFSET);
+        let weights = Tensor::from_vec(weights, out.shape(), out.device()).unwrap();
+        let grads = (&out * weights).unwrap().sum_all().unwrap().backward().unwrap();
+        let mut values = vec![flat(&out)];
+        values.extend(vars.iter().map(|v| flat(grads.get(v.as_tensor()).unwrap())));
+        values
+    }
+
+    /// Each output of `a` equals `b`'s within 1e-4, relative beyond 1.
+    pub fn assert_close(a: &[Vec<f32>], b: &[Vec<f32>]) {
+        assert_eq!(a.len(), b.len());
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert_eq!(x.len(), y.len(), "output {i}");
+            let close = x.iter().zip(y).all(|(p, q)| (p - q).abs() <= 1e-4 * q.abs().max(1.0));
+            assert!(close, "output {i}: {x:?} vs {y:?}");
+        }
+    }
+}

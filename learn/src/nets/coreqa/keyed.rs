@@ -195,26 +195,10 @@ mod tests {
     use candle_core::{Device, Var};
 
     use super::*;
+    use crate::nets::coreqa::scores::retrieve_unfused;
+    use crate::nets::cpu::checks::{assert_close, ramp, value_and_gradients as run};
 
-    fn ramp(n: usize, offset: f32) -> Vec<f32> {
-        (0..n).map(|i| ((i as f32 * 0.41 + offset).sin()) * 1.3).collect()
-    }
-
-    /// The value of `f` and the gradients of a weighted sum of it with respect to `vars`.
-    fn run(f: &dyn Fn() -> Tensor, vars: &[&Var]) -> Vec<Vec<f32>> {
-        let out = f();
-        let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let weights = Tensor::from_vec(ramp(out.elem_count(), 2.7), out.shape(), out.device());
-        // Masked entries are constants: weight them too, so a gradient through them shows.
-        let loss = (&out * weights.unwrap()).unwrap().sum_all().unwrap();
-        let grads = loss.backward().unwrap();
-        let mut values = vec![flat(&out)];
-        values.extend(vars.iter().map(|v| flat(grads.get(v.as_tensor()).unwrap())));
-        values
-    }
-
-    /// The op equals the keys and scores of candle's ops (and `scores.rs`'s op on keys built
-    /// by them), forward and backward, with rows of 0, 1 and many positions, rows sharing a
+    /// The op equals the keys and scores of candle's ops, forward and backward, with rows of 0, 1 and many positions, rows sharing a
     /// slot, rows with fewer candidates than the width and a row with none.
     #[test]
     fn equals_the_unfused_keys_and_scores_forward_and_backward() {
@@ -239,15 +223,11 @@ mod tests {
         let unfused = run(
             &|| {
                 let k = keys(p.as_tensor(), e.as_tensor(), width, &rows.row_slot).unwrap();
-                retrieve_scores(s.as_tensor(), &k, &rows.steps, &rows.counts).unwrap()
+                retrieve_unfused(s.as_tensor(), &k, &rows.steps, &rows.counts).unwrap()
             },
             &vars,
         );
-        for (i, (x, y)) in fused.iter().zip(&unfused).enumerate() {
-            assert_eq!(x.len(), y.len());
-            let close = x.iter().zip(y).all(|(a, b)| (a - b).abs() <= 1e-4 * b.abs().max(1.0));
-            assert!(close, "output {i}: {x:?} vs {y:?}");
-        }
+        assert_close(&fused, &unfused);
         let scores = &fused[0];
         assert!(scores[..3 * width].chunks(width).all(|row| row.iter().all(|&x| x > MASKED)));
         assert_eq!(scores[3 * width + 4], MASKED, "row 2 has 4 of 5");

@@ -33,7 +33,7 @@ pub fn retrieve_scores(
 }
 
 /// [`retrieve_scores`] from tensor ops (other devices): every position's row of keys.
-fn retrieve_unfused(
+pub(super) fn retrieve_unfused(
     states: &Tensor,
     keys: &Tensor,
     steps: &[usize],
@@ -131,31 +131,7 @@ mod tests {
     use candle_core::{Device, Var};
 
     use super::*;
-
-    fn ramp(n: usize, offset: f32) -> Vec<f32> {
-        (0..n).map(|i| ((i as f32 * 0.43 + offset).sin()) * 1.5).collect()
-    }
-
-    /// The value of `f` and the gradients of a weighted sum of it with respect to `vars`.
-    fn run(f: &dyn Fn() -> Tensor, vars: &[&Var]) -> Vec<Vec<f32>> {
-        let out = f();
-        let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let weights = Tensor::from_vec(ramp(out.elem_count(), 2.1), out.shape(), out.device());
-        // Masked entries are constants: weight them too, so a gradient through them shows.
-        let loss = (&out * weights.unwrap()).unwrap().sum_all().unwrap();
-        let grads = loss.backward().unwrap();
-        let mut values = vec![flat(&out)];
-        values.extend(vars.iter().map(|v| flat(grads.get(v.as_tensor()).unwrap())));
-        values
-    }
-
-    fn assert_close(a: &[Vec<f32>], b: &[Vec<f32>]) {
-        for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            assert_eq!(x.len(), y.len());
-            let close = x.iter().zip(y).all(|(p, q)| (p - q).abs() <= 1e-4 * q.abs().max(1.0));
-            assert!(close, "output {i}: {x:?} vs {y:?}");
-        }
-    }
+    use crate::nets::cpu::checks::{WEIGHT_OFFSET, assert_close, ramp, value_and_gradients as run};
 
     /// The op equals plain loops and candle's ops, forward and backward, with rows of 0, 1
     /// and more positions (more than the products' AXPY limit) and rows with fewer candidates.
@@ -174,7 +150,7 @@ mod tests {
         );
         // By plain loops: the value, and the gradients of `Σ weight · value`.
         let (sv, kv) = (ramp(n * h, 0.1), ramp(steps.len() * c * h, 0.9));
-        let w = ramp(n * c, 2.1);
+        let w = ramp(n * c, WEIGHT_OFFSET);
         let (mut out, mut d_s, mut d_k) =
             (vec![MASKED; n * c], vec![0f32; n * h], vec![0f32; steps.len() * c * h]);
         let mut p = 0;
