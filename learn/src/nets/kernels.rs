@@ -111,17 +111,40 @@ pub fn has_avx2() -> bool {
     }
 }
 
-/// Defines `$name`, which runs the `#[inline(always)]` function `$body` compiled for AVX2 +
-/// FMA when the CPU has them ([`has_avx2`]), and as it is otherwise.
+/// Whether this CPU also runs the AVX-512 versions (512-bit vectors; same values as the
+/// AVX2 ones: the loops are element-wise or reduce in a fixed number of lanes).
+#[inline(always)]
+pub fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        has_avx2() && std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Defines `$name`, which runs the `#[inline(always)]` function `$body` compiled for
+/// AVX-512 or AVX2 + FMA when the CPU has them ([`has_avx512`], [`has_avx2`]), and as it is
+/// otherwise.
 #[macro_export]
 macro_rules! avx2_dispatch {
     ($vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $body:path) => {
         $vis fn $name($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
+                #[target_feature(enable = "avx512f,avx2,fma")]
+                fn wide($($arg: $ty),*) $(-> $ret)? {
+                    $body($($arg),*)
+                }
                 #[target_feature(enable = "avx2,fma")]
                 fn fast($($arg: $ty),*) $(-> $ret)? {
                     $body($($arg),*)
+                }
+                if $crate::nets::kernels::has_avx512() {
+                    // SAFETY: the CPU has the features `wide` is compiled for.
+                    return unsafe { wide($($arg),*) };
                 }
                 if $crate::nets::kernels::has_avx2() {
                     // SAFETY: the CPU has the features `fast` is compiled for.
