@@ -72,9 +72,9 @@ impl Cell<'_> {
     }
 }
 
-crate::avx2_dispatch!(fn cell_forward(cell: &Cell<'_>, prev: &[f32], out: &mut [f32], gates: &mut [f32]) => Cell::forward);
+crate::simd_dispatch!(fn cell_forward(cell: &Cell<'_>, prev: &[f32], out: &mut [f32], gates: &mut [f32]) => Cell::forward);
 
-crate::avx2_dispatch!(fn backward_step(
+crate::simd_dispatch!(fn backward_step(
     d_out: &[f32],
     gates: &[f32],
     prev: &[f32],

@@ -8,7 +8,8 @@
 //!   value, and the gates' transcendentals were most of the recurrence's time), within 2e-7
 //!   of `f32::exp` relative, tested against it;
 //! - the row reductions of a softmax ([`max`], [`sum_exp`], [`scaled_exp`]) in eight lanes;
-//! - [`avx2_dispatch!`], which runs a loop compiled for AVX2 + FMA when the CPU has them.
+//! - [`simd_dispatch!`], which runs a loop compiled for AVX-512 or AVX2 + FMA when the CPU
+//!   has them.
 
 /// A read-only matrix view: element `(i, j)` is `data[i * row_stride + j * col_stride]`.
 #[derive(Clone, Copy, Debug)]
@@ -96,7 +97,7 @@ const FEW_ROWS: usize = 16;
 
 // `dst (±)= a · b` as one AXPY over a row of `b` per element of `a`: no packing, and `b`'s
 // rows are read in order.
-crate::avx2_dispatch!(fn few_rows(dst: &mut [f32], a: View<'_>, b: View<'_>, accumulate: bool) => few_rows_portable);
+crate::simd_dispatch!(fn few_rows(dst: &mut [f32], a: View<'_>, b: View<'_>, accumulate: bool) => few_rows_portable);
 
 /// Whether this CPU runs the AVX2 + FMA versions of the loops (checked once; cached by std).
 #[inline(always)]
@@ -129,7 +130,7 @@ pub fn has_avx512() -> bool {
 /// AVX-512 or AVX2 + FMA when the CPU has them ([`has_avx512`], [`has_avx2`]), and as it is
 /// otherwise.
 #[macro_export]
-macro_rules! avx2_dispatch {
+macro_rules! simd_dispatch {
     ($vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $body:path) => {
         $vis fn $name($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
@@ -194,9 +195,9 @@ pub fn tanh(x: f32) -> f32 {
 /// running sum or maximum is a dependency chain the compiler must keep in order).
 const LANES: usize = 8;
 
-crate::avx2_dispatch!(pub fn max(x: &[f32]) -> f32 => max_portable);
-crate::avx2_dispatch!(pub fn sum_exp(x: &[f32], shift: f32) -> f32 => sum_exp_portable);
-crate::avx2_dispatch!(pub fn scaled_exp(out: &mut [f32], x: &[f32], shift: f32, scale: f32) => scaled_exp_portable);
+crate::simd_dispatch!(pub fn max(x: &[f32]) -> f32 => max_portable);
+crate::simd_dispatch!(pub fn sum_exp(x: &[f32], shift: f32) -> f32 => sum_exp_portable);
+crate::simd_dispatch!(pub fn scaled_exp(out: &mut [f32], x: &[f32], shift: f32, scale: f32) => scaled_exp_portable);
 
 /// The largest value of `x`, NaN ignored (−∞ when there is none).
 #[inline(always)]

@@ -59,8 +59,8 @@ pub fn keyed_scores(
 
 // One key vector, `o = tanh(p + e)`, and its backward, `dp += d ⊙ (1 − k²)`, `de += …` the
 // same, compiled for AVX2 + FMA where the CPU has them (the tanh is most of the keys' cost).
-crate::avx2_dispatch!(fn key(o: &mut [f32], p: &[f32], e: &[f32]) => key_portable);
-crate::avx2_dispatch!(fn key_back(dp: &mut [f32], de: &mut [f32], dk: &[f32], k: &[f32]) => key_back_portable);
+crate::simd_dispatch!(fn key(o: &mut [f32], p: &[f32], e: &[f32]) => key_portable);
+crate::simd_dispatch!(fn key_back(dp: &mut [f32], de: &mut [f32], dk: &[f32], k: &[f32]) => key_back_portable);
 
 #[inline(always)]
 fn key_portable(o: &mut [f32], p: &[f32], e: &[f32]) {
