@@ -38,6 +38,10 @@ impl Encoder {
         let x = dense_leaky(&self.dense, &x, self.slope)?;
         let x = x.reshape((batch.batch, batch.steps, self.hidden))?;
         let (first, second) = self.gru.forward(&x, &batch.lengths)?;
-        Tensor::cat(&[first, second], 2)?.reshape((batch.rows(), 2 * self.hidden))
+        // Time-major out of the stack; rows are batch-major (`b · steps + t`).
+        Tensor::cat(&[first, second], 2)?
+            .transpose(0, 1)?
+            .contiguous()?
+            .reshape((batch.rows(), 2 * self.hidden))
     }
 }

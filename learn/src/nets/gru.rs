@@ -59,15 +59,25 @@ impl Gru {
         if !fusable(xs) {
             return self.forward_stepped(xs);
         }
-        let (batch, steps, in_dim) = xs.dims3()?;
-        let gi = self.input_projection(xs, batch, steps, in_dim)?;
-        let op = Recurrence::new(self.hidden, lengths.to_vec());
-        let w_hh = self.w_hh.contiguous()?;
-        let hs = gi.apply_op3(&w_hh, &self.b_hh, op)?;
-        hs.transpose(0, 1)?.contiguous()
+        let xs = xs.transpose(0, 1)?.contiguous()?;
+        self.forward_time_major(&xs, lengths)?.transpose(0, 1)?.contiguous()
     }
 
-    /// `W_ih x + b_ih` of every step, time-major `(steps, batch, 3H)`.
+    /// [`Gru::forward`] in the recurrence's own layout, `xs (steps, batch, in)` in and
+    /// `(steps, batch, hidden)` out: a stack of layers runs on it without transposed copies
+    /// between layers (the projections' `3H`-wide inputs to the recurrence are the largest).
+    pub fn forward_time_major(&self, xs: &Tensor, lengths: &[usize]) -> Result<Tensor> {
+        if !fusable(xs) {
+            return self.forward_stepped(&xs.transpose(0, 1)?)?.transpose(0, 1)?.contiguous();
+        }
+        let (steps, batch, in_dim) = xs.dims3()?;
+        let gi = affine(&xs.reshape((steps * batch, in_dim))?, &self.w_ih, &self.b_ih)?
+            .reshape((steps, batch, 3 * self.hidden))?;
+        self.recur_time_major(&gi, lengths)
+    }
+
+    /// `W_ih x + b_ih` of every step of `xs (batch, steps, in)`, time-major
+    /// `(steps, batch, 3H)`.
     fn input_projection(
         &self,
         xs: &Tensor,
@@ -90,11 +100,17 @@ impl Gru {
     /// [`Gru::forward`] on inputs already projected, `gi = W_ih x + b_ih` of shape
     /// `(batch, steps, 3H)`.
     pub fn recur(&self, gi: &Tensor, lengths: &[usize]) -> Result<Tensor> {
-        let gi = gi.transpose(0, 1)?.contiguous()?;
-        if fusable(&gi) {
+        self.recur_time_major(&gi.transpose(0, 1)?.contiguous()?, lengths)?
+            .transpose(0, 1)?
+            .contiguous()
+    }
+
+    /// [`Gru::recur`] in the recurrence's own layout: `gi (steps, batch, 3H)` in, every
+    /// step's state `(steps, batch, H)` out, no transposed copies.
+    pub fn recur_time_major(&self, gi: &Tensor, lengths: &[usize]) -> Result<Tensor> {
+        if fusable(gi) {
             let op = Recurrence::new(self.hidden, lengths.to_vec());
-            let hs = gi.apply_op3(&self.w_hh.contiguous()?, &self.b_hh, op)?;
-            return hs.transpose(0, 1)?.contiguous();
+            return gi.contiguous()?.apply_op3(&self.w_hh.contiguous()?, &self.b_hh, op);
         }
         let (steps, batch, _) = gi.dims3()?;
         let mut h = Tensor::zeros((batch, self.hidden), gi.dtype(), gi.device())?;
@@ -103,7 +119,7 @@ impl Gru {
             h = self.step_projected(&gi.get(t)?, &h)?;
             outputs.push(h.clone());
         }
-        Tensor::stack(&outputs, 1)
+        Tensor::stack(&outputs, 0)
     }
 
     /// One step from state `h (rows, hidden)` on input `x (rows, in)`: the next state (used
@@ -166,10 +182,12 @@ impl GruStack {
         })
     }
 
-    /// Both layers' outputs at every step, `(batch, steps, hidden)` each.
+    /// Both layers' outputs at every step of `xs (batch, steps, in)`, time-major
+    /// `(steps, batch, hidden)` each (the layers run in that layout; callers transpose once).
     pub fn forward(&self, xs: &Tensor, lengths: &[usize]) -> Result<(Tensor, Tensor)> {
-        let first = self.first.forward(xs, lengths)?;
-        let second = self.second.forward(&first, lengths)?;
+        let xs = xs.transpose(0, 1)?.contiguous()?;
+        let first = self.first.forward_time_major(&xs, lengths)?;
+        let second = self.second.forward_time_major(&first, lengths)?;
         Ok((first, second))
     }
 }

@@ -1,7 +1,8 @@
 //! The decoder's teacher-forced inputs laid out for the recurrence, one candle op on the CPU:
 //! the word and selective-read share of every target position (packed, row by row) plus the
-//! row's interaction share, placed at the row's rank in a `(rows, steps, 3H)` tensor padded
-//! with zeros (`nets::fused` runs the rows longest first). Built from tensor ops this was a
+//! row's interaction share, placed at the row's rank in a time-major `(steps, rows, 3H)`
+//! tensor padded with zeros, the recurrence's own layout (`nets::fused` runs the rows longest
+//! first), so no transposed copy of the largest tensor of a batch (and its gradient) is made. Built from tensor ops this was a
 //! zero tensor, a scatter, a reshape, a gather and a broadcast add — five full-size buffers
 //! and gradients, and a strided column reduce backward; fused it is one pass each way.
 
@@ -18,8 +19,8 @@ pub struct Layout3 {
     pub width: usize,
 }
 
-/// `out[rank[r], t] = words[start(r) + t] + encoding[r]` for `t < steps[r]`, 0 past it.
-/// `words (positions, 3H)`, `encoding (rows, 3H)` → `(rows, width, 3H)`.
+/// `out[t, rank[r]] = words[start(r) + t] + encoding[r]` for `t < steps[r]`, 0 past it.
+/// `words (positions, 3H)`, `encoding (rows, 3H)` → `(width, rows, 3H)`.
 pub fn lay_out(words: &Tensor, encoding: &Tensor, layout: &Layout3) -> Result<Tensor> {
     let rows = layout.rank.len();
     let positions: usize = layout.steps.iter().sum();
@@ -52,7 +53,7 @@ fn unfused(words: &Tensor, encoding: &Tensor, layout: &Layout3) -> Result<Tensor
     let (device, three_h) = (words.device(), words.dim(1)?);
     let mut at = Vec::with_capacity(positions);
     for (r, &t) in layout.steps.iter().enumerate() {
-        at.extend((0..t).map(|step| (layout.rank[r] * layout.width + step) as u32));
+        at.extend((0..t).map(|step| (step * rows + layout.rank[r]) as u32));
     }
     let at = Tensor::from_vec(at, positions, device)?;
     let mut order = vec![0u32; rows];
@@ -60,16 +61,16 @@ fn unfused(words: &Tensor, encoding: &Tensor, layout: &Layout3) -> Result<Tensor
         order[place] = r as u32;
     }
     let order = Tensor::from_vec(order, rows, device)?;
-    let encoding = encoding.index_select(&order, 0)?.unsqueeze(1)?;
-    let padded = Tensor::zeros((rows * layout.width, three_h), words.dtype(), device)?
+    let encoding = encoding.index_select(&order, 0)?.unsqueeze(0)?;
+    let padded = Tensor::zeros((layout.width * rows, three_h), words.dtype(), device)?
         .index_add(&at, words, 0)?
-        .reshape((rows, layout.width, three_h))?;
+        .reshape((layout.width, rows, three_h))?;
     // Zero past each row's steps, as the fused op leaves them.
-    let mut keep = vec![0f32; rows * layout.width];
+    let mut keep = vec![0f32; layout.width * rows];
     for (r, &t) in layout.steps.iter().enumerate() {
-        keep[layout.rank[r] * layout.width..][..t].fill(1.0);
+        (0..t).for_each(|step| keep[step * rows + layout.rank[r]] = 1.0);
     }
-    let keep = Tensor::from_vec(keep, (rows, layout.width, 1), device)?;
+    let keep = Tensor::from_vec(keep, (layout.width, rows, 1), device)?;
     padded.broadcast_add(&encoding)?.broadcast_mul(&keep)
 }
 
@@ -89,19 +90,17 @@ impl CustomOp2 for Layout3 {
         let (words, encoding) =
             (values(s1, l1, "decoder inputs: words")?, values(s2, l2, "decoder inputs: encoding")?);
         let rows = self.rank.len();
-        let mut out = vec![0f32; rows * self.width * d];
+        let mut out = vec![0f32; self.width * rows * d];
         for (r, (start, t)) in row_starts(&self.steps).enumerate() {
             let e = &encoding[r * d..(r + 1) * d];
-            let dst = &mut out[self.rank[r] * self.width * d..][..t * d];
-            for (o, w) in
-                dst.chunks_exact_mut(d).zip(words[start * d..(start + t) * d].chunks_exact(d))
-            {
+            for (step, w) in words[start * d..(start + t) * d].chunks_exact(d).enumerate() {
+                let o = &mut out[(step * rows + self.rank[r]) * d..][..d];
                 for ((o, &w), &e) in o.iter_mut().zip(w).zip(e) {
                     *o = w + e;
                 }
             }
         }
-        Ok((CpuStorage::F32(out), Shape::from((rows, self.width, d))))
+        Ok((CpuStorage::F32(out), Shape::from((self.width, rows, d))))
     }
 
     fn bwd(
@@ -116,11 +115,12 @@ impl CustomOp2 for Layout3 {
         let g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let (mut d_words, mut d_encoding) = (vec![0f32; n * d], vec![0f32; rows * d]);
         for (r, (start, t)) in row_starts(&self.steps).enumerate() {
-            let src = &g[self.rank[r] * self.width * d..][..t * d];
-            d_words[start * d..(start + t) * d].copy_from_slice(src);
             let de = &mut d_encoding[r * d..(r + 1) * d];
-            for row in src.chunks_exact(d) {
-                for (a, &x) in de.iter_mut().zip(row) {
+            let dst = d_words[start * d..(start + t) * d].chunks_exact_mut(d);
+            for (step, dw) in dst.enumerate() {
+                let src = &g[(step * rows + self.rank[r]) * d..][..d];
+                dw.copy_from_slice(src);
+                for (a, &x) in de.iter_mut().zip(src) {
                     *a += x;
                 }
             }
@@ -152,6 +152,7 @@ mod tests {
         let words = Var::from_vec(ramp(n * d, 0.2), (n, d), &dev).unwrap();
         let encoding = Var::from_vec(ramp(4 * d, 1.4), (4, d), &dev).unwrap();
         let weights = Tensor::from_vec(ramp(4 * 4 * d, 2.6), (4, 4, d), &dev).unwrap();
+        // (width 4 × rows 4: the weights' shape reads either way.)
         let run = |out: Tensor| -> Vec<Vec<f32>> {
             let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
             let grads = (&out * &weights).unwrap().sum_all().unwrap().backward().unwrap();
@@ -168,8 +169,8 @@ mod tests {
         }
         // Row 0 (rank 2), step 1: its second word plus its encoding; row 2 (rank 3) is empty.
         let (w, e) = (ramp(n * d, 0.2), ramp(4 * d, 1.4));
-        let at = (2 * 4 + 1) * d;
+        let at = (4 + 2) * d;
         assert!((fused[0][at] - (w[d] + e[0])).abs() < 1e-6);
-        assert!(fused[0][3 * 4 * d..].iter().all(|&x| x == 0.0));
+        assert!((0..4).all(|step| fused[0][(step * 4 + 3) * d..][..d].iter().all(|&x| x == 0.0)));
     }
 }

@@ -180,7 +180,7 @@ impl Coreqa {
                     input_ids.push(words.id_or_unk(prev));
                     selective_read(facts, prev, p, slot * c, &mut reads);
                 }
-                sorted_positions.push(rank[i] * width_t as u32 + t as u32);
+                sorted_positions.push(t as u32 * rows as u32 + rank[i]);
                 allowed_lists.push(allowed(facts, words, word(t)));
             }
         }
@@ -190,10 +190,10 @@ impl Coreqa {
         let rank = rank.iter().map(|&r| r as usize).collect();
         let layout = Layout3 { rank, steps: steps.clone(), width: width_t };
         let gi = lay_out(&gi, &ctx.encoding_input, &layout)?;
-        let states = self.decoder.recur(&gi, &sorted_steps)?;
+        let states = self.decoder.recur_time_major(&gi, &sorted_steps)?;
         let h = self.decoder.hidden();
         let sorted_positions = Tensor::from_vec(sorted_positions, n, device)?;
-        let packed = states.reshape((rows * width_t, h))?.index_select(&sorted_positions, 0)?;
+        let packed = states.reshape((width_t * rows, h))?.index_select(&sorted_positions, 0)?;
         let generate = linear(&self.generate, &packed)?;
         let rows = KeyedRows {
             steps: steps.clone(),
