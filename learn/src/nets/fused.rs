@@ -15,7 +15,7 @@ use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
 
-use super::cpu::values;
+use super::cpu::{values, with_values};
 use super::kernels::{self, View, product};
 
 /// One application of the recurrence (a fresh op per forward pass holds its gates).
@@ -23,13 +23,70 @@ pub struct Recurrence {
     pub hidden: usize,
     /// Real steps of each sequence of the batch.
     pub lengths: Vec<usize>,
-    /// `r, z, n, W_hn h + b_hn` of every (step, row), `4H` each, from the forward pass.
+    /// Whether the input and output are packed (see [`Recurrence::packed`]) rather than
+    /// padded `(steps, batch, ·)`.
+    packed: bool,
+    /// `r, z, n, W_hn h + b_hn` of every running (step, row), `4H` each, from the forward
+    /// pass, packed as [`Slots`] says.
     gates: Mutex<Vec<f32>>,
 }
 
 impl Recurrence {
+    /// Over `gi (steps, batch, 3H)`, returning `(steps, batch, H)`.
     pub fn new(hidden: usize, lengths: Vec<usize>) -> Recurrence {
-        Recurrence { hidden, lengths, gates: Mutex::new(Vec::new()) }
+        Recurrence { hidden, lengths, packed: false, gates: Mutex::new(Vec::new()) }
+    }
+
+    /// Over packed inputs, PyTorch's `PackedSequence` layout: the rows sorted longest first,
+    /// `gi (positions, 3H)` holds step 0 of every row, then step 1 of the rows still running,
+    /// and so on; the states `(positions, H)` come out in the same order. No padding is
+    /// stored, computed or given a gradient.
+    pub fn packed(hidden: usize, lengths: Vec<usize>) -> Result<Recurrence> {
+        if lengths.windows(2).any(|w| w[0] < w[1]) {
+            candle_core::bail!("gru recurrence: packed rows must be sorted longest first");
+        }
+        Ok(Recurrence { hidden, lengths, packed: true, gates: Mutex::new(Vec::new()) })
+    }
+}
+
+/// Where each (step, row) lives: rows past the last one still running at step t take no
+/// place in the gates (callers that sort their rows longest first have no padding there at
+/// all), and none in the input and output when packed.
+struct Slots {
+    batch: usize,
+    packed: bool,
+    /// Rows up to the last one still running, per step.
+    active: Vec<usize>,
+    /// `starts[t]`: the running (step, row) places before step t; `starts[steps]` in all.
+    starts: Vec<usize>,
+}
+
+impl Slots {
+    fn new(lengths: &[usize], steps: usize, packed: bool) -> Slots {
+        let active: Vec<usize> = (0..steps)
+            .map(|t| lengths.iter().rposition(|&l| l > t).map_or(0, |i| i + 1))
+            .collect();
+        let mut starts = Vec::with_capacity(steps + 1);
+        starts.push(0);
+        for &a in &active {
+            starts.push(starts.last().copied().unwrap_or(0) + a);
+        }
+        Slots { batch: lengths.len(), packed, active, starts }
+    }
+
+    /// Place of (t, row) among the gates (row below `active[t]`).
+    fn gate(&self, t: usize, row: usize) -> usize {
+        self.starts[t] + row
+    }
+
+    /// Row of (t, row) in the input and output.
+    fn io(&self, t: usize, row: usize) -> usize {
+        if self.packed { self.starts[t] + row } else { t * self.batch + row }
+    }
+
+    /// Rows of the input and output.
+    fn io_rows(&self) -> usize {
+        if self.packed { self.starts[self.active.len()] } else { self.active.len() * self.batch }
     }
 }
 
@@ -132,6 +189,38 @@ fn backward_cell(
     }
 }
 
+impl Recurrence {
+    /// The steps of an input of the given shape (its first dimension when padded; the
+    /// longest row when packed), checking it fits the lengths and hidden size.
+    fn steps_of(&self, dims: &[usize]) -> Result<usize> {
+        let h = self.hidden;
+        let steps = match (self.packed, dims) {
+            (false, &[steps, batch, width]) if width == 3 * h && batch == self.lengths.len() => {
+                steps
+            }
+            (true, &[rows, width])
+                if width == 3 * h && rows == self.lengths.iter().sum::<usize>() =>
+            {
+                self.lengths.first().copied().unwrap_or(0)
+            }
+            _ => candle_core::bail!(
+                "gru recurrence: input {dims:?} does not fit hidden size {h} and {} rows",
+                self.lengths.len()
+            ),
+        };
+        Ok(steps)
+    }
+
+    fn out_shape(&self, slots: &Slots) -> Shape {
+        let h = self.hidden;
+        if self.packed {
+            Shape::from((slots.io_rows(), h))
+        } else {
+            Shape::from((slots.active.len(), slots.batch, h))
+        }
+    }
+}
+
 impl CustomOp3 for Recurrence {
     fn name(&self) -> &'static str {
         "gru-recurrence"
@@ -147,13 +236,11 @@ impl CustomOp3 for Recurrence {
         l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
         let h = self.hidden;
-        let (steps, batch, width) = l1.shape().dims3()?;
-        if width != 3 * h || l2.shape().dims() != [3 * h, h] || l3.shape().dims() != [3 * h] {
+        let steps = self.steps_of(l1.shape().dims())?;
+        if l2.shape().dims() != [3 * h, h] || l3.shape().dims() != [3 * h] {
             candle_core::bail!("gru recurrence: shapes do not fit hidden size {h}");
         }
-        if self.lengths.len() != batch {
-            candle_core::bail!("gru recurrence: {} lengths for {batch} rows", self.lengths.len());
-        }
+        let slots = Slots::new(&self.lengths, steps, self.packed);
         let gi = values(s1, l1, "gru recurrence: gi")?;
         let w = values(s2, l2, "gru recurrence: w_hh")?;
         let b = values(s3, l3, "gru recurrence: b_hh")?;
@@ -165,36 +252,32 @@ impl CustomOp3 for Recurrence {
             }
         }
         let w_t = View::rows(&w_t, h, 3 * h);
-        let mut out = vec![0f32; steps * batch * h];
-        let mut gates = vec![0f32; steps * batch * 4 * h];
-        let mut gh = vec![0f32; batch * 3 * h];
+        let mut out = vec![0f32; slots.io_rows() * h];
+        let mut gates = vec![0f32; slots.starts[steps] * 4 * h];
+        let mut gh = vec![0f32; slots.batch * 3 * h];
         let zeros = vec![0f32; h];
         for t in 0..steps {
-            // Rows past the last one still running at step t need no product (callers that
-            // sort their rows by length, longest first, skip most padding this way).
-            let active = self.lengths.iter().rposition(|&l| l > t).map_or(0, |i| i + 1);
+            // Rows past the last one still running at step t need no product; rows 0..active
+            // of step t − 1 are contiguous in either layout.
+            let active = slots.active[t];
             if t > 0 && active > 0 {
-                let prev = &out[(t - 1) * batch * h..((t - 1) * batch + active) * h];
+                let prev = &out[slots.io(t - 1, 0) * h..][..active * h];
                 product(&mut gh, View::rows(prev, active, h), w_t, false);
             }
-            for (row, &len) in self.lengths.iter().enumerate() {
+            for (row, &len) in self.lengths[..active].iter().enumerate() {
                 if t >= len {
                     continue;
                 }
-                let at = (t * batch + row) * h;
+                let at = slots.io(t, row) * h;
                 let (before, now) = out.split_at_mut(at);
-                let prev = if t == 0 { &zeros[..] } else { &before[at - batch * h..][..h] };
-                let cell = Cell {
-                    x: &gi[(t * batch + row) * 3 * h..][..3 * h],
-                    gh: &gh[row * 3 * h..][..3 * h],
-                    b,
-                };
-                let g = &mut gates[(t * batch + row) * 4 * h..][..4 * h];
+                let prev = if t == 0 { &zeros[..] } else { &before[slots.io(t - 1, row) * h..][..h] };
+                let cell = Cell { x: &gi[at * 3..][..3 * h], gh: &gh[row * 3 * h..][..3 * h], b };
+                let g = &mut gates[slots.gate(t, row) * 4 * h..][..4 * h];
                 cell_forward(&cell, prev, &mut now[..h], g);
             }
         }
         *self.gates.lock().expect("the gates lock is never poisoned") = gates;
-        Ok((CpuStorage::F32(out), Shape::from((steps, batch, h))))
+        Ok((CpuStorage::F32(out), self.out_shape(&slots)))
     }
 
     fn bwd(
@@ -206,65 +289,71 @@ impl CustomOp3 for Recurrence {
         grad_res: &Tensor,
     ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let h = self.hidden;
-        let (steps, batch, _) = gi.dims3()?;
+        let steps = self.steps_of(gi.dims())?;
+        let slots = Slots::new(&self.lengths, steps, self.packed);
         let gates = std::mem::take(&mut *self.gates.lock().expect("never poisoned"));
-        if gates.len() != steps * batch * 4 * h {
+        if gates.len() != slots.starts[steps] * 4 * h {
             candle_core::bail!("gru recurrence: backward without a forward pass");
         }
         let w = w_hh.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let w = View::rows(&w, 3 * h, h);
-        let hs = res.flatten_all()?.to_vec1::<f32>()?;
-        let d_out = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-        let mut d_gi = vec![0f32; steps * batch * 3 * h];
-        // ∂/∂(W_hh h + b_hh) of every step: the weight gradients are one product afterwards.
-        let mut d_gh = vec![0f32; steps * batch * 3 * h];
+        let d_out = grad_res.contiguous()?;
+        let mut d_gi = vec![0f32; slots.io_rows() * 3 * h];
+        // ∂/∂(W_hh h + b_hh) of every running (step, row), packed like the gates: the weight
+        // gradient is one product afterwards.
+        let mut d_gh = vec![0f32; slots.starts[steps] * 3 * h];
+        // h_{t−1} of the same places, for that product (h_{−1} = 0: step 0 is left out).
+        let mut prev_h = vec![0f32; slots.starts[steps] * h];
         let mut d_b = vec![0f32; 3 * h];
         // ∂/∂h_t flowing back from step t + 1.
-        let mut carry = vec![0f32; batch * h];
+        let mut carry = vec![0f32; slots.batch * h];
         let zeros = vec![0f32; h];
-        for t in (0..steps).rev() {
-            for (row, &len) in self.lengths.iter().enumerate() {
-                if t >= len {
-                    continue;
+        with_values(res, |hs| {
+            with_values(&d_out, |d_out| {
+                for t in (0..steps).rev() {
+                    let active = slots.active[t];
+                    for (row, &len) in self.lengths[..active].iter().enumerate() {
+                        if t >= len {
+                            continue;
+                        }
+                        let at = slots.io(t, row);
+                        let g = slots.gate(t, row);
+                        let prev =
+                            if t == 0 { &zeros[..] } else { &hs[slots.io(t - 1, row) * h..][..h] };
+                        prev_h[g * h..][..h].copy_from_slice(prev);
+                        backward_step(
+                            &d_out[at * h..][..h],
+                            &gates[g * 4 * h..][..4 * h],
+                            prev,
+                            &mut carry[row * h..][..h],
+                            &mut d_gi[at * 3 * h..][..3 * h],
+                            &mut d_gh[g * 3 * h..][..3 * h],
+                            &mut d_b,
+                        );
+                    }
+                    // ∂/∂h_{t−1} += (∂ gh_t) W_hh; rows past the last running one have
+                    // ∂ gh_t = 0 (and a carry of 0: their ∂h_t is 0).
+                    if t > 0 && active > 0 {
+                        let step = &d_gh[slots.gate(t, 0) * 3 * h..][..active * 3 * h];
+                        product(&mut carry[..active * h], View::rows(step, active, 3 * h), w, true);
+                    }
                 }
-                let at = (t * batch + row) * h;
-                let x_at = (t * batch + row) * 3 * h;
-                let prev = if t == 0 { &zeros[..] } else { &hs[at - batch * h..][..h] };
-                backward_step(
-                    &d_out[at..][..h],
-                    &gates[(t * batch + row) * 4 * h..][..4 * h],
-                    prev,
-                    &mut carry[row * h..][..h],
-                    &mut d_gi[x_at..][..3 * h],
-                    &mut d_gh[x_at..][..3 * h],
-                    &mut d_b,
-                );
-            }
-            if t == 0 {
-                break;
-            }
-            // ∂/∂h_{t−1} += (∂ gh_t) W_hh; rows past the last running one have ∂ gh_t = 0
-            // (and a carry of 0: their ∂h_t is 0).
-            let active = self.lengths.iter().rposition(|&l| l > t).map_or(0, |i| i + 1);
-            if active > 0 {
-                let step = &d_gh[t * batch * 3 * h..(t * batch + active) * 3 * h];
-                product(&mut carry[..active * h], View::rows(step, active, 3 * h), w, true);
-            }
-        }
+                Ok(())
+            })
+        })?;
         let device = gi.device();
-        // ∂W_hh = Σ_t (∂ gh_t)ᵀ h_{t−1}; h_{−1} = 0, so the sum starts at t = 1, whose rows
-        // are `batch` rows into `d_gh` and whose h_{t−1} are the outputs from row 0.
-        let rows = (steps - 1) * batch;
+        // ∂W_hh = Σ_t (∂ gh_t)ᵀ h_{t−1} over the running places from step 1 on.
+        let (from, rows) = (slots.starts[1.min(steps)], slots.starts[steps] - slots.starts[1.min(steps)]);
         let mut d_w = vec![0f32; 3 * h * h];
         product(
             &mut d_w,
-            View::rows(&d_gh[batch * 3 * h..], rows, 3 * h).t(),
-            View::rows(&hs, rows, h),
+            View::rows(&d_gh[from * 3 * h..], rows, 3 * h).t(),
+            View::rows(&prev_h[from * h..], rows, h),
             false,
         );
         let d_w = Tensor::from_vec(d_w, (3 * h, h), device)?;
         let d_b = Tensor::from_vec(d_b, 3 * h, device)?;
-        let d_gi = Tensor::from_vec(d_gi, (steps, batch, 3 * h), device)?;
+        let d_gi = Tensor::from_vec(d_gi, gi.shape(), device)?;
         Ok((Some(d_gi), Some(d_w), Some(d_b)))
     }
 }

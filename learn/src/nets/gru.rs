@@ -122,6 +122,33 @@ impl Gru {
         Tensor::stack(&outputs, 0)
     }
 
+    /// [`Gru::recur`] on packed inputs (`Recurrence::packed`): `lengths` sorted longest
+    /// first, `gi (positions, 3H)` step 0 of every row, then step 1 of the rows still
+    /// running, …; the states `(positions, H)` come out in the same order.
+    pub fn recur_packed(&self, gi: &Tensor, lengths: &[usize]) -> Result<Tensor> {
+        if fusable(gi) {
+            let op = Recurrence::packed(self.hidden, lengths.to_vec())?;
+            return gi.contiguous()?.apply_op3(&self.w_hh.contiguous()?, &self.b_hh, op);
+        }
+        // Elsewhere: padded time-major, stepped, and back.
+        let (batch, steps) = (lengths.len(), lengths.first().copied().unwrap_or(0));
+        let mut at = Vec::with_capacity(gi.dim(0)?);
+        for t in 0..steps {
+            at.extend(lengths.iter().take_while(|&&l| l > t).enumerate().map(|(r, _)| {
+                (t * batch + r) as u32
+            }));
+        }
+        if at.len() != gi.dim(0)? || lengths.windows(2).any(|w| w[0] < w[1]) {
+            candle_core::bail!("gru recurrence: the packed input does not fit the lengths");
+        }
+        let at = Tensor::from_vec(at, gi.dim(0)?, gi.device())?;
+        let padded = Tensor::zeros((steps * batch, gi.dim(1)?), gi.dtype(), gi.device())?
+            .index_add(&at, gi, 0)?
+            .reshape((steps, batch, gi.dim(1)?))?;
+        let hs = self.recur_time_major(&padded, lengths)?;
+        hs.reshape((steps * batch, self.hidden))?.index_select(&at, 0)
+    }
+
     /// One step from state `h (rows, hidden)` on input `x (rows, in)`: the next state (used
     /// where the next input depends on the last output, as in greedy decoding).
     pub fn step(&self, x: &Tensor, h: &Tensor) -> Result<Tensor> {
@@ -295,6 +322,55 @@ mod tests {
             })
             .collect();
         (loss.to_scalar::<f32>().unwrap(), grads)
+    }
+
+    /// The packed recurrence (no padding) equals the padded one at every running place,
+    /// values and gradients of the input and weights.
+    #[test]
+    fn packed_equals_padded() {
+        use crate::nets::cpu::checks::{assert_close, ramp, value_and_gradients};
+        let (hidden, lengths) = (4, [5, 3, 3, 1]);
+        let (steps, batch) = (5, lengths.len());
+        let mut at = Vec::new();
+        for t in 0..steps {
+            at.extend((0..batch).filter(|&r| lengths[r] > t).map(|r| (t * batch + r) as u32));
+        }
+        let n = at.len();
+        let var = |len: usize, shape: &[usize], offset| {
+            candle_core::Var::from_vec(ramp(len, offset), shape, &Device::Cpu).unwrap()
+        };
+        let gi = var(n * 3 * hidden, &[n, 3 * hidden], 0.3);
+        let w_hh = var(3 * hidden * hidden, &[3 * hidden, hidden], 0.7);
+        let b_hh = var(3 * hidden, &[3 * hidden], 2.9);
+        let layer = Gru {
+            w_ih: Tensor::zeros((3 * hidden, 1), DType::F32, &Device::Cpu).unwrap(),
+            w_hh: w_hh.as_tensor().clone(),
+            b_ih: Tensor::zeros(3 * hidden, DType::F32, &Device::Cpu).unwrap(),
+            b_hh: b_hh.as_tensor().clone(),
+            hidden,
+        };
+        let at = Tensor::from_vec(at, n, &Device::Cpu).unwrap();
+        let vars = [&gi, &w_hh, &b_hh];
+        let packed = value_and_gradients(
+            &|| (layer.recur_packed(gi.as_tensor(), &lengths).unwrap() * 0.5).unwrap(),
+            &vars,
+        );
+        let padded = value_and_gradients(
+            &|| {
+                let padded = Tensor::zeros((steps * batch, 3 * hidden), DType::F32, &Device::Cpu)
+                    .unwrap()
+                    .index_add(&at, gi.as_tensor(), 0)
+                    .unwrap()
+                    .reshape((steps, batch, 3 * hidden))
+                    .unwrap();
+                let hs = layer.recur_time_major(&padded, &lengths).unwrap();
+                (hs.reshape((steps * batch, hidden)).unwrap().index_select(&at, 0).unwrap() * 0.5)
+                    .unwrap()
+            },
+            &vars,
+        );
+        assert_close(&packed, &padded);
+        assert!(Recurrence::packed(hidden, vec![1, 3]).is_err(), "unsorted rows refused");
     }
 
     #[test]

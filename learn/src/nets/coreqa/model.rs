@@ -13,7 +13,7 @@ use super::context::Context;
 use super::facts::DatabaseFacts;
 use super::joint::allowed_index;
 use super::keyed::{KeyedRows, keyed_scores};
-use super::layout::{Layout3, lay_out};
+use super::layout::{Packing, lay_out};
 use super::retrieve::Retrieve;
 use super::words::Words;
 use crate::nets::NetConfig;
@@ -147,23 +147,14 @@ impl Coreqa {
         let (encoding, heads) = self.encode(batch.input)?;
         let ctx = self.context(batch, &encoding, words)?;
         let device = encoding.device();
-        let rows = batch.rows.len();
         let max_len = self.config.max_len.max(1);
         let steps: Vec<usize> = targets.iter().map(|t| t.len().min(max_len - 1) + 1).collect();
-        let width_t = steps.iter().copied().max().unwrap_or(1);
         let c = ctx.width;
-        // The recurrence runs on the rows longest first, so its products skip the rows that
-        // have ended (`nets::fused`); `rank[i]` is row i's place there.
-        let mut order: Vec<usize> = (0..rows).collect();
-        order.sort_by_key(|&i| std::cmp::Reverse(steps[i]));
-        let mut rank = vec![0u32; rows];
-        for (place, &i) in order.iter().enumerate() {
-            rank[i] = place as u32;
-        }
-        let sorted_steps: Vec<usize> = order.iter().map(|&i| steps[i]).collect();
+        // The recurrence runs packed, the rows longest first (`layout.rs`): its steps hold only
+        // the rows still running.
+        let packing = Packing::longest_first(&steps);
         let mut input_ids = Vec::new();
         let mut reads = Vec::new();
-        let mut sorted_positions = Vec::new();
         let mut allowed_lists = Vec::new();
         for (i, target) in targets.iter().enumerate() {
             let slot = batch.row_database[i];
@@ -172,7 +163,7 @@ impl Coreqa {
                 if t + 1 < steps[i] { &target[t] } else { super::words::END }
             };
             for t in 0..steps[i] {
-                let p = sorted_positions.len() as u32;
+                let p = allowed_lists.len() as u32;
                 if t == 0 {
                     input_ids.push(Words::END);
                 } else {
@@ -180,20 +171,17 @@ impl Coreqa {
                     input_ids.push(words.id_or_unk(prev));
                     selective_read(facts, prev, p, slot * c, &mut reads);
                 }
-                sorted_positions.push(t as u32 * rows as u32 + rank[i]);
                 allowed_lists.push(allowed(facts, words, word(t)));
             }
         }
-        let n = sorted_positions.len();
+        let n = allowed_lists.len();
         let (allowed_index, allowed_pad) = allowed_index(&allowed_lists, MASKED, device)?;
         let gi = self.decoder_input(&input_ids, &reads, &ctx)?;
-        let rank = rank.iter().map(|&r| r as usize).collect();
-        let layout = Layout3 { rank, steps: steps.clone(), width: width_t };
-        let gi = lay_out(&gi, &ctx.encoding_input, &layout)?;
-        let states = self.decoder.recur_time_major(&gi, &sorted_steps)?;
-        let h = self.decoder.hidden();
-        let sorted_positions = Tensor::from_vec(sorted_positions, n, device)?;
-        let packed = states.reshape((width_t * rows, h))?.index_select(&sorted_positions, 0)?;
+        let gi = lay_out(&gi, &ctx.encoding_input, &packing)?;
+        let states = self.decoder.recur_packed(&gi, &packing.sorted_steps())?;
+        // Back to row by row, the order of the scores, targets and `KeyedRows`.
+        let at = Tensor::from_vec(packing.at, n, device)?;
+        let packed = states.index_select(&at, 0)?;
         let generate = linear(&self.generate, &packed)?;
         let rows = KeyedRows {
             steps: steps.clone(),
