@@ -7,6 +7,7 @@
 use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
 
+use super::layout::Packing;
 use crate::nets::gru::{Gru, gru};
 
 /// Weights under `forward.*` and `backward.*` (PyTorch names, `…_l0`).
@@ -41,75 +42,55 @@ impl BiGru {
 
     /// Encodes `sequences` of ids into `embedding (words, in_dim)`. The input projection
     /// `W_ih x + b_ih` runs on the real tokens only (values are 3.6 tokens on average, the
-    /// longest 12), and is then laid out padded for the recurrence, whose padded steps are
-    /// never read.
+    /// longest 12), and the recurrence runs packed (`Gru::recur_packed`, the sequences
+    /// longest first), so no padding is stored or computed.
     pub fn encode(&self, sequences: &[Vec<u32>], embedding: &Tensor) -> Result<Encoded> {
-        let n = sequences.len();
-        let steps = sequences.iter().map(Vec::len).max().unwrap_or(0).max(1);
-        // Padded rows hold the sequences longest first, so the recurrence's products skip
-        // the rows that have ended (`nets::fused`); `rank[i]` is sequence i's row.
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by_key(|&i| std::cmp::Reverse(sequences[i].len()));
-        let mut rank = vec![0; n];
-        for (row, &i) in order.iter().enumerate() {
-            rank[i] = row;
-        }
-        let lengths: Vec<usize> = order.iter().map(|&i| sequences[i].len()).collect();
+        let lengths: Vec<usize> = sequences.iter().map(Vec::len).collect();
+        let packing = Packing::longest_first(&lengths);
         let ids: Vec<u32> = sequences.iter().flatten().copied().collect();
         let total = ids.len();
-        // Which projected token feeds each padded step, in each direction; the row `total`
-        // is a zero row, for padding. Where each token's state is, and each sequence's finals;
-        // the row `n · steps` of the states is a zero row, for empty sequences.
-        let zero_in = total as u32;
-        let mut in_f = vec![zero_in; n * steps];
-        let mut in_b = vec![zero_in; n * steps];
-        let zero = (n * steps) as u32;
-        let (mut at_f, mut at_b) = (Vec::with_capacity(total), Vec::with_capacity(total));
-        let (mut last_f, mut last_b) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        let mut offset = 0;
-        for (i, s) in sequences.iter().enumerate() {
-            let (len, i) = (s.len(), rank[i]);
+        // Token j of a sequence of length len is its step j forward and step len − 1 − j
+        // backward: `in_f[place]` / `in_b[place]` is the token each packed place reads, and
+        // `packing.at` the place of each token's forward step. The final states sit at each
+        // sequence's last step in both directions; row `total` of the states is a zero row,
+        // for empty sequences.
+        let (mut in_f, mut in_b) = (vec![0u32; total], vec![0u32; total]);
+        let mut at_b = Vec::with_capacity(total);
+        let mut last = Vec::with_capacity(sequences.len());
+        let mut token = 0;
+        for &len in &lengths {
+            let places = &packing.at[token..token + len];
             for j in 0..len {
-                in_f[i * steps + j] = (offset + j) as u32;
-                in_b[i * steps + (len - 1 - j)] = (offset + j) as u32;
-                at_f.push((i * steps + j) as u32);
-                at_b.push((i * steps + len - 1 - j) as u32);
+                in_f[places[j] as usize] = (token + j) as u32;
+                in_b[places[len - 1 - j] as usize] = (token + j) as u32;
+                at_b.push(places[len - 1 - j]);
             }
-            let last = if len == 0 { zero } else { (i * steps + len - 1) as u32 };
-            last_f.push(last);
-            last_b.push(last);
-            offset += len;
+            last.push(places.last().copied().unwrap_or(total as u32));
+            token += len;
         }
         let device = embedding.device();
         let index = |at: Vec<u32>| -> Result<Tensor> {
             let k = at.len();
             Tensor::from_vec(at, k, device)
         };
+        let sorted = packing.sorted_steps();
         let xs = if total == 0 { None } else { Some(embedding.index_select(&index(ids)?, 0)?) };
-        let run = |layer: &Gru, at: Vec<u32>| -> Result<Tensor> {
-            let h3 = 3 * self.hidden;
-            let zero_row = Tensor::zeros((1, h3), embedding.dtype(), device)?;
-            let projected = match &xs {
-                Some(xs) => {
-                    let (w_ih, b_ih) = layer.input_weights();
-                    let gi = xs.matmul(&w_ih.t()?)?.broadcast_add(b_ih)?;
-                    Tensor::cat(&[gi, zero_row], 0)?
-                }
-                None => zero_row,
-            };
-            let gi = projected.index_select(&index(at)?, 0)?.reshape((n, steps, h3))?;
-            let hs = layer.recur(&gi, &lengths)?.reshape((n * steps, self.hidden))?;
-            let zero = Tensor::zeros((1, self.hidden), hs.dtype(), device)?;
+        let run = |layer: &Gru, from: Vec<u32>| -> Result<Tensor> {
+            let zero = Tensor::zeros((1, self.hidden), embedding.dtype(), device)?;
+            let Some(xs) = &xs else { return Ok(zero) };
+            let (w_ih, b_ih) = layer.input_weights();
+            let gi = xs.matmul(&w_ih.t()?)?.broadcast_add(b_ih)?;
+            let hs = layer.recur_packed(&gi.index_select(&index(from)?, 0)?, &sorted)?;
             Tensor::cat(&[hs, zero], 0)
         };
         let (hf, hb) = (run(&self.forward, in_f)?, run(&self.backward, in_b)?);
         let pick = |h: &Tensor, at: Vec<u32>| -> Result<Tensor> { h.index_select(&index(at)?, 0) };
-        let tokens = if at_f.is_empty() {
+        let tokens = if total == 0 {
             Tensor::zeros((0, self.dim()), hf.dtype(), device)?
         } else {
-            Tensor::cat(&[pick(&hf, at_f)?, pick(&hb, at_b)?], 1)?
+            Tensor::cat(&[pick(&hf, packing.at.clone())?, pick(&hb, at_b)?], 1)?
         };
-        let sequences = Tensor::cat(&[pick(&hf, last_f)?, pick(&hb, last_b)?], 1)?;
+        let sequences = Tensor::cat(&[pick(&hf, last.clone())?, pick(&hb, last)?], 1)?;
         Ok(Encoded { tokens, sequences })
     }
 }
