@@ -7,7 +7,8 @@
 //! - `exp`, `sigmoid` and `tanh` that the compiler vectorises (libm's `expf` is a call per
 //!   value, and the gates' transcendentals were most of the recurrence's time), within 2e-7
 //!   of `f32::exp` relative, tested against it;
-//! - the row reductions of a softmax ([`max`], [`sum_exp`], [`scaled_exp`]) in eight lanes;
+//! - the row reductions of a softmax ([`max`], [`sum_exp`], [`scaled_exp`] and its in-place
+//!   form) in eight lanes;
 //! - [`simd_dispatch!`], which runs a loop compiled for AVX-512 or AVX2 + FMA when the CPU
 //!   has them.
 
@@ -198,6 +199,7 @@ const LANES: usize = 8;
 crate::simd_dispatch!(pub fn max(x: &[f32]) -> f32 => max_portable);
 crate::simd_dispatch!(pub fn sum_exp(x: &[f32], shift: f32) -> f32 => sum_exp_portable);
 crate::simd_dispatch!(pub fn scaled_exp(out: &mut [f32], x: &[f32], shift: f32, scale: f32) => scaled_exp_portable);
+crate::simd_dispatch!(pub fn scaled_exp_in_place(x: &mut [f32], shift: f32, scale: f32) => scaled_exp_in_place_portable);
 
 /// The largest value of `x`, NaN ignored (−∞ when there is none).
 #[inline(always)]
@@ -232,6 +234,14 @@ fn sum_exp_portable(x: &[f32], shift: f32) -> f32 {
 fn scaled_exp_portable(out: &mut [f32], x: &[f32], shift: f32, scale: f32) {
     for (o, &v) in out.iter_mut().zip(x) {
         *o = scale * exp(v - shift);
+    }
+}
+
+/// `x = scale · e^(x − shift)`.
+#[inline(always)]
+fn scaled_exp_in_place_portable(x: &mut [f32], shift: f32, scale: f32) {
+    for v in x.iter_mut() {
+        *v = scale * exp(*v - shift);
     }
 }
 

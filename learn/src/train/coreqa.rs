@@ -12,7 +12,7 @@ use candle_core::{D, Result, Tensor};
 use super::batch::Batch;
 use super::examples::SequenceExample;
 use super::loss::{Hits, Loss, LossTerms, weighted_cross_entropy};
-use crate::nets::coreqa::{Coreqa, CoreqaBatch, CoreqaConfig, DatabaseFacts, Words, joint_nll};
+use crate::nets::coreqa::{Coreqa, CoreqaBatch, CoreqaConfig, DatabaseFacts, JointLoss, Words};
 
 /// What COREQA's training needs beside the examples.
 #[derive(Clone)]
@@ -79,10 +79,7 @@ pub fn coreqa_loss(net: &Coreqa, batch: &Batch) -> Result<(Loss, Hits)> {
     let teacher = net.teacher(&view, &part.targets, &part.words)?;
     let targets = &batch.targets;
     let n = targets.denominator;
-    let generate = &teacher.generate;
-    let ones = Tensor::ones(generate.dim(0)?, generate.dtype(), generate.device())?;
-    let (index, pad) = (&teacher.allowed_index, &teacher.allowed_pad);
-    let speech = joint_nll(generate, &teacher.retrieve, index, pad, &ones, n)?;
+    let JointLoss { loss: speech, best } = teacher.word_loss(n)?;
     let heads = &teacher.heads;
     let location = weighted_cross_entropy(&heads.location, &targets.location, &targets.mask, n)?;
     let formation = weighted_cross_entropy(&heads.formation, &targets.formation, &targets.mask, n)?;
@@ -101,7 +98,6 @@ pub fn coreqa_loss(net: &Coreqa, batch: &Batch) -> Result<(Loss, Hits)> {
         },
     };
     // Hits: the heads' arg-max on real rows, and whole utterances right under teacher forcing.
-    let best = teacher.best()?;
     let mut said = Vec::with_capacity(part.rows.len());
     let mut p = 0;
     for &steps in &teacher.steps {

@@ -2,58 +2,101 @@
 //! eq. 4), and a target word's probability is the sum over every entry that says it — its
 //! vocabulary entry and each candidate token equal to it. The negative log of that is
 //! `logsumexp(all) − logsumexp(allowed)`, both computed stably; the allowed entries (a few per
-//! position) are gathered by index rather than masked in a dense copy of the scores. On the
-//! CPU both, and the gradient `softmax − softmax over the allowed`, are one op each way
-//! ([`JointNll`]) over the generate and retrieve scores side by side, never concatenated:
-//! they are the two largest tensors of a batch.
+//! position) are gathered by index rather than masked in a dense copy of the scores.
+//!
+//! On the CPU the generate layer is inside the op ([`GenerateNll`]): its scores, positions ×
+//! vocabulary, are the largest table of a batch, and as a graph node they cost candle a
+//! zeroed gradient buffer and an accumulation besides the gradient itself; inside, they are a
+//! scratch table kept from the forward pass for the backward one, overwritten in place by
+//! their gradient `softmax − softmax over the allowed`, and never concatenated with the
+//! retrieve scores. The op also finds each position's arg-max entry (for accuracy) while the
+//! row is at hand. Other devices compose candle's ops.
 
-use candle_core::{CpuStorage, CustomOp2, D, Layout, Result, Shape, Tensor};
+use std::sync::{Arc, Mutex};
 
+use candle_core::{CpuStorage, CustomOp3, D, Layout, Result, Shape, Tensor};
+use candle_nn::Linear;
+
+use crate::nets::affine::linear;
 use crate::nets::cpu::{fusable, values, with_values};
-use crate::nets::kernels;
+use crate::nets::kernels::{self, View, product};
 
-/// `Σ_p w_p · (lse(x_p) − lse(x_p | allowed_p)) / n` where row `x_p` is `[generate_p;
-/// retrieve_p]`. `index (positions, K)` lists each position's allowed entries of that row
-/// (retrieve entries offset by the generate width), padded to `K` with any entry whose `pad`
-/// is `MASKED` (`pad` is 0 for a listed entry); every position lists at least one.
+/// The loss and each position's arg-max entry of the joint scores.
+pub struct JointLoss {
+    /// `Σ_p w_p · (lse(x_p) − lse(x_p | allowed_p)) / n`, a scalar.
+    pub loss: Tensor,
+    /// Each position's first largest entry of `x_p` (retrieve entries offset by the
+    /// vocabulary size).
+    pub best: Vec<u32>,
+}
+
+/// The joint word loss where row `x_p` is `[generate(states_p); retrieve_p]`. `index
+/// (positions, K)` lists each position's allowed entries of that row (retrieve entries offset
+/// by the vocabulary size), padded to `K` with any entry whose `pad` is `MASKED` (`pad` is 0
+/// for a listed entry); every position lists at least one.
 pub fn joint_nll(
-    generate: &Tensor,
+    states: &Tensor,
+    generate: &Linear,
     retrieve: &Tensor,
     index: &Tensor,
     pad: &Tensor,
     weights: &Tensor,
     n: usize,
-) -> Result<Tensor> {
-    let per_position = if fusable(generate) {
-        let op = JointNll {
-            k: index.dim(1)?,
-            index: index.flatten_all()?.to_vec1()?,
-            pad: pad.flatten_all()?.to_vec1()?,
-        };
-        generate.contiguous()?.apply_op2(&retrieve.contiguous()?, op)?
-    } else {
-        let scores = Tensor::cat(&[generate, retrieve], 1)?;
-        let all = log_sum_exp(&scores)?;
-        let hit = log_sum_exp(&(scores.gather(index, 1)? + pad)?)?;
-        (all - hit)?
+) -> Result<JointLoss> {
+    let (per_position, best) = match generate.bias() {
+        Some(bias) if fusable(states) => {
+            let best = Arc::new(Mutex::new(Vec::new()));
+            let op = GenerateNll {
+                k: index.dim(1)?,
+                index: index.flatten_all()?.to_vec1()?,
+                pad: pad.flatten_all()?.to_vec1()?,
+                scores: Mutex::new(Vec::new()),
+                best: Arc::clone(&best),
+            };
+            // The bias rides as the weight's last column, so the op has three inputs.
+            let weight = Tensor::cat(&[generate.weight(), &bias.unsqueeze(1)?], 1)?;
+            let per_position =
+                states.contiguous()?.apply_op3(&weight, &retrieve.contiguous()?, op)?;
+            let best = std::mem::take(&mut *best.lock().expect("never poisoned"));
+            (per_position, best)
+        }
+        _ => {
+            let scores = Tensor::cat(&[&linear(generate, states)?, retrieve], 1)?;
+            let best = scores.argmax(1)?.to_vec1::<u32>()?;
+            (unfused(&scores, index, pad)?, best)
+        }
     };
-    ((per_position * weights)?.sum_all()? * (1.0 / n.max(1) as f64))?.reshape(())
+    let loss = ((per_position * weights)?.sum_all()? * (1.0 / n.max(1) as f64))?.reshape(())?;
+    Ok(JointLoss { loss, best })
 }
 
-/// `lse(x_p) − lse(x_p | allowed_p)` of every row `x_p = [generate_p; retrieve_p]`, fused (CPU,
-/// f32).
-struct JointNll {
+/// `lse(x_p) − lse(x_p | allowed_p)` of every row of the joint scores, from candle's ops.
+fn unfused(scores: &Tensor, index: &Tensor, pad: &Tensor) -> Result<Tensor> {
+    let all = log_sum_exp(scores)?;
+    let hit = log_sum_exp(&(scores.gather(index, 1)? + pad)?)?;
+    all - hit
+}
+
+/// `lse(x_p) − lse(x_p | allowed_p)` of every row `x_p = [states_p Wᵀ + b; retrieve_p]`,
+/// fused (CPU, f32): inputs `states (positions, H)`, `[W b] (words, H + 1)` and `retrieve
+/// (positions, C)`.
+struct GenerateNll {
     /// Allowed entries, `k` per row, padding marked by a non-zero `pad`.
     index: Vec<u32>,
     pad: Vec<f32>,
     k: usize,
+    /// The generate scores, from the forward pass for the backward one.
+    scores: Mutex<Vec<f32>>,
+    /// Each row's arg-max entry, for the caller.
+    best: Arc<Mutex<Vec<u32>>>,
 }
 
-impl JointNll {
-    /// The two log-sum-exps of one row, split into its generate part `g` and retrieve part
-    /// `r`.
-    fn row(&self, g: &[f32], r: &[f32], p: usize) -> (f32, f32) {
-        let max = kernels::max(g).max(kernels::max(r));
+impl GenerateNll {
+    /// The two log-sum-exps of row `p`, split into its generate part `g` and retrieve part
+    /// `r`, and the row's arg-max entry.
+    fn row(&self, g: &[f32], r: &[f32], p: usize) -> (f32, f32, u32) {
+        let (gm, rm) = (kernels::max(g), kernels::max(r));
+        let max = gm.max(rm);
         let all = (kernels::sum_exp(g, max) + kernels::sum_exp(r, max)).ln() + max;
         let listed = || {
             (0..self.k)
@@ -62,7 +105,10 @@ impl JointNll {
         };
         let top = listed().fold(f32::NEG_INFINITY, f32::max);
         let hit = listed().map(|v| (v - top).exp()).sum::<f32>().ln() + top;
-        (all, hit)
+        // The first largest entry, as `argmax` over `[g; r]`.
+        let first = |x: &[f32], m: f32| x.iter().position(|&y| y == m).unwrap_or(0);
+        let best = if rm > gm { g.len() + first(r, rm) } else { first(g, gm) };
+        (all, hit, best as u32)
     }
 }
 
@@ -71,9 +117,14 @@ fn entry(g: &[f32], r: &[f32], i: usize) -> f32 {
     if i < g.len() { g[i] } else { r[i - g.len()] }
 }
 
-impl CustomOp2 for JointNll {
+/// `W` of `[W b] (words, H + 1)` as a view, and transposed.
+fn weight_view(w: &[f32], words: usize, h: usize) -> View<'_> {
+    View { data: w, rows: words, cols: h, row_stride: h + 1, col_stride: 1 }
+}
+
+impl CustomOp3 for GenerateNll {
     fn name(&self) -> &'static str {
-        "coreqa-joint-nll"
+        "coreqa-generate-nll"
     }
 
     fn cpu_fwd(
@@ -82,62 +133,98 @@ impl CustomOp2 for JointNll {
         l1: &Layout,
         s2: &CpuStorage,
         l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (n, v) = l1.shape().dims2()?;
-        let (n2, c) = l2.shape().dims2()?;
-        if n != n2 {
-            candle_core::bail!("joint nll: {n} generate rows but {n2} retrieve rows");
+        let (n, h) = l1.shape().dims2()?;
+        let (v, h1) = l2.shape().dims2()?;
+        let (n3, c) = l3.shape().dims2()?;
+        if h1 != h + 1 || n3 != n {
+            candle_core::bail!("joint nll: states {n}×{h}, [W b] {v}×{h1}, retrieve {n3}×{c}");
         }
         if self.index.len() != n * self.k || self.index.iter().any(|&i| i as usize >= v + c) {
             candle_core::bail!("joint nll: the allowed entries do not fit the scores");
         }
-        let (g, r) = (
-            values(s1, l1, "joint nll: the generate")?,
-            values(s2, l2, "joint nll: the retrieve")?,
-        );
-        let out: Vec<f32> = (0..n)
-            .map(|p| {
-                let (all, hit) = self.row(&g[p * v..(p + 1) * v], &r[p * c..(p + 1) * c], p);
-                all - hit
-            })
-            .collect();
+        let states = values(s1, l1, "joint nll: the states")?;
+        let w = values(s2, l2, "joint nll: the generate weights")?;
+        let r = values(s3, l3, "joint nll: the retrieve scores")?;
+        let mut g = vec![0f32; n * v];
+        product(&mut g, View::rows(states, n, h), weight_view(w, v, h).t(), false);
+        let mut out = Vec::with_capacity(n);
+        let mut best = Vec::with_capacity(n);
+        for (p, gp) in g.chunks_exact_mut(v.max(1)).enumerate() {
+            for (j, x) in gp.iter_mut().enumerate() {
+                *x += w[j * (h + 1) + h];
+            }
+            let (all, hit, top) = self.row(gp, &r[p * c..(p + 1) * c], p);
+            out.push(all - hit);
+            best.push(top);
+        }
+        *self.scores.lock().expect("never poisoned") = g;
+        *self.best.lock().expect("never poisoned") = best;
         Ok((CpuStorage::F32(out), Shape::from(n)))
     }
 
-    /// `∂/∂x_p = g_p (softmax(x_p) − softmax(x_p | allowed_p))`, split back into its generate
-    /// and retrieve parts.
+    /// `∂/∂x_p = g_p (softmax(x_p) − softmax(x_p | allowed_p))`, its generate part taken back
+    /// through the layer: `∂states = ∂g W`, `∂W = ∂gᵀ states`, `∂b = Σ_p ∂g_p`.
     fn bwd(
         &self,
-        generate: &Tensor,
+        states: &Tensor,
+        weight: &Tensor,
         retrieve: &Tensor,
         _res: &Tensor,
         grad_res: &Tensor,
-    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        let ((n, v), c) = (generate.dims2()?, retrieve.dim(1)?);
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let ((n, h), (v, _), c) = (states.dims2()?, weight.dims2()?, retrieve.dim(1)?);
+        let mut d_g = std::mem::take(&mut *self.scores.lock().expect("never poisoned"));
+        if d_g.len() != n * v {
+            candle_core::bail!("joint nll: backward without a forward pass");
+        }
         let grad = grad_res.contiguous()?.to_vec1::<f32>()?;
-        let (mut d_g, mut d_r) = (vec![0f32; n * v], vec![0f32; n * c]);
-        with_values(generate, |g| {
-            with_values(retrieve, |r| {
-                for p in 0..n {
-                    let (gp, rp) = (&g[p * v..(p + 1) * v], &r[p * c..(p + 1) * c]);
-                    let (all, hit) = self.row(gp, rp, p);
-                    let (dg, dr) = (&mut d_g[p * v..(p + 1) * v], &mut d_r[p * c..(p + 1) * c]);
-                    kernels::scaled_exp(dg, gp, all, grad[p]);
-                    kernels::scaled_exp(dr, rp, all, grad[p]);
-                    for j in 0..self.k {
-                        if self.pad[p * self.k + j] == 0.0 {
-                            let i = self.index[p * self.k + j] as usize;
-                            let d = grad[p] * (entry(gp, rp, i) - hit).exp();
-                            if i < v { dg[i] -= d } else { dr[i - v] -= d }
-                        }
-                    }
+        let mut d_r = vec![0f32; n * c];
+        let mut d_b = vec![0f32; v];
+        with_values(retrieve, |r| {
+            for (p, dg) in d_g.chunks_exact_mut(v.max(1)).enumerate() {
+                let rp = &r[p * c..(p + 1) * c];
+                let (all, hit, _) = self.row(dg, rp, p);
+                let listed: Vec<(usize, f32)> = (0..self.k)
+                    .filter(|&j| self.pad[p * self.k + j] == 0.0)
+                    .map(|j| {
+                        let i = self.index[p * self.k + j] as usize;
+                        (i, grad[p] * (entry(dg, rp, i) - hit).exp())
+                    })
+                    .collect();
+                kernels::scaled_exp_in_place(dg, all, grad[p]);
+                let dr = &mut d_r[p * c..(p + 1) * c];
+                kernels::scaled_exp(dr, rp, all, grad[p]);
+                for (i, d) in listed {
+                    if i < v { dg[i] -= d } else { dr[i - v] -= d }
                 }
-                Ok(())
-            })
+                for (b, &d) in d_b.iter_mut().zip(dg.iter()) {
+                    *b += d;
+                }
+            }
+            Ok(())
         })?;
-        let device = generate.device();
+        let (mut d_states, mut d_w) = (vec![0f32; n * h], vec![0f32; v * h]);
+        let d_g = View::rows(&d_g, n, v);
+        with_values(&weight.contiguous()?, |w| {
+            product(&mut d_states, d_g, weight_view(w, v, h), false);
+            Ok(())
+        })?;
+        with_values(&states.contiguous()?, |x| {
+            product(&mut d_w, d_g.t(), View::rows(x, n, h), false);
+            Ok(())
+        })?;
+        let mut d_weight = Vec::with_capacity(v * (h + 1));
+        for (row, b) in d_w.chunks_exact(h.max(1)).zip(&d_b) {
+            d_weight.extend_from_slice(row);
+            d_weight.push(*b);
+        }
+        let device = states.device();
         Ok((
-            Some(Tensor::from_vec(d_g, (n, v), device)?),
+            Some(Tensor::from_vec(d_states, (n, h), device)?),
+            Some(Tensor::from_vec(d_weight, (v, h + 1), device)?),
             Some(Tensor::from_vec(d_r, (n, c), device)?),
         ))
     }
@@ -176,37 +263,16 @@ fn log_sum_exp(xs: &Tensor) -> Result<Tensor> {
 #[cfg(test)]
 mod tests {
     use candle_core::{Device, Var};
+    use candle_nn::Module;
 
     use super::*;
+    use crate::nets::cpu::checks::{assert_close, ramp, value_and_gradients};
 
-    /// The loss and its gradients with respect to `[generate; retrieve]`, side by side.
-    fn fused(
-        g: &Var,
-        r: &Var,
-        index: &Tensor,
-        pad: &Tensor,
-        w: &Tensor,
-        n: usize,
-    ) -> (f32, Vec<Vec<f32>>) {
-        let l = joint_nll(g.as_tensor(), r.as_tensor(), index, pad, w, n).unwrap();
-        let grads = l.backward().unwrap();
-        let both =
-            Tensor::cat(&[grads.get(g.as_tensor()).unwrap(), grads.get(r.as_tensor()).unwrap()], 1);
-        (l.to_scalar::<f32>().unwrap(), both.unwrap().to_vec2::<f32>().unwrap())
-    }
-
-    /// The same through candle's own ops (what other devices run).
-    fn unfused(
-        x: &Var,
-        index: &Tensor,
-        pad: &Tensor,
-        w: &Tensor,
-        n: usize,
-    ) -> (f32, Vec<Vec<f32>>) {
-        let all = log_sum_exp(x.as_tensor()).unwrap();
-        let hit = log_sum_exp(&(x.as_tensor().gather(index, 1).unwrap() + pad).unwrap());
-        let l = ((all - hit.unwrap()).unwrap() * w).unwrap().sum_all().unwrap();
-        let l = (l * (1.0 / n as f64)).unwrap();
+    /// The loss on given joint scores, through candle's ops, and its gradient.
+    fn on_scores(x: &Var, lists: &[Vec<u32>], w: &Tensor, n: usize) -> (f32, Vec<Vec<f32>>) {
+        let (index, pad) = allowed_index(lists, -1e9, x.device()).unwrap();
+        let per_position = unfused(x.as_tensor(), &index, &pad).unwrap();
+        let l = ((per_position * w).unwrap().sum_all().unwrap() * (1.0 / n as f64)).unwrap();
         let g = l.backward().unwrap().get(x.as_tensor()).unwrap().to_vec2::<f32>().unwrap();
         (l.to_scalar::<f32>().unwrap(), g)
     }
@@ -215,12 +281,12 @@ mod tests {
     fn sums_the_probability_of_every_entry_that_says_the_word() {
         let d = Device::Cpu;
         // Rows [1, 2 | 0.5] and [−1, 0 | 3]: two generate entries, one retrieve entry.
-        let g = Var::from_vec(vec![1.0f32, 2.0, -1.0, 0.0], (2, 2), &d).unwrap();
-        let r = Var::from_vec(vec![0.5f32, 3.0], (2, 1), &d).unwrap();
-        let (index, pad) = allowed_index(&[vec![0, 2], vec![2]], -1e9, &d).unwrap();
+        let x = Var::from_vec(vec![1.0f32, 2.0, 0.5, -1.0, 0.0, 3.0], (2, 3), &d).unwrap();
+        let lists = [vec![0, 2], vec![2]];
+        let (index, _) = allowed_index(&lists, -1e9, &d).unwrap();
         assert_eq!(index.to_vec2::<u32>().unwrap(), [[0, 2], [2, 2]]);
         let w = Tensor::from_vec(vec![1.0f32, 0.5], 2, &d).unwrap();
-        let (got, grad) = fused(&g, &r, &index, &pad, &w, 2);
+        let (got, grad) = on_scores(&x, &lists, &w, 2);
         let p0 = (1f32.exp() + 0.5f32.exp()) / (1f32.exp() + 2f32.exp() + 0.5f32.exp());
         let p1 = 3f32.exp() / ((-1f32).exp() + 1.0 + 3f32.exp());
         let expect = (-p0.ln() - 0.5 * p1.ln()) / 2.0;
@@ -240,40 +306,45 @@ mod tests {
         let z1 = (-1f32).exp() + 1.0 + 3f32.exp();
         assert!((grad[1][2] - 0.5 * (3f32.exp() / z1 - 1.0) / 2.0).abs() < 1e-5, "{grad:?}");
         // A masked-out score (−1e9) neither counts nor gets a gradient.
-        let (near, far) =
-            (Var::from_vec(vec![0.0f32], (1, 1), &d), Var::from_vec(vec![-1e9f32], (1, 1), &d));
-        let (index, pad) = allowed_index(&[vec![0]], -1e9, &d).unwrap();
+        let x = Var::from_vec(vec![0.0f32, -1e9], (1, 2), &d).unwrap();
         let ones = Tensor::ones(1, candle_core::DType::F32, &d).unwrap();
-        let (l, grad) = fused(&near.unwrap(), &far.unwrap(), &index, &pad, &ones, 1);
+        let (l, grad) = on_scores(&x, &[vec![0]], &ones, 1);
         assert!(l.abs() < 1e-6 && grad[0].iter().all(|x| x.abs() < 1e-6), "{l} {grad:?}");
     }
 
     /// Rows wider than the kernels' lanes, allowed entries on both sides of the split, padded
-    /// lists: the fused op equals candle's ops on the concatenated scores, value and gradient.
+    /// lists, a tie for the arg-max: the fused op equals candle's ops on the concatenated
+    /// scores — value, every gradient (states, weight, bias, retrieve) and arg-max.
     #[test]
     fn equals_the_unfused_ops_on_the_concatenated_scores() {
         let d = Device::Cpu;
-        let (n, v, c) = (5, 21, 11);
-        let values = |len: usize, seed: f32| -> Vec<f32> {
-            (0..len).map(|i| ((i as f32 * 0.71 + seed).sin()) * 4.0).collect()
-        };
-        let (gv, rv) = (values(n * v, 0.3), values(n * c, 1.9));
-        let mut both = Vec::new();
-        for p in 0..n {
-            both.extend_from_slice(&gv[p * v..(p + 1) * v]);
-            both.extend_from_slice(&rv[p * c..(p + 1) * c]);
-        }
-        let g = Var::from_vec(gv, (n, v), &d).unwrap();
-        let r = Var::from_vec(rv, (n, c), &d).unwrap();
-        let x = Var::from_vec(both, (n, v + c), &d).unwrap();
+        let (n, h, v, c) = (5, 7, 21, 11);
+        let states = Var::from_vec(ramp(n * h, 0.3), (n, h), &d).unwrap();
+        let weight = Var::from_vec(ramp(v * h, 1.1), (v, h), &d).unwrap();
+        let bias = Var::from_vec(ramp(v, 0.6), v, &d).unwrap();
+        let mut r = ramp(n * c, 1.9);
+        r[2 * c + 4] = 40.0;
+        r[2 * c + 6] = 40.0;
+        let retrieve = Var::from_vec(r, (n, c), &d).unwrap();
+        let layer = Linear::new(weight.as_tensor().clone(), Some(bias.as_tensor().clone()));
         let lists = [vec![3], vec![1, 21, 30], vec![25], vec![0, 20], vec![22, 23]];
         let (index, pad) = allowed_index(&lists, -1e9, &d).unwrap();
         let w = Tensor::from_vec(vec![1.0f32, 0.5, 2.0, 1.0, 0.25], n, &d).unwrap();
-        let (a, ga) = fused(&g, &r, &index, &pad, &w, 4);
-        let (b, gb) = unfused(&x, &index, &pad, &w, 4);
-        assert!((a - b).abs() < 1e-5 * b.abs().max(1.0), "{a} vs {b}");
-        for (p, (x, y)) in ga.iter().zip(&gb).enumerate() {
-            assert!(x.iter().zip(y).all(|(x, y)| (x - y).abs() < 1e-5), "row {p}: {x:?} vs {y:?}");
-        }
+        let vars = [&states, &weight, &bias, &retrieve];
+        let (s, r) = (states.as_tensor(), retrieve.as_tensor());
+        let loss = || joint_nll(s, &layer, r, &index, &pad, &w, 4).unwrap();
+        let fused = value_and_gradients(&|| loss().loss, &vars);
+        let plain = value_and_gradients(
+            &|| {
+                let scores = Tensor::cat(&[&layer.forward(s).unwrap(), r], 1).unwrap();
+                let per_position = unfused(&scores, &index, &pad).unwrap();
+                ((per_position * &w).unwrap().sum_all().unwrap() * 0.25).unwrap()
+            },
+            &vars,
+        );
+        assert_close(&fused, &plain);
+        let scores = Tensor::cat(&[&layer.forward(s).unwrap(), r], 1).unwrap();
+        assert_eq!(loss().best, scores.argmax(1).unwrap().to_vec1::<u32>().unwrap());
+        assert_eq!(loss().best[2], (v + 4) as u32, "the first of two equal largest");
     }
 }

@@ -74,7 +74,7 @@ use serde::{Deserialize, Serialize};
 
 pub use facts::{DatabaseFacts, FACTS};
 pub use greedy::{Generated, Source};
-pub use joint::joint_nll;
+pub use joint::{JointLoss, joint_nll};
 pub use model::{Coreqa, CoreqaBatch, Heads, Teacher};
 pub use words::Words;
 

@@ -11,14 +11,13 @@ use super::CoreqaConfig;
 use super::bigru::BiGru;
 use super::context::Context;
 use super::facts::DatabaseFacts;
-use super::joint::allowed_index;
+use super::joint::{JointLoss, allowed_index, joint_nll};
 use super::keyed::{KeyedRows, keyed_scores};
 use super::layout::{Packing, lay_out};
 use super::retrieve::Retrieve;
 use super::words::Words;
 use crate::nets::NetConfig;
 use crate::nets::affine::linear;
-use crate::nets::cpu::{fusable, with_values};
 use crate::nets::dense::{dense, dense_leaky};
 use crate::nets::encoder::Encoder;
 use crate::nets::gru::{Gru, gru};
@@ -76,9 +75,10 @@ pub(super) struct Read {
 /// Teacher-forced scores of every target step.
 pub struct Teacher {
     pub heads: Heads,
-    /// `(positions, words)`: generate scores; one row per target step of every decoded row,
-    /// row by row.
-    pub generate: Tensor,
+    /// `(positions, H)`: the decoder state at every target step of every decoded row, row by
+    /// row; the generate scores are the generate layer on them ([`Teacher::generate`]).
+    pub states: Tensor,
+    generate: Linear,
     /// `(positions, C)`: retrieve scores of the same positions ([`MASKED`] past a row's own
     /// candidates). A position's joint scores are `[generate; retrieve]`.
     pub retrieve: Tensor,
@@ -182,7 +182,6 @@ impl Coreqa {
         // Back to row by row, the order of the scores, targets and `KeyedRows`.
         let at = Tensor::from_vec(packing.at, n, device)?;
         let packed = states.index_select(&at, 0)?;
-        let generate = linear(&self.generate, &packed)?;
         let rows = KeyedRows {
             steps: steps.clone(),
             counts: ctx.counts.clone(),
@@ -190,50 +189,38 @@ impl Coreqa {
             width: c,
         };
         let retrieve = keyed_scores(&packed, &ctx.parts, &ctx.key_encoding, &rows)?;
-        Ok(Teacher { heads, generate, retrieve, allowed_index, allowed_pad, allowed_lists, steps })
+        Ok(Teacher {
+            heads,
+            states: packed,
+            generate: self.generate.clone(),
+            retrieve,
+            allowed_index,
+            allowed_pad,
+            allowed_lists,
+            steps,
+        })
     }
 }
 
 impl Teacher {
+    /// The generate scores, `(positions, words)`.
+    pub fn generate(&self) -> Result<Tensor> {
+        linear(&self.generate, &self.states)
+    }
+
     /// The joint scores `[generate; retrieve]`, `(positions, words + C)`.
     pub fn scores(&self) -> Result<Tensor> {
-        Tensor::cat(&[&self.generate, &self.retrieve], 1)
+        Tensor::cat(&[&self.generate()?, &self.retrieve], 1)
     }
 
-    /// Each position's arg-max entry of the joint scores (retrieve entries offset by the
-    /// vocabulary size; the first on ties, as `argmax` over the joint scores). On the CPU one
-    /// pass over each table in place; elsewhere candle's reductions.
-    pub fn best(&self) -> Result<Vec<u32>> {
-        let v = self.generate.dim(1)?;
-        if fusable(&self.generate) {
-            let (generate, retrieve) = (self.generate.contiguous()?, self.retrieve.contiguous()?);
-            let c = retrieve.dim(1)?;
-            return with_values(&generate, |g| {
-                with_values(&retrieve, |r| {
-                    let rows = g.chunks_exact(v.max(1)).zip(r.chunks_exact(c.max(1)));
-                    Ok(rows
-                        .map(|(g, r)| {
-                            let (gi, gm) = arg_max(g);
-                            let (ri, rm) = arg_max(r);
-                            if rm > gm { (v + ri) as u32 } else { gi as u32 }
-                        })
-                        .collect())
-                })
-            });
-        }
-        let g = self.generate.max_keepdim(1)?.flatten_all()?.to_vec1::<f32>()?;
-        let r = self.retrieve.max_keepdim(1)?.flatten_all()?.to_vec1::<f32>()?;
-        let gi = self.generate.argmax(1)?.to_vec1::<u32>()?;
-        let ri = self.retrieve.argmax(1)?.to_vec1::<u32>()?;
-        Ok((0..gi.len()).map(|p| if r[p] > g[p] { v as u32 + ri[p] } else { gi[p] }).collect())
+    /// The word loss over every target position, summed and divided by `n`
+    /// ([`joint_nll`]; the generate layer runs inside it on the CPU), with each position's
+    /// arg-max entry of the joint scores.
+    pub fn word_loss(&self, n: usize) -> Result<JointLoss> {
+        let (states, index, pad) = (&self.states, &self.allowed_index, &self.allowed_pad);
+        let ones = Tensor::ones(states.dim(0)?, states.dtype(), states.device())?;
+        joint_nll(states, &self.generate, &self.retrieve, index, pad, &ones, n)
     }
-}
-
-/// The first largest entry of `x` and its value.
-fn arg_max(x: &[f32]) -> (usize, f32) {
-    x.iter()
-        .enumerate()
-        .fold((0, f32::NEG_INFINITY), |(i, m), (j, &y)| if y > m { (j, y) } else { (i, m) })
 }
 
 impl Coreqa {
@@ -428,7 +415,7 @@ mod tests {
         assert_eq!(teacher.allowed_index.dims(), [13, 2]);
         assert_eq!(teacher.heads.location.dims(), [6, 6], "every input row, padding included");
         let scores = teacher.scores().unwrap().to_vec2::<f32>().unwrap();
-        let best = teacher.best().unwrap();
+        let best = teacher.word_loss(1).unwrap().best;
         for (p, row) in scores.iter().enumerate() {
             let top = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             assert_eq!(row[best[p] as usize], top, "position {p}: the joint arg-max");
