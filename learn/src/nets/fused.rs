@@ -63,9 +63,8 @@ struct Slots {
 
 impl Slots {
     fn new(lengths: &[usize], steps: usize, packed: bool) -> Slots {
-        let active: Vec<usize> = (0..steps)
-            .map(|t| lengths.iter().rposition(|&l| l > t).map_or(0, |i| i + 1))
-            .collect();
+        let active: Vec<usize> =
+            (0..steps).map(|t| lengths.iter().rposition(|&l| l > t).map_or(0, |i| i + 1)).collect();
         let mut starts = Vec::with_capacity(steps + 1);
         starts.push(0);
         for &a in &active {
@@ -270,7 +269,8 @@ impl CustomOp3 for Recurrence {
                 }
                 let at = slots.io(t, row) * h;
                 let (before, now) = out.split_at_mut(at);
-                let prev = if t == 0 { &zeros[..] } else { &before[slots.io(t - 1, row) * h..][..h] };
+                let prev =
+                    if t == 0 { &zeros[..] } else { &before[slots.io(t - 1, row) * h..][..h] };
                 let cell = Cell { x: &gi[at * 3..][..3 * h], gh: &gh[row * 3 * h..][..3 * h], b };
                 let g = &mut gates[slots.gate(t, row) * 4 * h..][..4 * h];
                 cell_forward(&cell, prev, &mut now[..h], g);
@@ -343,7 +343,8 @@ impl CustomOp3 for Recurrence {
         })?;
         let device = gi.device();
         // ∂W_hh = Σ_t (∂ gh_t)ᵀ h_{t−1} over the running places from step 1 on.
-        let (from, rows) = (slots.starts[1.min(steps)], slots.starts[steps] - slots.starts[1.min(steps)]);
+        let (from, rows) =
+            (slots.starts[1.min(steps)], slots.starts[steps] - slots.starts[1.min(steps)]);
         let mut d_w = vec![0f32; 3 * h * h];
         product(
             &mut d_w,

@@ -134,9 +134,13 @@ impl Gru {
         let (batch, steps) = (lengths.len(), lengths.first().copied().unwrap_or(0));
         let mut at = Vec::with_capacity(gi.dim(0)?);
         for t in 0..steps {
-            at.extend(lengths.iter().take_while(|&&l| l > t).enumerate().map(|(r, _)| {
-                (t * batch + r) as u32
-            }));
+            at.extend(
+                lengths
+                    .iter()
+                    .take_while(|&&l| l > t)
+                    .enumerate()
+                    .map(|(r, _)| (t * batch + r) as u32),
+            );
         }
         if at.len() != gi.dim(0)? || lengths.windows(2).any(|w| w[0] < w[1]) {
             candle_core::bail!("gru recurrence: the packed input does not fit the lengths");

@@ -13,6 +13,7 @@
 //! subset as a judged evaluation set, for the workbench), `report.json`, `report.md`.
 
 pub mod report;
+mod schedule;
 
 use std::path::{Path, PathBuf};
 
@@ -26,8 +27,7 @@ use crate::nets::System;
 use crate::sim::{Dataset, SimConfig, fixtures, simulate};
 use crate::train::error::RUN_FILES;
 use crate::train::{
-    FoldRequest, Prediction, RunConfig, TrainConfig, TrainError, predict_fold, read_predictions,
-    train_fold, write_predictions,
+    FoldRequest, Prediction, RunConfig, TrainConfig, TrainError, train_fold, write_predictions,
 };
 pub use report::Reproduction;
 
@@ -53,14 +53,14 @@ pub struct Settings {
 
 impl Settings {
     /// The paper's: all 11 folds, 300 epochs at the authors' settings, 200 interactions per
-    /// database. Proposed and baseline train with one worker thread each, since two of their
-    /// runs train at once (`reproduce`'s `jobs`); COREQA with `TrainConfig`'s two.
+    /// database. Every system trains with one worker thread per run, since two runs train at
+    /// once (`reproduce`'s `jobs`, `schedule.rs`).
     pub fn paper() -> Settings {
         Settings {
             folds: (0..11).collect(),
             train: TrainConfig::default(),
             epochs_of: std::collections::BTreeMap::new(),
-            workers_of: System::CLUSTERING.iter().map(|s| (s.name().to_owned(), 1)).collect(),
+            workers_of: System::ALL.iter().map(|s| (s.name().to_owned(), 1)).collect(),
             hidden: 100,
             interactions_per_database: crate::sim::INTERACTIONS_PER_DATABASE,
             simulation_seed: 0,
@@ -227,67 +227,6 @@ struct Job<'a> {
     jobs: usize,
 }
 
-/// Trains (when not done) every system on `fold` and predicts its test interactions (when not
-/// done); returns the fold's predictions. Up to `job.jobs` of the speech-cluster systems'
-/// runs train at once (their epochs are bound by per-batch overhead, so two one-worker runs
-/// get more done on two cores than one two-worker run: measured 1.4×); COREQA's, bound by
-/// memory traffic and using every worker, trains alone. Which runs share the machine never
-/// changes a result: each run's arithmetic depends only on its settings.
-fn fold(
-    job: &Job<'_>,
-    fold: usize,
-    observe: &mut (impl FnMut(Event<'_>) + Send),
-) -> Result<Vec<Prediction>, ReproduceError> {
-    let dir = job.out.join("folds").join(format!("fold-{fold}"));
-    let predictions = dir.join("predictions.csv");
-    let systems = System::ALL;
-    if predictions.is_file() && systems.iter().all(|&s| run_complete(&dir.join(s.name()), s, fold))
-    {
-        observe(Event::Skipped { fold, what: "runs and predictions".to_owned() });
-        return Ok(read_predictions(&predictions)?);
-    }
-    std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
-    let mut pending = Vec::new();
-    for (index, &system) in systems.iter().enumerate() {
-        if run_complete(&dir.join(system.name()), system, fold) {
-            observe(Event::Skipped { fold, what: format!("{system} run") });
-        } else {
-            pending.push((index, system));
-        }
-    }
-    let (together, alone): (Vec<_>, Vec<_>) = pending
-        .into_iter()
-        .partition(|(_, system)| job.jobs > 1 && System::CLUSTERING.contains(system));
-    for group in together.chunks(job.jobs.max(1)) {
-        let shared = std::sync::Mutex::new(&mut *observe);
-        let results: Vec<Result<(), ReproduceError>> = std::thread::scope(|scope| {
-            let (shared, dir) = (&shared, &dir);
-            let handles: Vec<_> = group
-                .iter()
-                .map(|&(index, system)| {
-                    scope.spawn(move || {
-                        train_run(job, dir, fold, index, system, &mut |event| {
-                            let mut observe = shared.lock().unwrap_or_else(|e| e.into_inner());
-                            (*observe)(event)
-                        })
-                    })
-                })
-                .collect();
-            handles.into_iter().map(|h| h.join().unwrap_or(Err(ReproduceError::Panicked))).collect()
-        });
-        results.into_iter().collect::<Result<(), _>>()?;
-    }
-    for (index, system) in alone {
-        train_run(job, &dir, fold, index, system, observe)?;
-    }
-    observe(Event::Predicting { fold });
-    let predicted = predict_fold(job.dataset, &dir, fold, job.device)?;
-    let partial = partial_name(&predictions);
-    write_predictions(&partial, &predicted)?;
-    std::fs::rename(&partial, &predictions).map_err(write_err(&predictions))?;
-    Ok(predicted)
-}
-
 /// Trains `system` (run `index` of the fold's) into `dir/<system>`: under a hidden name,
 /// never mistaken for a run, renamed when complete.
 fn train_run(
@@ -320,8 +259,8 @@ fn train_run(
 }
 
 /// Runs the whole reproduction; see the module documentation.
-/// `jobs`: how many speech-cluster runs may train at once (results do not depend on it; see
-/// [`Settings::paper`] for the threads each run uses).
+/// `jobs`: how many runs may train at once (results do not depend on it; see `schedule.rs`
+/// and [`Settings::paper`] for the threads each run uses).
 pub fn reproduce(
     data: &Path,
     out: &Path,
@@ -340,12 +279,7 @@ pub fn reproduce(
     }
     claim(out, settings)?;
     let job = Job { data, dataset: &dataset, out, settings, device, clustering, jobs };
-    let mut files = Vec::new();
-    for &k in &settings.folds {
-        let predicted = fold(&job, k, &mut observe)?;
-        files
-            .push((out.join("folds").join(format!("fold-{k}")).join("predictions.csv"), predicted));
-    }
+    let files = schedule::train_and_predict(&job, &settings.folds, &mut observe)?;
     observe(Event::Judging);
     let mut set = ours::build(&dataset, &files)?;
     judge_set(&mut set)?;

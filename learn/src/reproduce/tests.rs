@@ -4,6 +4,7 @@
 
 use super::*;
 use crate::sim::fixtures;
+use crate::train::read_predictions;
 
 /// Four of the project's databases, 4 interactions each, written to `dir`.
 fn tiny(dir: &Path) {
@@ -83,6 +84,20 @@ fn reproduces_resumes_and_refuses_other_settings() {
         std::fs::read_to_string(root.join("alone/folds/fold-1/predictions.csv")).unwrap(),
         std::fs::read_to_string(out.join("folds/fold-1/predictions.csv")).unwrap()
     );
+
+    // Two folds: their runs share one queue (a fold's COREQA run beside the other fold's), or
+    // train one by one; the same predictions either way, each fold's in its own file.
+    let two = Settings { folds: vec![1, 2], ..settings() };
+    let (together, _) = run_into(&root.join("two"), &two, 2);
+    let (one_by_one, _) = run_into(&root.join("two-alone"), &two, 1);
+    assert_eq!(together.unwrap().all_turns, one_by_one.unwrap().all_turns);
+    for k in [1, 2] {
+        let file = |dir: &str| {
+            std::fs::read_to_string(root.join(dir).join(format!("folds/fold-{k}/predictions.csv")))
+                .unwrap()
+        };
+        assert_eq!(file("two"), file("two-alone"), "fold {k}");
+    }
 
     // A rerun finds the fold complete and gives the same report.
     let (again, skipped) = run(&settings());

@@ -76,7 +76,10 @@ pub struct CoreqaBenchmark {
     pub max_candidates: usize,
     /// Epochs timed (the first included: COREQA has no warm-up epoch, an epoch is long).
     pub epochs: usize,
-    /// Mean wall-clock seconds of one training epoch (training batches and validation).
+    /// Runs that trained side by side (on consecutive folds).
+    pub runs_at_once: usize,
+    /// Mean wall-clock seconds of one training epoch (training batches and validation) of
+    /// the runs.
     pub epoch_seconds: f64,
     /// Greedy decoding of one turn (the interaction so far, then up to 83 words).
     pub predict_turn_ms: Percentiles,
@@ -86,32 +89,58 @@ pub struct CoreqaBenchmark {
 }
 
 /// Times `epochs` COREQA training epochs on `fold` of `dataset` (hidden 100, the paper's
-/// settings), then `turns` single-turn greedy predictions on the fold's test interactions.
+/// settings), `at_once` runs side by side — on `fold`, `fold + 1`, … — as `reproduce`'s queue
+/// trains them (each with `workers` threads per batch), then `turns` single-turn greedy
+/// predictions on `fold`'s test interactions.
 pub fn coreqa_benchmark(
     dataset: &Dataset,
     fold: usize,
     epochs: usize,
     turns: usize,
     workers: usize,
+    at_once: usize,
     device: &Device,
 ) -> Result<CoreqaBenchmark, TrainError> {
     let system = System::Coreqa;
-    let fold = Fold::new(fold, dataset.databases.len())?;
-    let prepared = prepare(dataset, system, fold, None, &())?;
-    let net = net_config(&prepared, 100);
+    let folds = dataset.databases.len();
     let config = TrainConfig { epochs: epochs.max(1), workers, ..TrainConfig::default() };
-    let training = prepared.training();
-    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
-    let coreqa = coreqa_data(&prepared, 100);
+    let runs = (0..at_once.max(1))
+        .map(|i| {
+            let prepared =
+                prepare(dataset, system, Fold::new((fold + i) % folds, folds)?, None, &())?;
+            let weights =
+                ClassWeights::from_training(&prepared.training(), &prepared.speech.junk());
+            Ok((prepared, weights))
+        })
+        .collect::<Result<Vec<_>, TrainError>>()?;
+    let net = net_config(&runs[0].0, 100);
+    let trained = std::thread::scope(|scope| {
+        let handles: Vec<_> = runs
+            .iter()
+            .map(|(prepared, weights)| {
+                scope.spawn(move || {
+                    let data = TrainingData {
+                        training: prepared.training(),
+                        validation: prepared.validation(),
+                        weights,
+                        coreqa: coreqa_data(prepared, 100),
+                    };
+                    fit(system, &net_config(prepared, 100), &config, &data, device, |_| {})
+                        .map_err(TrainError::from)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err(TrainError::Data("a run panicked".into()))))
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    let epoch_seconds = trained.iter().flat_map(|t| t.curve.iter().map(|r| r.seconds)).sum::<f64>()
+        / trained.iter().map(|t| t.curve.len()).sum::<usize>().max(1) as f64;
+    let prepared = &runs[0].0;
+    let coreqa = coreqa_data(prepared, 100);
     let words = coreqa.as_ref().map(|c| c.words.clone());
-    let coreqa_config = coreqa.as_ref().map(|c| c.config);
-    let data =
-        TrainingData { training, validation: prepared.validation(), weights: &weights, coreqa };
-    let trained = fit(system, &net, &config, &data, device, |_| {})?;
-    let epoch_seconds =
-        trained.curve.iter().map(|r| r.seconds).sum::<f64>() / trained.curve.len().max(1) as f64;
-    let (Some(words), Some(_), Network::Coreqa(model)) = (words, coreqa_config, &trained.network)
-    else {
+    let (Some(words), Network::Coreqa(model)) = (words, &trained[0].network) else {
         return Err(TrainError::Data("coreqa was not built".to_owned()));
     };
     let candidates: Vec<usize> = prepared.facts.iter().map(|f| f.candidates.len()).collect();
@@ -137,11 +166,12 @@ pub fn coreqa_benchmark(
     let predicted = samples.len();
     Ok(CoreqaBenchmark {
         fold: prepared.fold.index,
-        shape: Shape::of(&prepared, &net, &config),
+        shape: Shape::of(prepared, &net, &config),
         words: words.len(),
         mean_candidates: candidates.iter().sum::<usize>() as f64 / candidates.len().max(1) as f64,
         max_candidates: candidates.iter().copied().max().unwrap_or(0),
-        epochs: trained.curve.len(),
+        epochs: trained[0].curve.len(),
+        runs_at_once: trained.len(),
         epoch_seconds,
         predict_turn_ms: percentiles(samples),
         predicted_turns: predicted,

@@ -60,19 +60,27 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let paired_workers = Settings::paper().train_config(System::Proposed).workers;
     let paired = paired_benchmark(&dataset, 0, args.epochs, paired_workers, &default_device())
         .context("paired network benchmark")?;
-    eprintln!("[bench] training {} epoch(s) of COREQA on fold 0", args.coreqa_epochs);
+    // As `shopkeeper reproduce --jobs 2` trains COREQA: two runs side by side (consecutive
+    // folds in its queue), with the threads per run it gives them.
+    let (coreqa_workers, at_once) = (Settings::paper().train_config(System::Coreqa).workers, 2);
+    eprintln!(
+        "[bench] training {} epoch(s) of COREQA on folds 0 and 1 at once",
+        args.coreqa_epochs
+    );
     let coreqa = coreqa_benchmark(
         &dataset,
         0,
         args.coreqa_epochs,
         args.coreqa_turns,
-        TrainConfig::default().workers,
+        coreqa_workers,
+        at_once,
         &default_device(),
     )
     .context("coreqa benchmark")?;
-    // The paper's settings: 300 epochs on each of 11 folds.
+    // The paper's settings: 300 epochs on each of 11 folds, `at_once` runs advancing together.
     let epochs = TrainConfig::default().epochs as f64;
-    let coreqa_cv_hours = coreqa.epoch_seconds * epochs * 11.0 / 3600.0;
+    let coreqa_cv_hours =
+        coreqa.epoch_seconds * epochs * 11.0 / 3600.0 / coreqa.runs_at_once as f64;
     if args.json {
         let report = serde_json::json!({
             "simulate_seconds": simulate.simulate_ms / 1e3,
@@ -107,13 +115,14 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             paired.cross_validation_hours
         );
         println!(
-            "coreqa, fold 0: {:.1} s per training epoch ({} words, {:.0} candidates per database); \
-             one-turn greedy decoding p50 {:.1} ms, p95 {:.1} ms; 11 folds × {epochs} epochs ≈ {coreqa_cv_hours:.1} h",
+            "coreqa, folds 0 and 1 at once: {:.1} s per training epoch each ({} words, {:.0} candidates per database); \
+             one-turn greedy decoding p50 {:.1} ms, p95 {:.1} ms; 11 folds × {epochs} epochs, {} at a time ≈ {coreqa_cv_hours:.1} h",
             coreqa.epoch_seconds,
             coreqa.words,
             coreqa.mean_candidates,
             coreqa.predict_turn_ms.p50,
-            coreqa.predict_turn_ms.p95
+            coreqa.predict_turn_ms.p95,
+            coreqa.runs_at_once
         );
     }
     Ok(())

@@ -30,8 +30,9 @@ pub const LONG_ABOUT: &str = "Reproduce the paper's Table 4 end to end: simulate
     (each written under a temporary name and renamed when complete). --quick: folds 0,1, \
     6 epochs at learning rate 1e-3 for every system, 100 interactions per database when \
     simulating — under ten minutes on two \
-    cores. --jobs N (default 2): proposed and baseline runs train N at once, one worker thread \
-    each, so no result depends on N; COREQA runs train alone on every core.";
+    cores. --jobs N (default 2): N runs train at once from one queue over every fold (a fold's \
+    COREQA run first, beside the previous fold's), one worker thread each, so no result \
+    depends on N.";
 
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
@@ -99,7 +100,7 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
     let overall =
         bars.add(ProgressBar::new((settings.folds.len() * learn::nets::System::ALL.len()) as u64));
     overall.set_style(style("runs [{bar:30}] {pos}/{len} {msg} ({elapsed})"));
-    // One bar per run in training (proposed and baseline train at once with --jobs 2).
+    // One bar per run in training (two runs train at once with --jobs 2).
     let mut runs: HashMap<(&'static str, usize), ProgressBar> = HashMap::new();
     let stages = Stages(overall.clone());
     let result = reproduce(
