@@ -43,10 +43,10 @@
 //!
 //! How a training batch stays cheap on two CPU cores (none of it changes the model; results
 //! move only by floating-point order):
-//! - Teacher forcing pads each batch to its own longest utterance (not 83 steps) and scores
-//!   only the real positions; the decoder recurrence runs on the rows longest first, so its
-//!   per-step products skip the rows that have ended (`nets::fused`). The fact BiGRU does the
-//!   same, and projects only the real value tokens (3.6 on average, 12 at most).
+//! - Teacher forcing runs the decoder packed (PyTorch's `PackedSequence` order: step 0 of
+//!   every utterance, then step 1 of those still going, …; `layout.rs`, `nets::fused`), so no
+//!   padded step is stored, computed or given a gradient. The fact BiGRU runs packed too, and
+//!   projects only the real value tokens (3.6 on average, 12 at most).
 //! - Each distinct database of a batch (shard) is encoded once, whatever its turns, and each
 //!   distinct value of those databases once (databases share many cells). The retrieve
 //!   layer's candidate share is summed from its parts — token state, camera, attribute, value —
@@ -56,7 +56,8 @@
 //!   teacher forcing they never become one: one fused op keys each row in a cache-sized
 //!   scratch block and scores its positions, forward and backward (`keyed.rs`); the
 //!   joint loss gathers the few allowed entries per position instead of masking a dense copy
-//!   of the scores, and on the CPU is one op each way (`joint.rs`).
+//!   of the scores, and on the CPU is one op each way with the generate layer inside it, so
+//!   the positions × vocabulary scores are never a graph node (`joint.rs`).
 
 pub mod bigru;
 pub mod context;
