@@ -226,7 +226,9 @@ impl Teacher {
 impl Coreqa {
     /// The decoder input's word and selective-read share, `(inputs, 3H)` (no bias): the
     /// embeddings of `ids` and, per input, the weighted token states of its `reads` (sparse:
-    /// only inputs after a word some candidate says have any).
+    /// only inputs after a word some candidate says have any). Both are projected once per
+    /// distinct word and per distinct read — the same word after the same database reads the
+    /// same candidates — and gathered per input: a batch's inputs repeat both many times.
     pub(super) fn decoder_input(
         &self,
         ids: &[u32],
@@ -234,23 +236,66 @@ impl Coreqa {
         ctx: &Context,
     ) -> Result<Tensor> {
         let device = ctx.token_states.device();
-        let n = ids.len();
         let (w_ih, _) = self.decoder.input_weights();
         let e = self.config.embedding;
         let token_dim = self.facts.dim();
-        let ids = Tensor::from_vec(ids.to_vec(), n, device)?;
-        let mut gi = self.embedding.index_select(&ids, 0)?.matmul(&w_ih.narrow(1, 0, e)?.t()?)?;
+        let index = |at: Vec<u32>| -> Result<Tensor> {
+            let n = at.len();
+            Tensor::from_vec(at, n, device)
+        };
+        let (distinct, word_of) = distinct_keys(ids.iter().map(|&id| vec![id]));
+        let distinct = distinct.into_iter().map(|key| key[0]).collect();
+        let words = self.embedding.index_select(&index(distinct)?, 0)?;
+        let words = words.matmul(&w_ih.narrow(1, 0, e)?.t()?)?;
+        let mut gi = words.index_select(&index(word_of)?, 0)?;
         if !reads.is_empty() {
-            let m = reads.len();
-            let slots = Tensor::from_vec(reads.iter().map(|r| r.slot).collect(), m, device)?;
-            let at = Tensor::from_vec(reads.iter().map(|r| r.position).collect(), m, device)?;
-            let w = Tensor::from_vec(reads.iter().map(|r| r.weight).collect(), (m, 1), device)?;
-            let states = ctx.token_states.index_select(&slots, 0)?.broadcast_mul(&w)?;
-            let read = states.matmul(&w_ih.narrow(1, e, token_dim)?.t()?)?;
-            gi = gi.index_add(&at, &read, 0)?;
+            // Each reading position's (slot, weight) list, in order of position.
+            let mut positions: Vec<u32> = Vec::new();
+            let mut lists: Vec<Vec<(u32, u32)>> = Vec::new();
+            for r in reads {
+                if positions.last() != Some(&r.position) {
+                    positions.push(r.position);
+                    lists.push(Vec::new());
+                }
+                lists.last_mut().expect("pushed above").push((r.slot, r.weight.to_bits()));
+            }
+            let (distinct, read_of) = distinct_keys(lists.into_iter());
+            let (mut slots, mut weights, mut group) = (Vec::new(), Vec::new(), Vec::new());
+            for (g, list) in distinct.iter().enumerate() {
+                for &(slot, weight) in list {
+                    slots.push(slot);
+                    weights.push(f32::from_bits(weight));
+                    group.push(g as u32);
+                }
+            }
+            let m = weights.len();
+            let w = Tensor::from_vec(weights, (m, 1), device)?;
+            let states = ctx.token_states.index_select(&index(slots)?, 0)?.broadcast_mul(&w)?;
+            let dtype = states.dtype();
+            let read = Tensor::zeros((distinct.len(), token_dim), dtype, device)?
+                .index_add(&index(group)?, &states, 0)?
+                .matmul(&w_ih.narrow(1, e, token_dim)?.t()?)?;
+            let read = read.index_select(&index(read_of)?, 0)?;
+            gi = gi.index_add(&index(positions)?, &read, 0)?;
         }
         Ok(gi)
     }
+}
+
+/// The distinct keys in order of first appearance, and each key's place among them.
+fn distinct_keys<K: Eq + std::hash::Hash + Clone>(
+    keys: impl Iterator<Item = K>,
+) -> (Vec<K>, Vec<u32>) {
+    let (mut distinct, mut seen) = (Vec::new(), std::collections::HashMap::new());
+    let of = keys
+        .map(|key| {
+            *seen.entry(key).or_insert_with_key(|key| {
+                distinct.push(key.clone());
+                distinct.len() as u32 - 1
+            })
+        })
+        .collect();
+    (distinct, of)
 }
 
 /// The selective read of decoder input `position`, whose previous word was `prev`: the
