@@ -97,16 +97,8 @@ impl Gru {
         (&self.w_ih, &self.b_ih)
     }
 
-    /// [`Gru::forward`] on inputs already projected, `gi = W_ih x + b_ih` of shape
-    /// `(batch, steps, 3H)`.
-    pub fn recur(&self, gi: &Tensor, lengths: &[usize]) -> Result<Tensor> {
-        self.recur_time_major(&gi.transpose(0, 1)?.contiguous()?, lengths)?
-            .transpose(0, 1)?
-            .contiguous()
-    }
-
-    /// [`Gru::recur`] in the recurrence's own layout: `gi (steps, batch, 3H)` in, every
-    /// step's state `(steps, batch, H)` out, no transposed copies.
+    /// [`Gru::forward_time_major`] on inputs already projected, `gi = W_ih x + b_ih` of shape
+    /// `(steps, batch, 3H)`: every step's state `(steps, batch, H)`.
     pub fn recur_time_major(&self, gi: &Tensor, lengths: &[usize]) -> Result<Tensor> {
         if fusable(gi) {
             let op = Recurrence::new(self.hidden, lengths.to_vec());
@@ -122,7 +114,7 @@ impl Gru {
         Tensor::stack(&outputs, 0)
     }
 
-    /// [`Gru::recur`] on packed inputs (`Recurrence::packed`): `lengths` sorted longest
+    /// [`Gru::recur_time_major`] on packed inputs (`Recurrence::packed`): `lengths` sorted longest
     /// first, `gi (positions, 3H)` step 0 of every row, then step 1 of the rows still
     /// running, …; the states `(positions, H)` come out in the same order.
     pub fn recur_packed(&self, gi: &Tensor, lengths: &[usize]) -> Result<Tensor> {

@@ -150,6 +150,13 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), ReproduceError> {
 }
 
 /// `.NAME.partial` beside `path`.
+/// Writes `predictions` to `path` atomically (temporary sibling, then rename).
+fn write_predictions_atomic(path: &Path, predictions: &[Prediction]) -> Result<(), ReproduceError> {
+    let partial = partial_name(path);
+    write_predictions(&partial, predictions)?;
+    std::fs::rename(&partial, path).map_err(write_err(path))
+}
+
 fn partial_name(path: &Path) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     path.with_file_name(format!(".{name}.partial"))
@@ -293,9 +300,7 @@ pub fn reproduce(
         .cloned()
         .collect();
     let human_csv = out.join("human-subset-predictions.csv");
-    let partial = partial_name(&human_csv);
-    write_predictions(&partial, &subset_predictions)?;
-    std::fs::rename(&partial, &human_csv).map_err(write_err(&human_csv))?;
+    write_predictions_atomic(&human_csv, &subset_predictions)?;
     // The same items as a self-contained, judged evaluation set: what the workbench's upload
     // form and `shopkeeper import --format json` read.
     let study = serde_json::to_string(&human).expect("evaluation set serialises");

@@ -13,9 +13,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::{Event, Job, ReproduceError, partial_name, run_complete, train_run, write_err};
+use super::{
+    Event, Job, ReproduceError, run_complete, train_run, write_err, write_predictions_atomic,
+};
 use crate::nets::System;
-use crate::train::{Prediction, predict_fold, read_predictions, write_predictions};
+use crate::train::{Prediction, predict_fold, read_predictions};
 
 /// One pending run: `system` (run `index` of the fold's) on the fold at `slot` of the request.
 struct Run {
@@ -148,9 +150,6 @@ fn predict(
 ) -> Result<Vec<Prediction>, ReproduceError> {
     observe(Event::Predicting { fold });
     let predicted = predict_fold(job.dataset, dir, fold, job.device)?;
-    let file = dir.join("predictions.csv");
-    let partial = partial_name(&file);
-    write_predictions(&partial, &predicted)?;
-    std::fs::rename(&partial, &file).map_err(write_err(&file))?;
+    write_predictions_atomic(&dir.join("predictions.csv"), &predicted)?;
     Ok(predicted)
 }

@@ -114,26 +114,14 @@ pub fn coreqa_benchmark(
         })
         .collect::<Result<Vec<_>, TrainError>>()?;
     let net = net_config(&runs[0].0, 100);
-    let trained = std::thread::scope(|scope| {
-        let handles: Vec<_> = runs
-            .iter()
-            .map(|(prepared, weights)| {
-                scope.spawn(move || {
-                    let data = TrainingData {
-                        training: prepared.training(),
-                        validation: prepared.validation(),
-                        weights,
-                        coreqa: coreqa_data(prepared, 100),
-                    };
-                    fit(system, &net_config(prepared, 100), &config, &data, device, |_| {})
-                        .map_err(TrainError::from)
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err(TrainError::Data("a run panicked".into()))))
-            .collect::<Result<Vec<_>, _>>()
+    let trained = side_by_side(&runs, |(prepared, weights)| {
+        let data = TrainingData {
+            training: prepared.training(),
+            validation: prepared.validation(),
+            weights,
+            coreqa: coreqa_data(prepared, 100),
+        };
+        Ok(fit(system, &net_config(prepared, 100), &config, &data, device, |_| {})?)
     })?;
     let epoch_seconds = trained.iter().flat_map(|t| t.curve.iter().map(|r| r.seconds)).sum::<f64>()
         / trained.iter().map(|t| t.curve.len()).sum::<usize>().max(1) as f64;
@@ -311,6 +299,20 @@ fn timed_fit(
     Ok((trained, net, seconds))
 }
 
+/// `run` on every item at once, one thread each; the results in the items' order.
+fn side_by_side<I: Sync, T: Send>(
+    items: &[I],
+    run: impl Fn(&I) -> Result<T, TrainError> + Sync,
+) -> Result<Vec<T>, TrainError> {
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items.iter().map(|item| scope.spawn(|| run(item))).collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err(TrainError::Data("a run panicked".into()))))
+            .collect()
+    })
+}
+
 /// Times `epochs` training epochs (plus one warm-up) of the proposed and the baseline network
 /// training at once on `fold` of `dataset`, each with `workers` threads per batch.
 pub fn paired_benchmark(
@@ -326,19 +328,8 @@ pub fn paired_benchmark(
     for system in System::CLUSTERING {
         prepared.push((system, prepare(dataset, system, fold.clone(), None, &())?));
     }
-    let seconds = std::thread::scope(|scope| {
-        let handles: Vec<_> = prepared
-            .iter()
-            .map(|(system, prepared)| {
-                scope.spawn(move || -> Result<f64, TrainError> {
-                    Ok(timed_fit(*system, prepared, &config, device)?.2)
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err(TrainError::Data("a run panicked".into()))))
-            .collect::<Result<Vec<f64>, _>>()
+    let seconds = side_by_side(&prepared, |(system, prepared)| {
+        Ok(timed_fit(*system, prepared, &config, device)?.2)
     })?;
     let (proposed, baseline) = (seconds[0], seconds[1]);
     let paper = TrainConfig::default().epochs as f64;

@@ -8,7 +8,7 @@
 
 use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 
-use crate::nets::cpu::{fusable, values};
+use crate::nets::cpu::{fusable, values, with_values};
 
 /// Where each target position goes: position `p` (row by row, `steps[r]` each) moves to
 /// `at[p]` of the packed order, a permutation of the positions.
@@ -133,15 +133,17 @@ impl CustomOp2 for Packing {
     ) -> Result<(Option<Tensor>, Option<Tensor>)> {
         let (n, d) = words.dims2()?;
         let rows = self.steps.len();
-        let g = grad_res.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let (mut d_words, mut d_encoding) = (vec![0f32; n * d], vec![0f32; rows * d]);
-        for ((dw, &at), r) in d_words.chunks_exact_mut(d).zip(&self.at).zip(self.row_of()) {
-            let src = &g[at as usize * d..][..d];
-            dw.copy_from_slice(src);
-            for (a, &x) in d_encoding[r * d..(r + 1) * d].iter_mut().zip(src) {
-                *a += x;
+        with_values(&grad_res.contiguous()?, |g| {
+            for ((dw, &at), r) in d_words.chunks_exact_mut(d).zip(&self.at).zip(self.row_of()) {
+                let src = &g[at as usize * d..][..d];
+                dw.copy_from_slice(src);
+                for (a, &x) in d_encoding[r * d..(r + 1) * d].iter_mut().zip(src) {
+                    *a += x;
+                }
             }
-        }
+            Ok(())
+        })?;
         let device = words.device();
         Ok((
             Some(Tensor::from_vec(d_words, (n, d), device)?),
