@@ -77,6 +77,7 @@ pub(crate) struct Response {
     pub status: StatusCode,
     pub body: String,
     pub cookie: Option<String>,
+    pub headers: http::HeaderMap,
 }
 
 impl Bench {
@@ -86,6 +87,11 @@ impl Bench {
 
     pub async fn with(set: &EvalSet, format: &str) -> Bench {
         let pool = server::db::connect("sqlite::memory:").await.unwrap();
+        Bench::setup(pool, set, format).await
+    }
+
+    /// Imports `set` into `pool` and creates the three accounts and their assignments.
+    pub async fn setup(pool: sqlx::SqlitePool, set: &EvalSet, format: &str) -> Bench {
         let study =
             server::study::import(&pool, "fixture", format, 11, set).await.unwrap().study_id;
         let mut conn = pool.acquire().await.unwrap();
@@ -99,14 +105,24 @@ impl Bench {
         drop(conn);
         app::pages::study::assign_evaluator(&pool, study, "eva", "primary").await.unwrap();
         app::pages::study::assign_evaluator(&pool, study, "sam", "second").await.unwrap();
+        Bench::on(pool, study, |state| state)
+    }
+
+    /// A workbench over an existing database (as after a restart), its state adjusted by `f`.
+    pub fn on(
+        pool: sqlx::SqlitePool,
+        study: i64,
+        f: impl FnOnce(app::state::AppState) -> app::state::AppState,
+    ) -> Bench {
         let options = leptos::config::LeptosOptions::builder().output_name("shopkeeper").build();
-        let app = server::web::app(app::state::AppState::new(options, pool.clone()));
+        let app = server::web::app(f(app::state::AppState::new(options, pool.clone())));
         Bench { app, pool, study }
     }
 
     pub async fn send(&self, request: Request<Body>) -> Response {
         let response = self.app.clone().oneshot(request).await.unwrap();
         let status = response.status();
+        let headers = response.headers().clone();
         let cookie = response
             .headers()
             .get_all(header::SET_COOKIE)
@@ -117,7 +133,7 @@ impl Bench {
             })
             .map(|v| v.split(';').next().unwrap().to_owned());
         let bytes = axum::body::to_bytes(response.into_body(), usize::MAX).await.unwrap();
-        Response { status, body: String::from_utf8(bytes.to_vec()).unwrap(), cookie }
+        Response { status, body: String::from_utf8(bytes.to_vec()).unwrap(), cookie, headers }
     }
 
     pub async fn post(&self, path: &str, cookie: Option<&str>, form: &str) -> Response {
@@ -310,15 +326,16 @@ async fn label_submits_are_idempotent_and_ordered() {
         save_form(&csrf, study, 3, 2, client, revision, label)
     };
     let first = bench.post("/api/save_label", Some(&eva), &save("c-1", 1, "correct")).await;
-    assert_eq!((first.status, first.body.as_str()), (StatusCode::OK, "1"));
+    assert_eq!((first.status, first.body.as_str()), (StatusCode::OK, r#"{"Stored":1}"#));
     // The same submit again (a retry after a lost answer) changes nothing.
     let retry = bench.post("/api/save_label", Some(&eva), &save("c-1", 1, "correct")).await;
-    assert_eq!(retry.body, "1");
+    assert_eq!(retry.body, r#"{"Stored":1}"#);
     assert_eq!(bench.labels().await, [("c-1".to_owned(), "correct".to_owned(), 1)]);
     // A newer change replaces it; an older one arriving late does not.
     bench.post("/api/save_label", Some(&eva), &save("c-3", 3, "incorrect")).await;
     let late = bench.post("/api/save_label", Some(&eva), &save("c-2", 2, "cannot_judge")).await;
-    assert_eq!(late.body, "3", "the server answers the revision it keeps");
+    let kept = r#"{"Conflict":{"label":"incorrect","category":null,"comment":"","revision":3}}"#;
+    assert_eq!(late.body, kept, "the server answers what it keeps");
     assert_eq!(bench.labels().await, [("c-3".to_owned(), "incorrect".to_owned(), 3)]);
     // Undo back to unlabelled.
     let clear = format!("csrf={csrf}&study={study}&position=3&display=2&revision=4");

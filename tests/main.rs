@@ -21,6 +21,7 @@ pub fn original() -> Option<PathBuf> {
 }
 
 mod clustering;
+mod hardening;
 mod import;
 mod judge;
 mod labeling;
@@ -28,6 +29,7 @@ mod matching;
 mod nets;
 mod reproduce;
 mod results;
+mod routes;
 mod simulate;
 mod stats;
 mod web;

@@ -28,20 +28,19 @@ fn newest_migration() -> i64 {
 }
 
 #[tokio::test]
-async fn home_page_renders_status_from_the_database() {
+async fn home_page_shows_anonymous_visitors_no_database_counts() {
     let response =
         test_app().await.oneshot(Request::get("/").body(Body::empty()).unwrap()).await.unwrap();
     assert_eq!(response.status(), StatusCode::OK);
     let html = body_text(response).await;
     assert!(html.contains("Workbench status"), "{html}");
-    // The schema version is the newest migration's timestamp.
-    assert!(html.contains(&newest_migration().to_string()), "{html}");
-    assert!(html.contains(r#"data-table="labels""#), "{html}");
+    assert!(!html.contains(r#"data-table="labels""#), "row counts reached a visitor: {html}");
+    assert!(!html.contains(&newest_migration().to_string()), "{html}");
     assert!(html.contains("/pkg/shopkeeper.js"), "hydration script missing: {html}");
 }
 
 #[tokio::test]
-async fn status_server_function_answers_json() {
+async fn status_server_function_answers_visitors_nothing() {
     let response = test_app()
         .await
         .oneshot(
@@ -53,11 +52,25 @@ async fn status_server_function_answers_json() {
         .await
         .unwrap();
     assert_eq!(response.status(), StatusCode::OK);
-    let json: serde_json::Value = serde_json::from_str(&body_text(response).await).unwrap();
+    assert_eq!(body_text(response).await, "null");
+}
+
+/// The researcher's status panel: schema version and row counts.
+#[tokio::test]
+async fn status_server_function_answers_researchers_json() {
+    let bench = crate::labeling::Bench::new().await;
+    let (rhea, _) = bench.login("rhea").await;
+    let response = bench.post("/api/status", Some(&rhea), "").await;
+    assert_eq!(response.status, StatusCode::OK);
+    let json: serde_json::Value = serde_json::from_str(&response.body).unwrap();
     assert_eq!(json["schema_version"], newest_migration());
     let tables: Vec<&str> =
         json["tables"].as_array().unwrap().iter().map(|t| t["table"].as_str().unwrap()).collect();
     assert_eq!(tables, ["studies", "items", "outputs", "users", "labels"]);
+    let (eva, _) = bench.login("eva").await;
+    assert_eq!(bench.post("/api/status", Some(&eva), "").await.body, "null");
+    let home = bench.get("/", Some(&eva)).await;
+    assert!(!home.body.contains(r#"data-table="labels""#), "{}", home.body);
 }
 
 #[tokio::test]

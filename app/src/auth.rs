@@ -63,9 +63,13 @@ pub async fn needs_setup() -> Result<bool, AppError> {
 #[server(endpoint = "login")]
 pub async fn login(name: String, password: String, next: Option<String>) -> Result<(), AppError> {
     let state = expect_context::<crate::state::AppState>();
+    // Decided before anything is written: `next` can never fail the request after the session
+    // row exists.
+    let next = ssr::local_path(next.as_deref());
+    state.throttle.attempt(&name, ssr::client_address()).map_err(AppError::TooManyRequests)?;
     let user = ssr::authenticate(&state.pool, name.trim(), &password).await?;
     ssr::start_session(&state, user).await?;
-    leptos_axum::redirect(&ssr::local_path(next.as_deref()));
+    leptos_axum::redirect(&next);
     Ok(())
 }
 
@@ -139,6 +143,24 @@ pub mod ssr {
             .map_err(|e| AppError::internal("password hashing", e))
     }
 
+    /// An Argon2id hash of a password nobody has, made once: unknown names are verified
+    /// against it, so a sign-in takes as long whether the name exists or not (no user
+    /// enumeration by timing).
+    fn dummy_hash() -> &'static str {
+        static DUMMY: std::sync::LazyLock<String> =
+            std::sync::LazyLock::new(|| hash_password(&random_token()).unwrap_or_default());
+        &DUMMY
+    }
+
+    /// The address of the client being answered, when the server knows it (`ConnectInfo`).
+    pub fn client_address() -> Option<std::net::IpAddr> {
+        let parts = use_context::<http::request::Parts>()?;
+        parts
+            .extensions
+            .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
+            .map(|info| info.0.ip())
+    }
+
     fn verify_password(password: &str, stored: &str) -> bool {
         PasswordHash::new(stored)
             .is_ok_and(|hash| Argon2::default().verify_password(password.as_bytes(), &hash).is_ok())
@@ -198,12 +220,16 @@ pub mod ssr {
         )
         .fetch_optional(pool)
         .await?;
+        // Argon2 runs whatever the name: against the account's hash, or the dummy one.
+        let hash = user.as_ref().and_then(|u| u.password_hash.clone());
+        let password = password.to_owned();
+        let verified = tokio::task::spawn_blocking(move || {
+            verify_password(&password, hash.as_deref().unwrap_or(dummy_hash()))
+        })
+        .await
+        .map_err(|e| AppError::internal("password check", e))?;
         match user {
-            Some(user)
-                if user.password_hash.as_deref().is_some_and(|h| verify_password(password, h)) =>
-            {
-                Ok(user.id)
-            }
+            Some(user) if verified && user.password_hash.is_some() => Ok(user.id),
             _ => Err(AppError::BadRequest("unknown name or wrong password".into())),
         }
     }
@@ -325,11 +351,21 @@ pub mod ssr {
         }
     }
 
-    /// `next` if it is a path on this site, else `/` (no open redirects).
+    /// The longest `next` path kept.
+    pub const MAX_NEXT: usize = 2048;
+
+    /// `next` if it is a same-site path, else `/` (no open redirects, nothing a header cannot
+    /// carry): it starts with one `/`, holds no `\\`, no `//` and no control character
+    /// (browsers drop tabs and newlines from URLs, so `/\t/evil.example` is `//evil.example`,
+    /// another host), is printable ASCII and at most [`MAX_NEXT`] bytes long.
     pub fn local_path(next: Option<&str>) -> String {
         match next {
             Some(path)
-                if path.starts_with('/') && !path.starts_with("//") && !path.contains('\\') =>
+                if path.starts_with('/')
+                    && path.len() <= MAX_NEXT
+                    && !path.contains("//")
+                    && !path.contains('\\')
+                    && path.bytes().all(|b| b.is_ascii_graphic()) =>
             {
                 path.to_owned()
             }

@@ -18,6 +18,10 @@ pub enum AppError {
     Forbidden,
     #[error("{0}")]
     BadRequest(String),
+    /// Too many attempts (sign-in throttling); the seconds to wait.
+    #[error("too many sign-in attempts; try again in {0} seconds")]
+    TooManyRequests(u64),
+
     #[error("an internal error occurred; the server log has the details")]
     Internal,
     #[error("the server could not be reached: {0}")]
@@ -33,6 +37,7 @@ impl AppError {
             AppError::Unauthorized => StatusCode::UNAUTHORIZED,
             AppError::Forbidden => StatusCode::FORBIDDEN,
             AppError::BadRequest(_) => StatusCode::BAD_REQUEST,
+            AppError::TooManyRequests(_) => StatusCode::TOO_MANY_REQUESTS,
             AppError::Internal | AppError::ServerFn(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -49,8 +54,22 @@ impl AppError {
 impl FromServerFnError for AppError {
     type Encoder = JsonEncoding;
 
+    /// A request the server cannot read (a field missing, a number that is not one) is the
+    /// caller's mistake: a 400 with one plain sentence, the details only in the server log.
+    /// Everything else (the network, on the browser side) stays `ServerFn`.
     fn from_server_fn_error(value: ServerFnErrorErr) -> Self {
-        AppError::ServerFn(value.to_string())
+        match value {
+            ServerFnErrorErr::Args(detail) | ServerFnErrorErr::Deserialization(detail) => {
+                #[cfg(feature = "ssr")]
+                leptos::logging::warn!("malformed request: {detail}");
+                #[cfg(not(feature = "ssr"))]
+                let _ = detail;
+                AppError::BadRequest(
+                    "the request is malformed: a field is missing or has the wrong type".into(),
+                )
+            }
+            other => AppError::ServerFn(other.to_string()),
+        }
     }
 
     /// Encodes the error for the browser and, on the server, gives the response the error's
@@ -59,6 +78,10 @@ impl FromServerFnError for AppError {
         #[cfg(feature = "ssr")]
         if let Some(response) = use_context::<leptos_axum::ResponseOptions>() {
             response.set_status(self.status_code());
+            if let AppError::TooManyRequests(seconds) = self {
+                response
+                    .insert_header(http::header::RETRY_AFTER, http::HeaderValue::from(*seconds));
+            }
         }
         <Self::Encoder as leptos::server_fn::Encodes<Self>>::encode(self)
             .unwrap_or_else(|e| leptos::server_fn::Bytes::from(format!("{{\"ServerFn\":\"{e}\"}}")))

@@ -11,9 +11,13 @@ pub mod auth;
 pub mod charts;
 pub mod client;
 pub mod error;
+#[cfg(feature = "ssr")]
+pub mod notice;
 pub mod pages;
 #[cfg(feature = "ssr")]
 pub mod state;
+#[cfg(feature = "ssr")]
+pub mod throttle;
 
 pub use app::{App, shell};
 pub use error::AppError;

@@ -17,12 +17,33 @@ pub struct AppState {
     pub writer: SqlitePool,
     /// Whether session cookies carry `Secure` (on when served over HTTPS).
     pub secure_cookies: bool,
+    /// Sign-in attempts per account and per address.
+    #[from_ref(skip)]
+    pub throttle: crate::throttle::SignInThrottle,
+    /// The key that signs messages carried in redirects (`crate::notice`), random per start.
+    #[from_ref(skip)]
+    pub notice_key: std::sync::Arc<[u8; 32]>,
 }
 
 impl AppState {
     /// State for a workbench on plain HTTP (a local address or behind a proxy that
     /// terminates TLS without `--secure-cookies`).
     pub fn new(leptos_options: LeptosOptions, pool: SqlitePool) -> AppState {
-        AppState { leptos_options, writer: pool.clone(), pool, secure_cookies: false }
+        AppState {
+            leptos_options,
+            writer: pool.clone(),
+            pool,
+            secure_cookies: false,
+            throttle: crate::throttle::SignInThrottle::default(),
+            notice_key: std::sync::Arc::new(random_key()),
+        }
     }
+}
+
+/// 256 random bits for [`AppState::notice_key`].
+fn random_key() -> [u8; 32] {
+    use rand::RngCore;
+    let mut key = [0_u8; 32];
+    rand::rng().fill_bytes(&mut key);
+    key
 }

@@ -60,6 +60,22 @@ test("a researcher sets up the workbench, imports a study and assigns evaluators
   await page.click("#setup-form button[type=submit]");
   await expect(page.locator("#who-am-i")).toContainText("rhea (researcher)");
 
+  // The status panel is the researcher's: a real server-function round trip to SQLite.
+  await page.goto("/");
+  await expect(page.locator("section.status")).toHaveAttribute("data-hydrated", "true");
+  await expect(page.locator("#schema-version")).not.toBeEmpty();
+  const before = await page.locator("#checked-at").textContent();
+  const statusAnswer = page.waitForResponse(
+    (r) => r.url().endsWith("/api/status") && r.request().method() === "POST",
+  );
+  await page.locator("#refresh-status").click();
+  const status = await (await statusAnswer).json();
+  expect(status.schema_version).toBeGreaterThan(0);
+  expect(status.tables.map((t: { table: string }) => t.table)).toContain("labels");
+  await expect(page.locator("#refresh-count")).toHaveText("refreshed 1 times");
+  await expect(page.locator("#checked-at")).toHaveText(status.checked_at);
+  expect(status.checked_at).not.toBe(before);
+
   await page.goto("/studies/new");
   await page.fill("#upload-form input[name=name]", "e2e study");
   await page.fill("#upload-form input[name=overlap]", "0.25");
@@ -79,7 +95,7 @@ test("a researcher sets up the workbench, imports a study and assigns evaluators
     buffer: Buffer.from('{"items": [}'),
   });
   await page.click("#upload-form button[type=submit]");
-  await expect(page.locator("#upload-error")).toContainText("broken.json: not an evaluation set");
+  await expect(page.locator("#upload-error")).toContainText("broken.json:1: not an evaluation set");
 
   await page.goto("/people");
   for (const name of ["eva", "sam"]) {

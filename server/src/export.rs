@@ -86,12 +86,17 @@ fn file_name(study: &str, suffix: &str) -> String {
     format!("{stem}-{suffix}")
 }
 
-/// Streams CSV rows: each row is encoded as it is sent, never the whole file at once.
+/// Streams CSV rows: each row is encoded as it is sent, never the whole file at once. Every
+/// cell is neutralised against spreadsheet formulas (`learn::stats::formula`: a leading
+/// `= + - @`, tab or CR gets a `'`), so a comment such as `=HYPERLINK(…)` stays text.
 fn csv_response(name: String, header_row: Vec<String>, rows: Vec<Vec<String>>) -> Response {
     let lines = std::iter::once(header_row).chain(rows).map(|row| {
         let mut writer =
             csv::WriterBuilder::new().terminator(csv::Terminator::CRLF).from_writer(Vec::new());
-        writer.write_record(&row).and_then(|()| writer.flush().map_err(Into::into))?;
+        let cells = row.iter().map(|cell| learn::stats::formula::neutralise(cell));
+        writer
+            .write_record(cells.map(|c| c.into_owned()))
+            .and_then(|()| writer.flush().map_err(Into::into))?;
         writer.into_inner().map_err(|e| csv::Error::from(e.into_error()))
     });
     let stream = futures_util::stream::iter(lines.map(|r| r.map_err(std::io::Error::other)));

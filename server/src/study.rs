@@ -12,8 +12,8 @@ pub enum StudyError {
     Exists(String),
     #[error("study name must not be empty")]
     EmptyName,
-    #[error("the evaluation set has no items")]
-    NoItems,
+    #[error("{0}")]
+    Invalid(#[from] learn::evalset::InvalidSet),
     #[error("item {interaction} turn {turn}: database {database} is not in the evaluation set")]
     MissingDatabase { interaction: String, turn: u32, database: String },
     #[error("overlap fraction {0} is not between 0 and 1")]
@@ -22,6 +22,18 @@ pub enum StudyError {
     Sql(#[from] sqlx::Error),
     #[error("cannot encode item as JSON: {0}")]
     Json(#[from] serde_json::Error),
+    #[error("the operating system's random number generator failed: {0}")]
+    Random(String),
+}
+
+/// A new study's secret display-order key: 256 bits from the operating system's RNG. It is
+/// stored with the study and never leaves the server (`app::pages::item::access::shuffled`);
+/// the `--seed` of an import only draws the overlap subset.
+fn new_order_key() -> Result<Vec<u8>, StudyError> {
+    use rand::TryRngCore;
+    let mut key = vec![0_u8; 32];
+    rand::rngs::OsRng.try_fill_bytes(&mut key).map_err(|e| StudyError::Random(e.to_string()))?;
+    Ok(key)
 }
 
 /// What an import wrote.
@@ -63,9 +75,8 @@ pub async fn import_with(
     if name.is_empty() {
         return Err(StudyError::EmptyName);
     }
-    if set.items.is_empty() {
-        return Err(StudyError::NoItems);
-    }
+    // The same checks whichever reader produced the set (CSV or JSON, CLI or form).
+    set.validate()?;
     let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
     let exists = sqlx::query_scalar!("SELECT COUNT(*) FROM studies WHERE name = ?", name)
         .fetch_one(&mut *tx)
@@ -74,14 +85,17 @@ pub async fn import_with(
         return Err(StudyError::Exists(name.to_owned()));
     }
     let categories = serde_json::to_string(&PAPER_ERROR_CATEGORIES)?;
+    let order_key = new_order_key()?;
     let study_id = sqlx::query_scalar!(
-        r#"INSERT INTO studies (name, source_format, seed, overlap_fraction, error_categories)
-           VALUES (?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
+        r#"INSERT INTO studies (name, source_format, seed, overlap_fraction, error_categories,
+                                order_key)
+           VALUES (?, ?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
         name,
         source_format,
         seed,
         overlap_fraction,
-        categories
+        categories,
+        order_key
     )
     .fetch_one(&mut *tx)
     .await?;

@@ -42,8 +42,9 @@ pub async fn upload(
         Ok(id) => Redirect::to(&format!("/studies/{id}")).into_response(),
         Err(message) => {
             tracing::info!("study upload refused: {message}");
-            let query: String = form_urlencoded::byte_serialize(message.as_bytes()).collect();
-            Redirect::to(&format!("/studies/new?error={query}")).into_response()
+            // Signed, so the form shows only messages this server wrote (`app::notice`).
+            let query = app::notice::error_query(state.notice_key.as_slice(), &message);
+            Redirect::to(&format!("/studies/new?{query}")).into_response()
         }
     }
 }
@@ -59,15 +60,23 @@ async fn import(
         return Err("choose the files to import".into());
     }
     let (set, format) = read_set(&form.files)?;
+    // Errors of the storing step name the uploaded file(s) too.
+    let names: Vec<&str> = form.files.iter().map(|(name, _)| name.as_str()).collect();
+    let files = names.join(", ");
     let imported =
         crate::study::import_with(&state.pool, &form.name, format, form.seed, form.overlap, &set)
             .await
             .map_err(|e| match e {
                 crate::study::StudyError::Sql(e) => {
                     tracing::error!("study upload: {e}");
-                    "the study could not be stored; the server log has the details".to_owned()
+                    format!(
+                        "{files}: the study could not be stored; the server log has the details"
+                    )
                 }
-                other => other.to_string(),
+                crate::study::StudyError::Exists(_) | crate::study::StudyError::EmptyName => {
+                    e.to_string()
+                }
+                other => format!("{files}: {other}"),
             })?;
     Ok(imported.study_id)
 }
@@ -118,8 +127,14 @@ fn read_set(files: &[(String, Vec<u8>)]) -> Result<(EvalSet, &'static str), Stri
     if let [(name, bytes)] = files
         && name.ends_with(".json")
     {
-        let set: EvalSet = serde_json::from_slice(bytes)
-            .map_err(|e| format!("{name}: not an evaluation set: {e}"))?;
+        // A byte-order mark is accepted, as the CSV readers accept it.
+        let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+        let text = std::str::from_utf8(bytes).map_err(|e| {
+            let line = bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+            format!("{name}:{line}: not UTF-8 text")
+        })?;
+        let set: EvalSet = serde_json::from_str(text)
+            .map_err(|e| format!("{name}:{}: not an evaluation set: {e}", e.line()))?;
         return Ok((set, "ours"));
     }
     let folder = tempfile::tempdir().map_err(|e| format!("cannot stage the upload: {e}"))?;

@@ -9,27 +9,61 @@ use axum::extract::{DefaultBodyLimit, Request};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
-use http::{Method, StatusCode, header};
+use http::{HeaderValue, Method, StatusCode, header};
 use leptos_axum::{LeptosRoutes, generate_route_list};
+use tower_http::limit::RequestBodyLimitLayer;
+use tower_http::set_header::SetResponseHeaderLayer;
+
+/// The largest request body of every route but the upload: server functions take a few form
+/// fields (a comment is at most 2,000 characters).
+pub const MAX_FORM_BYTES: usize = 64 * 1024;
 
 /// Builds the complete router of the workbench.
 pub fn app(state: AppState) -> Router {
     let routes = generate_route_list(App);
     let options = state.leptos_options.clone();
-    Router::new()
+    // The upload has its own body limit; everything else the small one. Bodies over a limit
+    // are answered 413 before a handler reads them.
+    let upload = Router::new()
+        .route("/studies/upload", post(crate::upload::upload))
+        .layer(DefaultBodyLimit::max(crate::upload::MAX_UPLOAD_BYTES))
+        .layer(RequestBodyLimitLayer::new(crate::upload::MAX_UPLOAD_BYTES));
+    let pages = Router::new()
         .route("/healthz", get(|| async { "ok" }))
-        .route(
-            "/studies/upload",
-            post(crate::upload::upload)
-                .layer(DefaultBodyLimit::max(crate::upload::MAX_UPLOAD_BYTES)),
-        )
         .route("/studies/{study}/export/labels.csv", get(crate::export::labels_csv))
         .route("/studies/{study}/export/overlap.csv", get(crate::export::overlap_csv))
         .route("/studies/{study}/export/stats.json", get(crate::export::stats_json))
         .leptos_routes(&state, routes, move || shell(options.clone()))
         .fallback(leptos_axum::file_and_error_handler::<AppState, _>(shell))
+        .layer(DefaultBodyLimit::max(MAX_FORM_BYTES))
+        .layer(RequestBodyLimitLayer::new(MAX_FORM_BYTES));
+    upload
+        .merge(pages)
         .layer(middleware::from_fn(same_origin_posts))
+        .layer(middleware::from_fn(plain_refusals))
+        .layer(security_header(header::X_FRAME_OPTIONS, "DENY"))
+        .layer(security_header(header::X_CONTENT_TYPE_OPTIONS, "nosniff"))
+        .layer(security_header(header::REFERRER_POLICY, "same-origin"))
+        .layer(security_header(header::CONTENT_SECURITY_POLICY, "frame-ancestors 'none'"))
         .with_state(state)
+}
+
+/// A header every response carries unless its handler set one.
+fn security_header(
+    name: header::HeaderName,
+    value: &'static str,
+) -> SetResponseHeaderLayer<HeaderValue> {
+    SetResponseHeaderLayer::if_not_present(name, HeaderValue::from_static(value))
+}
+
+/// The refusals that layers produce (an oversized body) in one plain sentence.
+async fn plain_refusals(request: Request, next: Next) -> Response {
+    let response = next.run(request).await;
+    if response.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        return (StatusCode::PAYLOAD_TOO_LARGE, "the request is too large for this address")
+            .into_response();
+    }
+    response
 }
 
 /// CSRF defence in depth (besides `SameSite=Strict` cookies and per-session tokens): a

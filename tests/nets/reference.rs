@@ -45,6 +45,7 @@ fn config(r: &Value) -> NetConfig {
         hidden: r["hidden"].as_u64().unwrap() as usize,
         speech_classes: r["speech_classes"].as_u64().unwrap() as usize,
         leaky_slope: r["leaky_slope"].as_f64().unwrap(),
+        encoding: learn::nets::Encoding::Concatenate,
     }
 }
 

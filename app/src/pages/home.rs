@@ -67,10 +67,17 @@ pub async fn my_assignments() -> Result<Vec<Assignment>, AppError> {
     ssr::assignments(&state.pool, viewer.id).await
 }
 
+/// The status panel's contents for researchers; `None` for everyone else (anonymous visitors
+/// and evaluators learn nothing about the database, not even its row counts).
 #[server(endpoint = "status")]
-pub async fn get_status() -> Result<Status, AppError> {
+pub async fn get_status() -> Result<Option<Status>, AppError> {
     let state = expect_context::<crate::state::AppState>();
-    ssr::status(&state.pool).await
+    match crate::auth::ssr::viewer().await? {
+        Some(viewer) if viewer.role == crate::auth::Role::Researcher => {
+            Ok(Some(ssr::status(&state.pool).await?))
+        }
+        _ => Ok(None),
+    }
 }
 
 #[cfg(feature = "ssr")]
@@ -181,22 +188,35 @@ pub fn HomePage() -> impl IntoView {
                         </p>
                     }
                 }>
-                    {move || status.get().map(|result| result.map(|s| view! { <StatusTable status=s/> }))}
+                    {move || {
+                        status
+                            .get()
+                            .map(|result| {
+                                result
+                                    .map(|s| {
+                                        s.map(|s| {
+                                            view! {
+                                                <StatusTable status=s/>
+                                                <p class="actions">
+                                                    <button
+                                                        id="refresh-status"
+                                                        disabled=move || !hydrated.get()
+                                                        on:click=move |_| refreshes.update(|n| *n += 1)
+                                                    >
+                                                        "Refresh"
+                                                    </button>
+                                                    <span class="muted" id="refresh-count">
+                                                        {move || format!("refreshed {} times", refreshes.get())}
+                                                    </span>
+                                                </p>
+                                            }
+                                        })
+                                    })
+                            })
+                    }}
                 </ErrorBoundary>
             </Suspense>
             <StudyList/>
-            <p class="actions">
-                <button
-                    id="refresh-status"
-                    disabled=move || !hydrated.get()
-                    on:click=move |_| refreshes.update(|n| *n += 1)
-                >
-                    "Refresh"
-                </button>
-                <span class="muted" id="refresh-count">
-                    {move || format!("refreshed {} times", refreshes.get())}
-                </span>
-            </p>
         </section>
     }
 }

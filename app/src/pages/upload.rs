@@ -8,14 +8,32 @@ use leptos_router::hooks::use_query_map;
 use crate::auth::{Role, current_viewer};
 use crate::error::{AppError, ErrorTemplate};
 
+/// The error message of a redirect back to the form, if this server signed it
+/// (`crate::notice`): text merely typed into a link is never shown.
+#[server(endpoint = "upload_notice")]
+pub async fn upload_notice(error: String, sig: String) -> Result<Option<String>, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    Ok(crate::notice::verify(state.notice_key.as_slice(), &error, &sig).then_some(error))
+}
+
 #[component]
 pub fn UploadPage() -> impl IntoView {
     let viewer = Resource::new(|| (), |_| current_viewer());
-    let error = use_query_map().read_untracked().get("error");
+    let query = use_query_map();
+    let (error, sig) = query.with_untracked(|q| (q.get("error"), q.get("sig")));
+    let notice = Resource::new(
+        move || (error.clone(), sig.clone()),
+        |(error, sig)| async move {
+            match (error, sig) {
+                (Some(error), Some(sig)) => upload_notice(error, sig).await.ok().flatten(),
+                _ => None,
+            }
+        },
+    );
     view! {
         <Suspense fallback=|| ()>
             {move || {
-                let error = error.clone();
+                let error = notice.get().flatten();
                 viewer.get().map(move |v| match v {
                     Ok(Some(v)) if v.role == Role::Researcher => view! {
                         <section class="panel narrow">
@@ -38,7 +56,8 @@ pub fn UploadPage() -> impl IntoView {
                                     "Overlap subset for second evaluators (share of items)"
                                     <input type="number" name="overlap" min="0" max="1" step="0.01" value="0.11"/>
                                 </label>
-                                <label>"Seed" <input type="number" name="seed" value="2021"/></label>
+                                <label>"Seed of the overlap draw" <input type="number" name="seed" value="2021"/></label>
+                                <p class="hint">"The seed only picks the overlap subset; the order of the outputs on screen comes from a secret key the server draws for each study."</p>
                                 <button type="submit">"Import"</button>
                             </form>
                         </section>

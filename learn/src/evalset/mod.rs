@@ -10,6 +10,9 @@
 pub mod doering2021;
 pub mod ours;
 pub mod overlap;
+mod validate;
+
+pub use validate::{InvalidSet, MAX_CONTEXT_TURNS, MAX_SPEECH_BYTES};
 
 use serde::{Deserialize, Serialize};
 

@@ -1,14 +1,15 @@
 //! The input interaction context encoder of §4.3.1: each turn's sparse input through two dense
 //! leaky-ReLU layers, the sequence through a two-layer GRU, and the outputs of both layers at a
-//! step concatenated into that turn's *input encoding* (`2 × hidden` wide).
+//! step concatenated into that turn's *input encoding* (`2 × hidden` wide) as the paper says,
+//! or summed (`hidden` wide) as the authors' code does ([`Encoding`]).
 
 use candle_core::{Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
 
-use super::NetConfig;
 use super::dense::{SparseDense, dense, dense_leaky, leaky_relu, sparse_dense};
 use super::gru::GruStack;
 use super::input::InputBatch;
+use super::{Encoding, NetConfig};
 
 /// Weights under `input.*`, `dense.*` and `gru.*`.
 #[derive(Clone, Debug)]
@@ -18,6 +19,7 @@ pub struct Encoder {
     gru: GruStack,
     hidden: usize,
     slope: f64,
+    encoding: Encoding,
 }
 
 impl Encoder {
@@ -29,19 +31,21 @@ impl Encoder {
             gru: GruStack::new(hidden, hidden, vb.pp("gru"))?,
             hidden,
             slope: config.leaky_slope,
+            encoding: config.encoding,
         })
     }
 
-    /// The input encoding of every row, `(batch × steps, 2 × hidden)`.
+    /// The input encoding of every row, `(batch × steps, encoding width)`.
     pub fn forward(&self, batch: &InputBatch) -> Result<Tensor> {
         let x = leaky_relu(&self.input.forward(batch)?, self.slope)?;
         let x = dense_leaky(&self.dense, &x, self.slope)?;
         let x = x.reshape((batch.batch, batch.steps, self.hidden))?;
         let (first, second) = self.gru.forward(&x, &batch.lengths)?;
         // Time-major out of the stack; rows are batch-major (`b · steps + t`).
-        Tensor::cat(&[first, second], 2)?
-            .transpose(0, 1)?
-            .contiguous()?
-            .reshape((batch.rows(), 2 * self.hidden))
+        let (joined, width) = match self.encoding {
+            Encoding::Concatenate => (Tensor::cat(&[first, second], 2)?, 2 * self.hidden),
+            Encoding::Sum => ((first + second)?, self.hidden),
+        };
+        joined.transpose(0, 1)?.contiguous()?.reshape((batch.rows(), width))
     }
 }

@@ -104,6 +104,35 @@ impl std::str::FromStr for System {
     }
 }
 
+/// How the two GRU layers' states at a turn form its input encoding.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Encoding {
+    /// Concatenated, `2 × hidden` wide: what the paper says (§4.3.1).
+    #[default]
+    Concatenate,
+    /// Summed, `hidden` wide: what the authors' code does (`input_encoding[0] +
+    /// input_encoding[1]`, `learning4.py`).
+    Sum,
+}
+
+impl Encoding {
+    pub fn name(self) -> &'static str {
+        match self {
+            Encoding::Concatenate => "concatenate",
+            Encoding::Sum => "sum",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Encoding> {
+        match name {
+            "concatenate" | "concat" => Some(Encoding::Concatenate),
+            "sum" => Some(Encoding::Sum),
+            _ => None,
+        }
+    }
+}
+
 /// The shape of a network.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NetConfig {
@@ -115,17 +144,30 @@ pub struct NetConfig {
     pub speech_classes: usize,
     /// Negative slope of the leaky ReLUs.
     pub leaky_slope: f64,
+    /// How the GRU layers' states combine (run directories from before this field
+    /// concatenated).
+    #[serde(default)]
+    pub encoding: Encoding,
 }
 
 impl NetConfig {
     /// The paper's network for an input width and a number of speech classes.
     pub fn paper(input_dim: usize, speech_classes: usize) -> NetConfig {
-        NetConfig { input_dim, hidden: 100, speech_classes, leaky_slope: 0.2 }
+        NetConfig {
+            input_dim,
+            hidden: 100,
+            speech_classes,
+            leaky_slope: 0.2,
+            encoding: Encoding::Concatenate,
+        }
     }
 
-    /// Width of the input encoding: both GRU layers' outputs.
+    /// Width of the input encoding: both GRU layers' outputs, concatenated or summed.
     pub fn encoding_dim(&self) -> usize {
-        2 * self.hidden
+        match self.encoding {
+            Encoding::Concatenate => 2 * self.hidden,
+            Encoding::Sum => self.hidden,
+        }
     }
 }
 

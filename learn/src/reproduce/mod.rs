@@ -12,6 +12,7 @@
 //! `folds/fold-K/predictions.csv`, `human-subset-predictions.csv`, `study.json` (the human
 //! subset as a judged evaluation set, for the workbench), `report.json`, `report.md`.
 
+pub mod protocol;
 pub mod report;
 mod schedule;
 
@@ -29,7 +30,12 @@ use crate::train::error::RUN_FILES;
 use crate::train::{
     FoldRequest, Prediction, RunConfig, TrainConfig, TrainError, train_fold, write_predictions,
 };
+pub use protocol::Protocol;
 pub use report::Reproduction;
+
+fn all_systems() -> Vec<System> {
+    System::ALL.to_vec()
+}
 
 /// The interactions per test database that the paper's human evaluator judged (§5.2).
 pub const HUMAN_SUBSET_INTERACTIONS: usize = 3;
@@ -38,6 +44,10 @@ pub const HUMAN_SUBSET_INTERACTIONS: usize = 3;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
     pub folds: Vec<usize>,
+    /// The systems trained (all three unless asked otherwise); like the folds, they may
+    /// differ between runs into one output folder, so systems can be added later.
+    #[serde(default = "all_systems")]
+    pub systems: Vec<System>,
     pub train: TrainConfig,
     /// Epochs of particular systems (by name) instead of `train.epochs`.
     #[serde(default)]
@@ -45,6 +55,10 @@ pub struct Settings {
     /// Worker threads per batch of particular systems (by name) instead of `train.workers`.
     #[serde(default)]
     pub workers_of: std::collections::BTreeMap<String, usize>,
+    /// Learning rates of particular systems (by name) instead of `train.learning_rate` (the
+    /// authors train COREQA at 1e-4, `learning4.py`).
+    #[serde(default)]
+    pub learning_rate_of: std::collections::BTreeMap<String, f64>,
     pub hidden: usize,
     /// Interactions per database when the data folder has to be simulated.
     pub interactions_per_database: usize,
@@ -58,9 +72,11 @@ impl Settings {
     pub fn paper() -> Settings {
         Settings {
             folds: (0..11).collect(),
+            systems: all_systems(),
             train: TrainConfig::default(),
             epochs_of: std::collections::BTreeMap::new(),
             workers_of: System::ALL.iter().map(|s| (s.name().to_owned(), 1)).collect(),
+            learning_rate_of: std::collections::BTreeMap::new(),
             hidden: 100,
             interactions_per_database: crate::sim::INTERACTIONS_PER_DATABASE,
             simulation_seed: 0,
@@ -83,7 +99,21 @@ impl Settings {
     pub fn train_config(&self, system: System) -> TrainConfig {
         let epochs = self.epochs_of.get(system.name()).copied().unwrap_or(self.train.epochs);
         let workers = self.workers_of.get(system.name()).copied().unwrap_or(self.train.workers);
-        TrainConfig { epochs, workers, ..self.train }
+        let learning_rate =
+            self.learning_rate_of.get(system.name()).copied().unwrap_or(self.train.learning_rate);
+        TrainConfig { epochs, workers, learning_rate, ..self.train }
+    }
+
+    /// Switches on every departure of [`Protocol::Authors`] (see `protocol.rs`).
+    pub fn with_protocol(mut self, protocol: Protocol) -> Settings {
+        protocol.apply(&mut self);
+        self
+    }
+
+    /// Which protocol these settings follow: a preset's name, or the departures from ours
+    /// that are switched on (for reports and `settings.json` readers).
+    pub fn protocol(&self) -> String {
+        protocol::describe(self)
     }
 }
 
@@ -207,7 +237,7 @@ fn claim(out: &Path, settings: &Settings) -> Result<(), ReproduceError> {
     std::fs::create_dir_all(out).map_err(write_err(out))?;
     let path = out.join("settings.json");
     // The folds requested may differ between runs; everything else must not.
-    let key = |s: &Settings| Settings { folds: Vec::new(), ..s.clone() };
+    let key = |s: &Settings| Settings { folds: Vec::new(), systems: Vec::new(), ..s.clone() };
     if path.is_file() {
         let text = std::fs::read_to_string(&path)
             .map_err(|source| ReproduceError::Read { path: path.clone(), source })?;
@@ -258,7 +288,7 @@ fn train_run(
         out: &partial,
     };
     train_fold(&request, job.device, job.clustering, |train| {
-        observe(Event::Training { system, fold, index, of: System::ALL.len(), train })
+        observe(Event::Training { system, fold, index, of: job.settings.systems.len(), train })
     })?;
     let _ = std::fs::remove_dir_all(&run);
     std::fs::rename(&partial, &run).map_err(write_err(&run))?;

@@ -228,16 +228,28 @@ impl Reproduction {
         let _ = writeln!(md, "# Reproduction of Table 4 (automatic judge)\n");
         let _ = writeln!(
             md,
-            "Data `{}`; folds {:?}; {} epochs{} at learning rate {}, batch {}, {} hidden units \
-             (best validation epoch kept). Every label below is the automatic judge's \
-             (`learn::judge`), not a person's; the paper's figures are its human evaluator's.\n",
+            "Data `{}`; protocol **{}**; folds {:?}; {} epochs{} at learning rate {}{}, batch {}, \
+             {} hidden units, GRU layers {}, batches {}, {} kept. Every label below is the \
+             automatic judge's (`learn::judge`), not a person's; the paper's figures are its \
+             human evaluator's.\n",
             self.data,
+            s.protocol(),
             s.folds,
             s.train.epochs,
             s.epochs_of.iter().map(|(k, n)| format!(" ({k}: {n})")).collect::<String>(),
             s.train.learning_rate,
+            s.learning_rate_of.iter().map(|(k, r)| format!(" ({k}: {r})")).collect::<String>(),
             s.train.batch_size,
-            s.hidden
+            s.hidden,
+            match s.train.encoding {
+                crate::nets::Encoding::Concatenate => "concatenated",
+                crate::nets::Encoding::Sum => "summed",
+            },
+            s.train.order.name(),
+            match s.train.keep {
+                crate::train::Keep::LowestValidation => "lowest-validation-loss epoch",
+                crate::train::Keep::Last => "last epoch",
+            },
         );
         table_4(&mut md, "All test turns of the folds", &self.all_turns);
         table_4(

@@ -53,14 +53,15 @@ pub(super) fn train_and_predict<O: FnMut(Event<'_>) + Send>(
         let dir = dir(fold);
         let file = dir.join("predictions.csv");
         let done = |s: System| run_complete(&dir.join(s.name()), s, fold);
-        if file.is_file() && System::ALL.iter().all(|&s| done(s)) {
+        let systems = &job.settings.systems;
+        if file.is_file() && systems.iter().all(|&s| done(s)) {
             observe(Event::Skipped { fold, what: "runs and predictions".to_owned() });
             predictions[slot] = Some(read_predictions(&file)?);
             continue;
         }
         std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
         let mut pending: Vec<Run> = Vec::new();
-        for (index, &system) in System::ALL.iter().enumerate() {
+        for (index, &system) in systems.iter().enumerate() {
             if done(system) {
                 observe(Event::Skipped { fold, what: format!("{system} run") });
             } else {

@@ -18,9 +18,11 @@ fn tiny(dir: &Path) {
 fn settings() -> Settings {
     Settings {
         folds: vec![1],
+        systems: System::ALL.to_vec(),
         train: TrainConfig { epochs: 1, learning_rate: 1e-3, ..TrainConfig::default() },
         epochs_of: Default::default(),
         workers_of: Default::default(),
+        learning_rate_of: Default::default(),
         hidden: 8,
         interactions_per_database: 4,
         simulation_seed: 0,

@@ -207,7 +207,7 @@ impl LabelSet {
             let record = record.map_err(csv_error)?;
             let origin = at(record.position().map_or(0, |p| p.line()));
             let field = |index: usize, name: &'static str| -> Result<String, LabelsError> {
-                match record.get(index) {
+                match record.get(index).map(super::formula::restore) {
                     Some(value) if !value.is_empty() => Ok(value.to_owned()),
                     _ => Err(LabelsError::EmptyField { at: origin.clone(), column: name }),
                 }
@@ -228,6 +228,7 @@ impl LabelSet {
                 verdict,
                 error_category: category_col
                     .and_then(|c| record.get(c))
+                    .map(super::formula::restore)
                     .filter(|c| !c.is_empty())
                     .map(str::to_owned),
             });

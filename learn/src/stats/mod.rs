@@ -12,6 +12,7 @@ pub mod agreement;
 pub mod analysis;
 pub mod apa;
 pub mod contingency;
+pub mod formula;
 pub mod labels;
 pub mod rates;
 pub mod report;

@@ -20,7 +20,7 @@ use super::examples::SequenceExample;
 use super::loss::{Hits, Loss, LossTerms, loss};
 use super::optim::ClippedAdam;
 use super::weights::ClassWeights;
-use crate::nets::{NetConfig, Network, SeededInit, System};
+use crate::nets::{Encoding, NetConfig, Network, SeededInit, System};
 
 /// How a network is trained.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -37,6 +37,73 @@ pub struct TrainConfig {
     /// Threads a batch is split over (data parallel; gradients summed). Results are
     /// reproducible for a given number of workers.
     pub workers: usize,
+    /// Which epoch's weights the run keeps (the authors keep none: they evaluate epoch 300).
+    #[serde(default)]
+    pub keep: Keep,
+    /// The order training batches are taken in each epoch.
+    #[serde(default)]
+    pub order: Order,
+    /// How the GRU layers' states form the input encoding (the network's shape).
+    #[serde(default)]
+    pub encoding: Encoding,
+}
+
+/// Which epoch's weights a run keeps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Keep {
+    /// The epoch with the lowest validation loss (model selection on the validation database).
+    #[default]
+    LowestValidation,
+    /// The last epoch, whatever the validation loss: the authors' protocol, whose evaluation
+    /// file is made from the epoch-300 outputs (`analysis8.py`) and whose validation database
+    /// is only logged.
+    Last,
+}
+
+/// The order of the training batches within an epoch.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Order {
+    /// A fresh seeded shuffle every epoch, batches of similar length (less padding).
+    #[default]
+    Shuffled,
+    /// The data's own order every epoch (the authors' `randomizeTrainingBatches = False`).
+    Fixed,
+}
+
+impl Keep {
+    pub fn name(self) -> &'static str {
+        match self {
+            Keep::LowestValidation => "lowest_validation",
+            Keep::Last => "last",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Keep> {
+        match name {
+            "lowest_validation" | "best" => Some(Keep::LowestValidation),
+            "last" => Some(Keep::Last),
+            _ => None,
+        }
+    }
+}
+
+impl Order {
+    pub fn name(self) -> &'static str {
+        match self {
+            Order::Shuffled => "shuffled",
+            Order::Fixed => "fixed",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Order> {
+        match name {
+            "shuffled" => Some(Order::Shuffled),
+            "fixed" => Some(Order::Fixed),
+            _ => None,
+        }
+    }
 }
 
 impl Default for TrainConfig {
@@ -50,6 +117,9 @@ impl Default for TrainConfig {
             attribute_loss_weight: 2.5,
             seed: 0,
             workers: 2,
+            keep: Keep::LowestValidation,
+            order: Order::Shuffled,
+            encoding: Encoding::Concatenate,
         }
     }
 }
@@ -74,7 +144,8 @@ pub struct EpochReport {
     pub validation: LossTerms<f64>,
     pub validation_hits: Hits,
     pub seconds: f64,
-    /// Whether this epoch has the lowest validation loss so far (its weights are kept).
+    /// Whether this epoch has the lowest validation loss so far (its weights are kept when
+    /// the run keeps the lowest validation loss, [`Keep::LowestValidation`]).
     pub best: bool,
 }
 
@@ -126,10 +197,16 @@ pub fn fit(
         let clock = Instant::now();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(epoch as u64);
-        order.shuffle(&mut rng);
+        let chunks = match config.order {
+            Order::Shuffled => {
+                order.shuffle(&mut rng);
+                bucketed(&order, &data.training, config.batch_size, &mut rng)
+            }
+            Order::Fixed => order.chunks(config.batch_size).map(<[usize]>::to_vec).collect(),
+        };
         let mut train = LossTerms::default();
         let total_turns: usize = data.training.iter().map(|s| s.turns.len()).sum();
-        for chunk in bucketed(&order, &data.training, config.batch_size, &mut rng) {
+        for chunk in chunks {
             let sequences: Vec<&SequenceExample> =
                 chunk.iter().map(|&i| data.training[i]).collect();
             let (grads, terms, turns) =
@@ -142,7 +219,12 @@ pub fn fit(
         let score = validation_loss.total();
         let improved = best.as_ref().is_none_or(|(b, _, _)| score < *b) || validation.is_empty();
         if improved {
-            best = Some((score, epoch, snapshot(&init)?));
+            // The last epoch's weights are the network's own: no copy needed to keep them.
+            let weights = match config.keep {
+                Keep::LowestValidation => snapshot(&init)?,
+                Keep::Last => HashMap::new(),
+            };
+            best = Some((score, epoch, weights));
         }
         let report = EpochReport {
             epoch,
@@ -155,12 +237,13 @@ pub fn fit(
         observe(&report);
         curve.push(report);
     }
-    let best_epoch = match best {
-        Some((_, epoch, weights)) => {
+    let best_epoch = match (config.keep, best) {
+        (Keep::Last, _) => config.epochs,
+        (Keep::LowestValidation, Some((_, epoch, weights))) => {
             restore(&init, &weights)?;
             epoch
         }
-        None => 0,
+        (Keep::LowestValidation, None) => 0,
     };
     Ok(Trained { init, network, curve, best_epoch })
 }

@@ -23,7 +23,7 @@ pub use batch::{Batch, TargetBatch};
 pub use clusters::{SpeechClass, SpeechClasses};
 pub use error::TrainError;
 pub use examples::{ActionTarget, SequenceExample, TurnExample};
-pub use fit::{EpochReport, TrainConfig, Trained, TrainingData, evaluate, fit};
+pub use fit::{EpochReport, Keep, Order, TrainConfig, Trained, TrainingData, evaluate, fit};
 pub use folds::{Fold, FoldError};
 pub use loss::{Hits, Loss, LossTerms};
 pub use optim::ClippedAdam;

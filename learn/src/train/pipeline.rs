@@ -101,7 +101,8 @@ pub fn train_fold(
     let fold = Fold::new(request.fold, request.dataset.databases.len())?;
     let cache = request.data_dir.map(|d| cluster_cache(d, request.system));
     let prepared = prepare(request.dataset, request.system, fold, cache.as_deref(), clustering)?;
-    let net = net_config(&prepared, request.hidden);
+    let net =
+        NetConfig { encoding: request.config.encoding, ..net_config(&prepared, request.hidden) };
     let shape = Shape::of(&prepared, &net, &request.config);
     observe(Event::Prepared(&shape));
     let training = prepared.training();
@@ -302,6 +303,39 @@ mod tests {
             );
         }
         std::fs::remove_dir_all(&out).unwrap();
+    }
+
+    /// The authors' switches: the last epoch is kept whatever its validation loss, the GRU
+    /// layers are summed (a `hidden`-wide encoding, so the saved run's heads are narrower and
+    /// it loads and predicts), and a fixed batch order gives the same run twice.
+    #[test]
+    fn the_authors_switches_keep_the_last_epoch_and_sum_the_encoding() {
+        use crate::nets::Encoding;
+        use crate::train::{Keep, Order};
+        let dataset = tiny(6);
+        let (_folder, out) = scratch("authors");
+        let authors = TrainConfig {
+            keep: Keep::Last,
+            encoding: Encoding::Sum,
+            order: Order::Fixed,
+            ..config(4, 1)
+        };
+        let curve = train(&dataset, System::Proposed, authors, &out);
+        let run = Run::load(&out, &Device::Cpu).unwrap();
+        assert_eq!(run.config.best_epoch, 4, "the last epoch, not the best ({curve:?})");
+        assert_eq!(run.config.net.encoding, Encoding::Sum);
+        assert_eq!(run.config.net.encoding_dim(), 32);
+        let prepared =
+            prepare(&dataset, System::Proposed, Fold::new(0, 4).unwrap(), None, &()).unwrap();
+        let validation = prepared.validation();
+        let b =
+            batches(&validation, 8, &run.config.weights, run.config.net.input_dim, &Device::Cpu)
+                .unwrap();
+        let (loss, _) = evaluate(&run.network, &b, 2.5).unwrap();
+        let last = curve.last().unwrap().validation.total();
+        assert!((loss.total() - last).abs() < 1e-4 * last.max(1.0), "{} vs {last}", loss.total());
+        let again = train(&dataset, System::Proposed, authors, &out);
+        assert_eq!(again.last().unwrap().train, curve.last().unwrap().train, "fixed order");
     }
 
     /// COREQA on a small fixture, 30 epochs: the loss falls below half the first epoch's,

@@ -50,7 +50,10 @@ pub struct ImportArgs {
     /// Judge every output automatically (`shopkeeper judge`) and store the verdicts with it.
     #[arg(long)]
     pub judge: bool,
-    /// Seed of the study's overlap sample and output orders.
+    /// Seed of the study's overlap sample (which items second evaluators also label). It does
+    /// not decide the on-screen order of the outputs: that comes from a secret key drawn from
+    /// the OS at import and kept on the server, so a public file and a public seed reveal
+    /// nothing about which output is which system.
     #[arg(long, default_value_t = 2021)]
     pub seed: i64,
     /// Share of items (0–1) in the overlap subset that second evaluators label.
@@ -97,7 +100,9 @@ pub fn run(args: ImportArgs) -> anyhow::Result<()> {
             );
             let text = std::fs::read_to_string(first)
                 .with_context(|| format!("{}: cannot read", first.display()))?;
-            serde_json::from_str(&text).map_err(|e| {
+            // A byte-order mark is accepted, as the CSV readers accept it.
+            let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+            serde_json::from_str(text).map_err(|e| {
                 anyhow::anyhow!("{}:{}: not an evaluation set: {e}", first.display(), e.line())
             })?
         }

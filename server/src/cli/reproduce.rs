@@ -45,6 +45,10 @@ pub struct ReproduceArgs {
     /// Comma-separated folds (default: all 11, or 0,1 with --quick).
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub folds: Option<Vec<usize>>,
+    /// Comma-separated systems to train (default: proposed,baseline,coreqa). Like --folds, a
+    /// later run into the same --out may add the others.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse_system)]
+    pub systems: Option<Vec<learn::nets::System>>,
     /// Epochs of every system's runs (default 300; --quick: 6).
     #[arg(long, value_name = "N")]
     pub epochs: Option<usize>,
@@ -55,9 +59,51 @@ pub struct ReproduceArgs {
     /// do not depend on it; 2 does more work per hour on two cores.
     #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=16))]
     pub jobs: usize,
+    /// The protocol: `ours` (the paper's text, the lowest-validation-loss epoch kept) or
+    /// `authors` (what the authors' code does: the last epoch kept, GRU layers summed,
+    /// batches in a fixed order, COREQA at 1e-4). The switches below override single
+    /// departures, e.g. for an ablation.
+    #[arg(long, value_name = "ours|authors", default_value = "ours", value_parser = parse_protocol)]
+    pub protocol: learn::reproduce::Protocol,
+    /// Which epoch a run keeps: `lowest_validation` or `last`.
+    #[arg(long, value_name = "lowest_validation|last", value_parser = parse_keep)]
+    pub keep: Option<learn::train::Keep>,
+    /// How the GRU layers form the input encoding: `concatenate` or `sum`.
+    #[arg(long, value_name = "concatenate|sum", value_parser = parse_encoding)]
+    pub encoding: Option<learn::nets::Encoding>,
+    /// The order of training batches: `shuffled` or `fixed`.
+    #[arg(long, value_name = "shuffled|fixed", value_parser = parse_order)]
+    pub order: Option<learn::train::Order>,
+    /// COREQA's learning rate (the authors': 1e-4).
+    #[arg(long, value_name = "RATE")]
+    pub coreqa_lr: Option<f64>,
     /// Print report.json instead of the summary.
     #[arg(long)]
     pub json: bool,
+}
+
+fn parse_system(text: &str) -> Result<learn::nets::System, String> {
+    text.parse()
+}
+
+fn parse_protocol(text: &str) -> Result<learn::reproduce::Protocol, String> {
+    learn::reproduce::Protocol::from_name(text)
+        .ok_or_else(|| format!("unknown protocol {text:?} (expected ours or authors)"))
+}
+
+fn parse_keep(text: &str) -> Result<learn::train::Keep, String> {
+    learn::train::Keep::from_name(text)
+        .ok_or_else(|| format!("unknown --keep {text:?} (expected lowest_validation or last)"))
+}
+
+fn parse_encoding(text: &str) -> Result<learn::nets::Encoding, String> {
+    learn::nets::Encoding::from_name(text)
+        .ok_or_else(|| format!("unknown --encoding {text:?} (expected concatenate or sum)"))
+}
+
+fn parse_order(text: &str) -> Result<learn::train::Order, String> {
+    learn::train::Order::from_name(text)
+        .ok_or_else(|| format!("unknown --order {text:?} (expected shuffled or fixed)"))
 }
 
 /// Shows the clustering stages on the run's bar.
@@ -78,9 +124,27 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
 /// The settings the arguments ask for.
 pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     let mut settings = if args.quick { Settings::quick() } else { Settings::paper() };
+    settings = settings.with_protocol(args.protocol);
+    if let Some(keep) = args.keep {
+        settings.train.keep = keep;
+    }
+    if let Some(encoding) = args.encoding {
+        settings.train.encoding = encoding;
+    }
+    if let Some(order) = args.order {
+        settings.train.order = order;
+    }
+    if let Some(rate) = args.coreqa_lr {
+        anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--coreqa-lr must be a positive number");
+        settings.learning_rate_of.insert(learn::nets::System::Coreqa.name().to_owned(), rate);
+    }
     if let Some(folds) = &args.folds {
         anyhow::ensure!(!folds.is_empty(), "--folds must name at least one fold");
         settings.folds = folds.clone();
+    }
+    if let Some(systems) = &args.systems {
+        anyhow::ensure!(!systems.is_empty(), "--systems must name at least one system");
+        settings.systems = systems.clone();
     }
     if let Some(epochs) = args.epochs {
         anyhow::ensure!(epochs > 0, "--epochs must be at least 1");
@@ -98,7 +162,7 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
         ProgressStyle::with_template(template).expect("a valid template").progress_chars("=> ")
     };
     let overall =
-        bars.add(ProgressBar::new((settings.folds.len() * learn::nets::System::ALL.len()) as u64));
+        bars.add(ProgressBar::new((settings.folds.len() * settings.systems.len()) as u64));
     overall.set_style(style("runs [{bar:30}] {pos}/{len} {msg} ({elapsed})"));
     // One bar per run in training (two runs train at once with --jobs 2).
     let mut runs: HashMap<(&'static str, usize), ProgressBar> = HashMap::new();
@@ -148,8 +212,7 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
             }
             Event::Predicting { fold } => {
                 overall.set_position(
-                    ((settings_position(&settings, fold) + 1) * learn::nets::System::ALL.len())
-                        as u64,
+                    ((settings_position(&settings, fold) + 1) * settings.systems.len()) as u64,
                 );
                 overall.set_message(format!("predicting fold {fold}"));
             }

@@ -67,12 +67,41 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
             args.addr
         );
     }
-    axum::serve(listener, crate::web::app(state))
-        .with_graceful_shutdown(async {
-            let _ = tokio::signal::ctrl_c().await;
-        })
+    // Client addresses reach the sign-in throttle through `ConnectInfo`.
+    let service =
+        crate::web::app(state).into_make_service_with_connect_info::<std::net::SocketAddr>();
+    axum::serve(listener, service)
+        .with_graceful_shutdown(shutdown_signal())
         .await
-        .context("server stopped with an error")
+        .context("server stopped with an error")?;
+    println!("shopkeeper workbench stopped");
+    Ok(())
+}
+
+/// Ctrl-C or SIGTERM (systemd, containers): the server stops accepting connections and
+/// finishes the requests in flight (a label write is one statement, so it lands or not).
+async fn shutdown_signal() {
+    let interrupt = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut signal) => {
+                signal.recv().await;
+            }
+            Err(e) => {
+                tracing::warn!("cannot listen for SIGTERM: {e}");
+                std::future::pending::<()>().await
+            }
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! {
+        () = interrupt => tracing::info!("interrupted; finishing requests in flight"),
+        () = terminate => tracing::info!("SIGTERM; finishing requests in flight"),
+    }
 }
 
 /// `target/site` of the build that produced this binary (`target/<profile>/shopkeeper`),

@@ -61,7 +61,8 @@ pub async fn access(pool: &SqlitePool, viewer: &Viewer, study: i64) -> Result<Ac
 /// An item as the labeling code needs it.
 pub struct QueuedItem {
     pub id: i64,
-    pub seed: i64,
+    /// The study's secret order key (never sent anywhere; see [`shuffled`]).
+    pub order_key: Vec<u8>,
 }
 
 /// The item at `position` if it is in the viewer's queue (a second evaluator asking for an item
@@ -74,7 +75,7 @@ pub async fn queued_item(
 ) -> Result<QueuedItem, AppError> {
     let overlap_only = access.overlap_only();
     let row = sqlx::query!(
-        r#"SELECT i.id AS "id!: i64", s.seed FROM items i JOIN studies s ON s.id = i.study_id
+        r#"SELECT i.id AS "id!: i64", s.order_key FROM items i JOIN studies s ON s.id = i.study_id
            WHERE i.study_id = ? AND i.position = ? AND (? = 0 OR i.overlap = 1)"#,
         study,
         position,
@@ -83,11 +84,12 @@ pub async fn queued_item(
     .fetch_optional(pool)
     .await?
     .ok_or(AppError::NotFound)?;
-    Ok(QueuedItem { id: row.id, seed: row.seed })
+    Ok(QueuedItem { id: row.id, order_key: order_key(row.order_key)? })
 }
 
-/// The stored output ids of an item in the order `viewer` sees them: a shuffle seeded by
-/// (study seed, item, viewer), so each evaluator has their own order and it never changes.
+/// The stored output ids of an item in the order `viewer` sees them: a shuffle seeded by the
+/// study's secret key, the item and the viewer, so each evaluator has their own order, it never
+/// changes, and nobody without the key can compute it.
 pub async fn display_order(
     pool: &SqlitePool,
     item: &QueuedItem,
@@ -102,12 +104,31 @@ pub async fn display_order(
     Ok(shuffled(ids, item, viewer))
 }
 
-/// [`display_order`] of output ids already read (in any order).
+/// The shortest order key accepted (128 bits); imports write 256.
+pub const MIN_ORDER_KEY: usize = 16;
+
+/// A stored order key, refused (as an internal error) when missing or short: an order that an
+/// evaluator could compute would unblind the study.
+fn order_key(stored: Option<Vec<u8>>) -> Result<Vec<u8>, AppError> {
+    match stored {
+        Some(key) if key.len() >= MIN_ORDER_KEY => Ok(key),
+        _ => Err(AppError::internal("study order key", "missing or shorter than 128 bits")),
+    }
+}
+
+/// [`display_order`] of output ids already read (in any order): the ids sorted, then shuffled
+/// by a ChaCha stream whose 256-bit seed is HMAC-SHA-256(study key, item ‖ viewer). Item ids
+/// are sequential and a viewer knows their own id; without the key neither says anything.
 pub fn shuffled(mut ids: Vec<i64>, item: &QueuedItem, viewer: i64) -> Vec<i64> {
+    use hmac::{Hmac, Mac};
     ids.sort_unstable();
-    let seed =
-        (item.seed as u64) ^ (item.id as u64).rotate_left(21) ^ (viewer as u64).rotate_left(42);
-    ids.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+    let mut mac = Hmac::<sha2::Sha256>::new_from_slice(&item.order_key)
+        .expect("HMAC takes keys of any length");
+    mac.update(b"shopkeeper display order v1");
+    mac.update(&item.id.to_le_bytes());
+    mac.update(&viewer.to_le_bytes());
+    let seed: [u8; 32] = mac.finalize().into_bytes().into();
+    ids.shuffle(&mut rand_chacha::ChaCha8Rng::from_seed(seed));
     ids
 }
 
@@ -240,7 +261,7 @@ pub async fn labeling_target(
     position: i64,
 ) -> Result<LabelingTarget, AppError> {
     let row = sqlx::query!(
-        r#"SELECT s.seed, s.error_categories, a.role AS "role?: String",
+        r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
                   i.id AS "item?: i64", i.overlap AS "overlap?: i64",
                   (SELECT group_concat(o.id) FROM outputs o WHERE o.item_id = i.id)
                     AS "outputs?: String"
@@ -274,7 +295,7 @@ pub async fn labeling_target(
         .filter(|s| !s.is_empty())
         .map(|s| s.parse::<i64>().map_err(|e| AppError::internal("stored output ids", e)))
         .collect::<Result<Vec<_>, _>>()?;
-    let item = QueuedItem { id, seed: row.seed };
+    let item = QueuedItem { id, order_key: order_key(row.order_key)? };
     let order = shuffled(ids, &item, viewer.id);
     Ok(LabelingTarget { item, categories, order })
 }

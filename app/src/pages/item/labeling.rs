@@ -37,7 +37,18 @@ pub struct LabelState {
     pub revision: i64,
 }
 
-/// Stores a label; answers the revision the server now holds.
+/// What the server answers a label change.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum SaveAnswer {
+    /// The change is stored (now, or already by an earlier copy of the same request); the
+    /// revision the server holds.
+    Stored(i64),
+    /// Another change (another tab or device) holds this revision or a newer one, so this one
+    /// was not stored; the label as the server keeps it, which the screen adopts.
+    Conflict(LabelState),
+}
+
+/// Stores a label; answers whether it was stored or lost to another change.
 #[server(endpoint = "save_label")]
 pub async fn save_label(
     csrf: String,
@@ -50,13 +61,13 @@ pub async fn save_label(
     category: Option<String>,
     comment: String,
     duration_ms: i64,
-) -> Result<i64, AppError> {
+) -> Result<SaveAnswer, AppError> {
     let change =
         super::store::Change { client_id, revision, label, category, comment, duration_ms };
     super::store::save(csrf, study, position, display, change).await
 }
 
-/// Removes a label (undo back to "unlabelled").
+/// Removes a label (undo back to "unlabelled"), leaving a tombstone at `revision`.
 #[server(endpoint = "clear_label")]
 pub async fn clear_label(
     csrf: String,
@@ -64,7 +75,7 @@ pub async fn clear_label(
     position: i64,
     display: usize,
     revision: i64,
-) -> Result<(), AppError> {
+) -> Result<SaveAnswer, AppError> {
     super::store::clear(csrf, study, position, display, revision).await
 }
 
@@ -84,6 +95,11 @@ pub enum SaveStatus {
     Idle,
     Saving,
     Saved,
+    /// The change lost to another tab's or device's; the card now shows what is stored.
+    Conflict(String),
+    /// The session ended (signed out elsewhere, expired): nothing is retried until the
+    /// evaluator signs in again and asks for it.
+    SignedOut,
     Failed(String),
 }
 
@@ -179,31 +195,54 @@ impl Card {
         let duration = ctx.duration_ms();
         leptos::task::spawn_local(async move {
             let result = match state.label.clone() {
-                Some(label) => save_label(
-                    csrf,
-                    ctx.study,
-                    ctx.position,
-                    display,
-                    client_id,
-                    state.revision,
-                    label,
-                    state.category.clone(),
-                    state.comment.clone(),
-                    duration,
-                )
-                .await
-                .map(|_| ()),
+                Some(label) => {
+                    save_label(
+                        csrf,
+                        ctx.study,
+                        ctx.position,
+                        display,
+                        client_id,
+                        state.revision,
+                        label,
+                        state.category.clone(),
+                        state.comment.clone(),
+                        duration,
+                    )
+                    .await
+                }
                 None => clear_label(csrf, ctx.study, ctx.position, display, state.revision).await,
             };
             self.sync.update_value(|s| s.in_flight = false);
             match result {
-                Ok(()) => {
+                Ok(SaveAnswer::Stored(revision)) => {
                     self.sync.update_value(|s| s.failures = 0);
+                    // A clear may find a newer tombstone: the next change must outbid it.
+                    self.state.update(|s| s.revision = s.revision.max(revision));
                     if self.sync.with_value(|s| s.dirty) {
                         self.push(ctx);
                     } else {
                         self.status.set(SaveStatus::Saved);
                     }
+                }
+                Ok(SaveAnswer::Conflict(kept)) => {
+                    // Never a silent "saved": adopt what the server keeps and say so. A change
+                    // made meanwhile was made on a stale view, so it is dropped with this one.
+                    self.sync.update_value(|s| {
+                        s.failures = 0;
+                        s.dirty = false;
+                    });
+                    let now = kept.label.as_deref().map_or("unlabelled", label_text);
+                    self.status.set(SaveStatus::Conflict(format!(
+                        "changed in another tab — now: {}",
+                        now.to_lowercase()
+                    )));
+                    self.state.set(kept);
+                }
+                Err(AppError::Unauthorized) => {
+                    // Signed out elsewhere: retrying cannot succeed, so the loop stops and the
+                    // card offers a sign-in (in another tab, keeping this page and its
+                    // unsaved state) and a retry that picks up the new session.
+                    self.status.set(SaveStatus::SignedOut);
                 }
                 Err(error) => {
                     let failures = self.sync.with_value(|s| s.failures) + 1;
@@ -220,8 +259,28 @@ impl Card {
         });
     }
 
+    /// Labelled, and the label is the server's: loaded from it, acknowledged by it, or adopted
+    /// from it after a conflict. A label still saving or failing to save (offline) does not
+    /// count, so the progress bar never counts what the server may not have.
+    /// After a sign-in in another tab: takes the new session's CSRF token and sends the
+    /// card's newest state again.
+    pub fn resume(self, ctx: Context) {
+        leptos::task::spawn_local(async move {
+            match crate::auth::current_viewer().await {
+                Ok(Some(viewer)) => {
+                    ctx.csrf.set_value(viewer.csrf);
+                    self.push(ctx);
+                }
+                _ => self.status.set(SaveStatus::SignedOut),
+            }
+        });
+    }
+
     pub fn complete(&self) -> bool {
-        self.state.with(|s| s.label.is_some())
+        let acknowledged = self
+            .status
+            .with(|s| matches!(s, SaveStatus::Idle | SaveStatus::Saved | SaveStatus::Conflict(_)));
+        acknowledged && self.state.with(|s| s.label.is_some())
     }
 }
 
@@ -346,6 +405,19 @@ pub fn OutputCard(
                         ></textarea>
                         <p class="save" aria-live="polite" data-status=move || status_code(&card.status.get())>
                             {move || status_text(&card.status.get())}
+                            {move || (card.status.get() == SaveStatus::SignedOut).then(|| {
+                                let here = format!("/studies/{}/items/{}", ctx.study, ctx.position);
+                                view! {
+                                    " "
+                                    <a class="sign-in" href=format!("/login?next={here}") target="_blank" rel="noopener">
+                                        "sign in (new tab)"
+                                    </a>
+                                    " then "
+                                    <button type="button" class="retry" on:click=move |_| card.resume(ctx)>
+                                        "retry"
+                                    </button>
+                                }
+                            })}
                         </p>
                     }
                     .into_any()
@@ -355,11 +427,18 @@ pub fn OutputCard(
     .into_any()
 }
 
+/// The on-screen name of a label code.
+fn label_text(code: &str) -> &str {
+    LABELS.iter().find(|(c, _, _)| *c == code).map_or(code, |(_, text, _)| text)
+}
+
 fn status_code(status: &SaveStatus) -> &'static str {
     match status {
         SaveStatus::Idle => "idle",
         SaveStatus::Saving => "saving",
         SaveStatus::Saved => "saved",
+        SaveStatus::Conflict(_) => "conflict",
+        SaveStatus::SignedOut => "signed-out",
         SaveStatus::Failed(_) => "failed",
     }
 }
@@ -369,6 +448,8 @@ fn status_text(status: &SaveStatus) -> String {
         SaveStatus::Idle => String::new(),
         SaveStatus::Saving => "saving…".into(),
         SaveStatus::Saved => "saved".into(),
+        SaveStatus::Conflict(what) => what.clone(),
+        SaveStatus::SignedOut => "not saved: you are signed out".into(),
         SaveStatus::Failed(why) => format!("not saved ({why}); retrying"),
     }
 }

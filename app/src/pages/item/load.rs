@@ -30,41 +30,58 @@ fn turn_view(turn: ContextTurn) -> TurnView {
     }
 }
 
-/// How an output's utterance is shown: one sentence style for every system, so the proposed
-/// system's tokenised, lower-case medoids cannot be told apart from generated text by their
-/// look (a blinding cue). Tokeniser spacing before punctuation is removed and the first letter
-/// capitalised; words are left as they are.
+/// Punctuation tokens that attach to the word before them.
+const GLUED: [&str; 15] =
+    [".", ",", "?", "!", ":", ";", "%", ")", "'s", "n't", "'re", "'m", "'ll", "'ve", "'d"];
+/// Sentence punctuation: a run of these keeps its spaces after the first, so a repeated
+/// token (". . .", a real COREQA error) stays visible as repetition, not an ellipsis.
+const SENTENCE_MARKS: [&str; 6] = [".", ",", "?", "!", ":", ";"];
+
+/// How an output's utterance is shown: one surface style for every system, so no system can
+/// be told by its look (a blinding cue; the paper's COREQA outputs mostly lack final
+/// punctuation, the proposed system's medoids are tokenised and lower case). Words are
+/// lower-cased, tokeniser spacing before punctuation is removed, the pronoun "I" and each
+/// sentence start are capitalised, and a final full stop is added when there is no final
+/// `.`, `?` or `!`. The words themselves, their order and their repetitions are left alone.
 pub fn normalise_utterance(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
+    let mut out = String::with_capacity(text.len() + 1);
+    let mut previous_mark = false;
     for word in text.split_whitespace() {
-        let glue = matches!(
-            word,
-            "." | ","
-                | "?"
-                | "!"
-                | ":"
-                | ";"
-                | "%"
-                | ")"
-                | "'s"
-                | "n't"
-                | "'re"
-                | "'m"
-                | "'ll"
-                | "'ve"
-                | "'d"
-        ) || out.ends_with('(')
+        let word = word.to_lowercase();
+        let mark = SENTENCE_MARKS.contains(&word.as_str());
+        let glue = GLUED.contains(&word.as_str()) && !(mark && previous_mark)
+            || out.ends_with('(')
             || out.ends_with('$');
         if !out.is_empty() && !glue {
             out.push(' ');
         }
-        out.push_str(word);
+        out.push_str(if word == "i" { "I" } else { &word });
+        previous_mark = mark;
     }
-    let mut chars = out.chars();
-    match chars.next() {
-        Some(first) => first.to_uppercase().chain(chars).collect(),
-        None => out,
+    if !out.is_empty() && !out.ends_with(['.', '?', '!']) {
+        out.push('.');
     }
+    capitalise_sentences(&out)
+}
+
+/// The first letter of the text and of every word after `.`, `?` or `!` in upper case.
+fn capitalise_sentences(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut start = true;
+    for c in text.chars() {
+        if start && c.is_alphabetic() {
+            out.extend(c.to_uppercase());
+            start = false;
+        } else {
+            out.push(c);
+            if matches!(c, '.' | '?' | '!') {
+                start = true;
+            } else if !c.is_whitespace() && c != '"' && c != '(' {
+                start = false;
+            }
+        }
+    }
+    out
 }
 
 fn output_view(display: usize, output: ActionOutput) -> OutputView {
@@ -213,9 +230,22 @@ mod tests {
     #[test]
     fn utterances_share_one_style() {
         check("this one is $ 500 .", "This one is $500.");
-        check("it has 24 megapixels , and it 's light", "It has 24 megapixels, and it's light");
+        check("it has 24 megapixels , and it 's light", "It has 24 megapixels, and it's light.");
         check("  Hello!  ", "Hello!");
         check("", "");
         check("is n't it ?", "Isn't it?");
+        check(
+            "Good question. The ISO goes 100 to 6400",
+            "Good question. The iso goes 100 to 6400.",
+        );
+        check("i think i 'm sure . yes", "I think I'm sure. Yes.");
+        check("1.5 kg , nice", "1.5 kg, nice.");
+    }
+
+    #[test]
+    fn repetitions_stay_visible() {
+        check("the the the camera", "The the the camera.");
+        check("it zooms . . . .", "It zooms. . . .");
+        check("great , , , price", "Great, , , price.");
     }
 }

@@ -24,6 +24,8 @@ mod store;
 
 #[cfg(feature = "ssr")]
 pub use access::{Access, access as study_access, done_items, resume_position};
+#[cfg(feature = "ssr")]
+pub use load::normalise_utterance;
 
 /// A transcript line as shown.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,10 +1,12 @@
 //! Storing labels (server only): checks who is asking and what they send, maps the on-screen
 //! position to the stored output, and writes idempotently — a repeated client id is answered
-//! from the stored row, and an update only lands when its revision is newer.
+//! from the stored row, an update only lands when its revision is newer than the stored label
+//! and than the tombstone an undo leaves, and a change that loses is told so with what is kept.
 
 use sqlx::SqlitePool;
 
 use super::access::{self, LabelingTarget};
+use super::labeling::{LabelState, SaveAnswer};
 use crate::auth::{Role, Viewer, ssr as auth};
 use crate::error::AppError;
 use crate::state::AppState;
@@ -76,15 +78,18 @@ pub async fn categories(pool: &SqlitePool, study: i64) -> Result<Vec<String>, Ap
 
 /// Stores a label change in one statement on the writer connection: the upsert, which answers
 /// with the stored revision when it lands (a trigger carries its time into the item's visit,
-/// migration 3); when it was a retry or an outdated revision, a read answers with what is
-/// stored. A client id already used for another label is refused by its uniqueness constraint.
+/// migration 3). It lands only when its revision is newer than both the stored label's and the
+/// tombstone a clear left (migration 4). When it does not land, a read says why: the same
+/// client id stored it already (a retry: [`SaveAnswer::Stored`]) or another change holds this
+/// revision or a newer one ([`SaveAnswer::Conflict`], with what is kept). A client id already
+/// used for another label is refused by its uniqueness constraint.
 pub async fn save(
     csrf: String,
     study: i64,
     position: i64,
     display: usize,
     change: Change,
-) -> Result<i64, AppError> {
+) -> Result<SaveAnswer, AppError> {
     let (state, viewer, target) = labeler(&csrf, study, position).await?;
     validate(&change, &target.categories)?;
     let output = target.output_at(display)?;
@@ -93,7 +98,9 @@ pub async fn save(
     let landed = sqlx::query_scalar!(
         r#"INSERT INTO labels (client_id, output_id, evaluator_id, display_position, label,
                                error_category, comment, duration_ms, revision)
-           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)
+           SELECT ?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9
+           WHERE ?9 > COALESCE((SELECT t.revision FROM label_tombstones t
+                                WHERE t.output_id = ?2 AND t.evaluator_id = ?3), 0)
            ON CONFLICT (output_id, evaluator_id) DO UPDATE SET
                client_id = excluded.client_id, display_position = excluded.display_position,
                label = excluded.label, error_category = excluded.error_category,
@@ -121,37 +128,102 @@ pub async fn save(
         _ => AppError::from(e),
     })?;
     if let Some(revision) = landed {
-        return Ok(revision);
+        return Ok(SaveAnswer::Stored(revision));
     }
-    // A retry of a change the server already has, or one overtaken by a newer revision:
-    // answer with what is stored.
-    Ok(sqlx::query_scalar!(
-        r#"SELECT revision AS "revision!: i64" FROM labels WHERE output_id = ? AND evaluator_id = ?"#,
-        output,
-        viewer.id
-    )
-    .fetch_one(&state.pool)
-    .await?)
+    let (kept, client) = stored(&state.writer, output, viewer.id).await?;
+    if client.as_deref() == Some(change.client_id.as_str()) {
+        // A retry of a change the server already has.
+        Ok(SaveAnswer::Stored(kept.revision))
+    } else {
+        Ok(SaveAnswer::Conflict(kept))
+    }
 }
 
+/// The label the server keeps for (output, evaluator) — unlabelled with the tombstone's
+/// revision after a clear — and the client id that stored it.
+async fn stored(
+    writer: &SqlitePool,
+    output: i64,
+    evaluator: i64,
+) -> Result<(LabelState, Option<String>), AppError> {
+    let row = sqlx::query!(
+        r#"SELECT revision AS "revision!: i64", client_id, label, error_category, comment
+           FROM labels WHERE output_id = ? AND evaluator_id = ?"#,
+        output,
+        evaluator
+    )
+    .fetch_optional(writer)
+    .await?;
+    if let Some(row) = row {
+        let state = LabelState {
+            label: Some(row.label),
+            category: row.error_category,
+            comment: row.comment,
+            revision: row.revision,
+        };
+        return Ok((state, Some(row.client_id)));
+    }
+    let tombstone = sqlx::query_scalar!(
+        r#"SELECT revision AS "revision!: i64" FROM label_tombstones
+           WHERE output_id = ? AND evaluator_id = ?"#,
+        output,
+        evaluator
+    )
+    .fetch_optional(writer)
+    .await?;
+    Ok((LabelState { revision: tombstone.unwrap_or(0), ..LabelState::default() }, None))
+}
+
+/// Undoes a label back to "unlabelled" at `revision`, leaving a tombstone with that revision
+/// so that no older save can bring the label back. In one transaction on the writer: a label
+/// with this revision or a newer one (another tab's) is kept and answered as a conflict.
 pub async fn clear(
     csrf: String,
     study: i64,
     position: i64,
     display: usize,
     revision: i64,
-) -> Result<(), AppError> {
+) -> Result<SaveAnswer, AppError> {
     let (state, viewer, target) = labeler(&csrf, study, position).await?;
+    if revision < 1 {
+        return Err(AppError::BadRequest(format!("revision {revision} is not positive")));
+    }
     let output = target.output_at(display)?;
+    let mut tx = state.writer.begin().await?;
     sqlx::query!(
         "DELETE FROM labels WHERE output_id = ? AND evaluator_id = ? AND revision < ?",
         output,
         viewer.id,
         revision
     )
-    .execute(&state.writer)
+    .execute(&mut *tx)
     .await?;
-    Ok(())
+    let newer = sqlx::query_scalar!(
+        "SELECT COUNT(*) FROM labels WHERE output_id = ? AND evaluator_id = ?",
+        output,
+        viewer.id
+    )
+    .fetch_one(&mut *tx)
+    .await?;
+    if newer == 0 {
+        sqlx::query!(
+            "INSERT INTO label_tombstones (output_id, evaluator_id, revision) VALUES (?, ?, ?)
+             ON CONFLICT (output_id, evaluator_id) DO UPDATE SET revision = excluded.revision
+             WHERE excluded.revision > label_tombstones.revision",
+            output,
+            viewer.id,
+            revision
+        )
+        .execute(&mut *tx)
+        .await?;
+    }
+    tx.commit().await?;
+    let (kept, _) = stored(&state.writer, output, viewer.id).await?;
+    match kept.label {
+        // Unlabelled is what this clear asked for, whichever revision holds it.
+        None => Ok(SaveAnswer::Stored(kept.revision)),
+        Some(_) => Ok(SaveAnswer::Conflict(kept)),
+    }
 }
 
 pub async fn record_time(

@@ -366,7 +366,7 @@ mod tests {
     #[test]
     fn keys_are_the_dense_layer_over_the_whole_candidate() {
         let device = Device::Cpu;
-        let net = NetConfig { input_dim: 10, hidden: 8, speech_classes: 1, leaky_slope: 0.2 };
+        let net = NetConfig { hidden: 8, ..NetConfig::paper(10, 1) };
         let words = Words::build(["it costs $350 .", "alpha one"]);
         let config = CoreqaConfig { words: words.len(), embedding: 6, fact_hidden: 5, max_len: 83 };
         let model = Coreqa::new(&net, &config, SeededInit::new(3).var_builder(&device)).unwrap();
@@ -425,7 +425,7 @@ mod tests {
     #[test]
     fn teacher_shapes_masks_and_causality() {
         let device = Device::Cpu;
-        let net = NetConfig { input_dim: 10, hidden: 8, speech_classes: 1, leaky_slope: 0.2 };
+        let net = NetConfig { hidden: 8, ..NetConfig::paper(10, 1) };
         let words = Words::build(["it costs $350 .", "hello there"]);
         let config = CoreqaConfig { words: words.len(), embedding: 6, fact_hidden: 5, max_len: 83 };
         let init = SeededInit::new(1);

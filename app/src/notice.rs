@@ -1,0 +1,52 @@
+//! Messages carried through a redirect's query string (`/studies/new?error=…&sig=…`), signed
+//! so that a page shows only text this server wrote: anyone can put words in a link, nobody
+//! without the server's key can make them appear as the workbench's own error. The key is
+//! random per server start (a link from before a restart just shows nothing).
+
+use hmac::{Hmac, Mac};
+
+/// The signature of `message` under `key`, hex encoded.
+pub fn sign(key: &[u8], message: &str) -> String {
+    let mut mac = Hmac::<sha2::Sha256>::new_from_slice(key).expect("HMAC takes keys of any length");
+    mac.update(b"shopkeeper notice v1\0");
+    mac.update(message.as_bytes());
+    mac.finalize().into_bytes().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Whether `signature` is `message`'s under `key` (compared in constant time).
+pub fn verify(key: &[u8], message: &str, signature: &str) -> bool {
+    let Some(bytes) = decode_hex(signature) else { return false };
+    let mut mac = Hmac::<sha2::Sha256>::new_from_slice(key).expect("HMAC takes keys of any length");
+    mac.update(b"shopkeeper notice v1\0");
+    mac.update(message.as_bytes());
+    mac.verify_slice(&bytes).is_ok()
+}
+
+fn decode_hex(text: &str) -> Option<Vec<u8>> {
+    if text.len() != 64 || !text.is_ascii() {
+        return None;
+    }
+    (0..text.len()).step_by(2).map(|i| u8::from_str_radix(&text[i..i + 2], 16).ok()).collect()
+}
+
+/// A query string `error=…&sig=…` for `message`.
+pub fn error_query(key: &[u8], message: &str) -> String {
+    let encoded: String = form_urlencoded::byte_serialize(message.as_bytes()).collect();
+    format!("error={encoded}&sig={}", sign(key, message))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_signed_messages_verify() {
+        let key = [7_u8; 32];
+        let signature = sign(&key, "broken.json: not an evaluation set");
+        assert!(verify(&key, "broken.json: not an evaluation set", &signature));
+        assert!(!verify(&key, "Your account is locked; call +1 555", &signature));
+        assert!(!verify(&[8_u8; 32], "broken.json: not an evaluation set", &signature));
+        assert!(!verify(&key, "x", "not hex"));
+        assert!(error_query(&key, "a b/é").starts_with("error=a+b%2F%C3%A9&sig="));
+    }
+}
