@@ -21,6 +21,7 @@ pub fn original() -> Option<PathBuf> {
 }
 
 mod clustering;
+mod fuzz;
 mod hardening;
 mod import;
 mod judge;

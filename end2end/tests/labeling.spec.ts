@@ -182,6 +182,50 @@ test("the primary evaluator labels with the keyboard, undoes and reloads without
   await signOut(page);
 });
 
+test("two tabs on one item: the change that loses says so and shows what is stored", async ({ browser }) => {
+  const context = await browser.newContext();
+  const tabA = await context.newPage();
+  await signIn(tabA, "eva");
+  const item = `${studyUrl}/items/2`;
+  await tabA.goto(item);
+  await hydratedItem(tabA);
+  // Tab B opens the same item before tab A labels it.
+  const tabB = await context.newPage();
+  await tabB.goto(item);
+  await hydratedItem(tabB);
+
+  // Keyboard only: output 1 correct in tab A, then incorrect in tab B (same revision).
+  await tabA.keyboard.press("1");
+  await tabA.keyboard.press("c");
+  await expect(output(tabA, 1).locator("p.save")).toHaveAttribute("data-status", "saved");
+  await tabB.keyboard.press("1");
+  await tabB.keyboard.press("i");
+  const saveB = output(tabB, 1).locator("p.save");
+  await expect(saveB).toHaveAttribute("data-status", "conflict");
+  await expect(saveB).toContainText("changed in another tab — now: correct");
+  // Tab B adopts the stored label; nothing claims "saved" for the lost change.
+  await expect(output(tabB, 1).locator('button[data-label="correct"]')).toHaveAttribute("aria-pressed", "true");
+  await expect(output(tabB, 1).locator('button[data-label="incorrect"]')).toHaveAttribute("aria-pressed", "false");
+
+  // An undo in tab A leaves a tombstone: tab B's next change still lands above it.
+  const cleared = tabA.waitForResponse((r) => r.url().endsWith("/api/clear_label"));
+  await tabA.keyboard.press("z");
+  expect((await cleared).status()).toBe(200);
+  await expect(output(tabA, 1).locator("p.save")).toHaveAttribute("data-status", "saved");
+  await tabB.keyboard.press("Escape"); // "i" had opened the category choice
+  await tabB.keyboard.press("1");
+  await tabB.keyboard.press("u");
+  await expect(saveB).toHaveAttribute("data-status", "conflict");
+  await expect(saveB).toContainText("now: unlabelled");
+  await tabB.keyboard.press("1");
+  await tabB.keyboard.press("u");
+  await expect(saveB).toHaveAttribute("data-status", "saved");
+  await tabA.reload();
+  await hydratedItem(tabA);
+  await expect(output(tabA, 1).locator('button[data-label="cannot_judge"]')).toHaveAttribute("aria-pressed", "true");
+  await context.close();
+});
+
 test("a second evaluator sees only the overlap subset", async ({ page }) => {
   const bodies = recordResponses(page);
   await signIn(page, "sam");
