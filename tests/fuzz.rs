@@ -47,7 +47,7 @@ fn mutated(seed: String) -> impl Strategy<Value = String> {
     prop_oneof![splice, lines, ".{0,400}"]
 }
 
-fn run(name: &str, strategy: impl Strategy<Value = String>, mut check: impl FnMut(&str)) {
+fn run(name: &str, strategy: impl Strategy<Value = String>, check: impl Fn(&str)) {
     let mut runner = TestRunner::new(Config { cases: cases(), failure_persistence: None, ..Config::default() });
     runner
         .run(&strategy, |text| {

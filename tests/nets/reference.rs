@@ -46,6 +46,7 @@ fn config(r: &Value) -> NetConfig {
         speech_classes: r["speech_classes"].as_u64().unwrap() as usize,
         leaky_slope: r["leaky_slope"].as_f64().unwrap(),
         encoding: learn::nets::Encoding::Concatenate,
+        has_information: learn::nets::HasInformation::Equation1,
     }
 }
 

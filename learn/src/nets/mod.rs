@@ -133,6 +133,36 @@ impl Encoding {
     }
 }
 
+/// How the proposed network's has-information scalar weighs the database's filled cells.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HasInformation {
+    /// Equation (1): Σᵢ Σⱼ cᵢ aⱼ Hᵢⱼ, the camera index weighting each camera's row.
+    #[default]
+    Equation1,
+    /// Σᵢ Σⱼ aⱼ Hᵢⱼ, no camera weighting: what the run behind the paper computed (a bug of
+    /// `learning4.py` fixed in 2021, c296750; `PROPOSED_PRED_WEIGHTED_DB_CONTENT_SUM` of the
+    /// authors' `predictions-458.csv` matches this sum, not Eq. 1).
+    Unweighted,
+}
+
+impl HasInformation {
+    pub fn name(self) -> &'static str {
+        match self {
+            HasInformation::Equation1 => "equation1",
+            HasInformation::Unweighted => "unweighted",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<HasInformation> {
+        match name {
+            "equation1" => Some(HasInformation::Equation1),
+            "unweighted" => Some(HasInformation::Unweighted),
+            _ => None,
+        }
+    }
+}
+
 /// The shape of a network.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NetConfig {
@@ -148,6 +178,9 @@ pub struct NetConfig {
     /// concatenated).
     #[serde(default)]
     pub encoding: Encoding,
+    /// The proposed network's has-information scalar (other systems ignore it).
+    #[serde(default)]
+    pub has_information: HasInformation,
 }
 
 impl NetConfig {
@@ -159,6 +192,7 @@ impl NetConfig {
             speech_classes,
             leaky_slope: 0.2,
             encoding: Encoding::Concatenate,
+            has_information: HasInformation::Equation1,
         }
     }
 

@@ -11,7 +11,7 @@ use super::dense::dense;
 use super::encoder::Encoder;
 use super::heads::ActionHeads;
 use super::input::InputBatch;
-use super::{Addressing, NetConfig, Outputs};
+use super::{Addressing, HasInformation, NetConfig, Outputs};
 use crate::shop::{ATTRIBUTES, CAMERAS};
 
 /// Weights under `encoder.*`, `camera_index.*`, `attribute_index.*` and the heads' names.
@@ -21,6 +21,7 @@ pub struct Proposed {
     camera_index: Linear,
     attribute_index: Linear,
     heads: ActionHeads,
+    has_information: HasInformation,
 }
 
 impl Proposed {
@@ -31,6 +32,7 @@ impl Proposed {
             camera_index: dense(enc, CAMERAS, vb.pp("camera_index"))?,
             attribute_index: dense(enc, ATTRIBUTES, vb.pp("attribute_index"))?,
             heads: ActionHeads::new(config, 1, vb)?,
+            has_information: config.has_information,
         })
     }
 
@@ -38,8 +40,13 @@ impl Proposed {
         let encoding = self.encoder.forward(batch)?;
         let camera_logits = linear(&self.camera_index, &encoding)?;
         let attribute_logits = linear(&self.attribute_index, &encoding)?;
+        let cameras = match self.has_information {
+            HasInformation::Equation1 => candle_nn::ops::sigmoid(&camera_logits)?,
+            // The paper run's sum: every camera's row counts fully.
+            HasInformation::Unweighted => camera_logits.ones_like()?,
+        };
         let has_information = has_information(
-            &candle_nn::ops::sigmoid(&camera_logits)?,
+            &cameras,
             &candle_nn::ops::sigmoid(&attribute_logits)?,
             &batch.has_rows,
         )?;

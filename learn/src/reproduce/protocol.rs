@@ -11,6 +11,7 @@
 //! | `encoding` | GRU layers concatenated (paper) | summed (`input_encoding[0] + input_encoding[1]`) |
 //! | `order` | seeded shuffle, length-bucketed | fixed data order (`randomizeTrainingBatches = False`) |
 //! | `coreqa-lr` | 3e-4 | 1e-4 (`CoreqaBased`'s Adam) |
+//! | `has-information` | Eq. (1), Σ cᵢ aⱼ Hᵢⱼ | the paper run's Σ aⱼ Hᵢⱼ (a bug fixed in c296750) |
 //!
 //! Not switchable yet (documented in the README's reproduction section): the 10-turn input
 //! window (`inputSeqLen = 10`), batches of turns instead of interactions, a single target
@@ -18,7 +19,7 @@
 //! COREQA network (no teacher forcing, three one-hot BiGRUs).
 
 use super::Settings;
-use crate::nets::{Encoding, System};
+use crate::nets::{Encoding, HasInformation, System};
 use crate::train::{Keep, Order};
 
 /// The authors' learning rate for COREQA.
@@ -53,6 +54,8 @@ impl Protocol {
         settings.train.keep = if authors { Keep::Last } else { Keep::LowestValidation };
         settings.train.encoding = if authors { Encoding::Sum } else { Encoding::Concatenate };
         settings.train.order = if authors { Order::Fixed } else { Order::Shuffled };
+        settings.train.has_information =
+            if authors { HasInformation::Unweighted } else { HasInformation::Equation1 };
         let coreqa = System::Coreqa.name().to_owned();
         if authors {
             settings.learning_rate_of.insert(coreqa, AUTHORS_COREQA_LEARNING_RATE);
@@ -74,6 +77,9 @@ pub fn departures(settings: &Settings) -> Vec<&'static str> {
     if settings.train.order == Order::Fixed {
         on.push("order=fixed");
     }
+    if settings.train.has_information == HasInformation::Unweighted {
+        on.push("has-information=unweighted");
+    }
     if settings.learning_rate_of.get(System::Coreqa.name()) == Some(&AUTHORS_COREQA_LEARNING_RATE) {
         on.push("coreqa-lr=1e-4");
     }
@@ -86,7 +92,7 @@ pub fn describe(settings: &Settings) -> String {
     let on = departures(settings);
     match on.len() {
         0 => Protocol::Ours.name().to_owned(),
-        4 => Protocol::Authors.name().to_owned(),
+        5 => Protocol::Authors.name().to_owned(),
         _ => format!("ours + {}", on.join(" + ")),
     }
 }
@@ -104,6 +110,7 @@ mod tests {
         assert_eq!(authors.train_config(System::Coreqa).learning_rate, 1e-4);
         assert_eq!(authors.train_config(System::Proposed).learning_rate, 3e-4);
         assert_eq!(authors.train_config(System::Proposed).keep, Keep::Last);
+        assert_eq!(authors.train.has_information, HasInformation::Unweighted);
         let mut one = Settings::paper();
         one.train.encoding = Encoding::Sum;
         assert_eq!(one.protocol(), "ours + encoding=sum");

@@ -229,7 +229,7 @@ impl Reproduction {
         let _ = writeln!(
             md,
             "Data `{}`; protocol **{}**; folds {:?}; {} epochs{} at learning rate {}{}, batch {}, \
-             {} hidden units, GRU layers {}, batches {}, {} kept. Every label below is the \
+             {} hidden units, GRU layers {}, batches {}, has-information {}, {} kept. Every label below is the \
              automatic judge's (`learn::judge`), not a person's; the paper's figures are its \
              human evaluator's.\n",
             self.data,
@@ -246,6 +246,7 @@ impl Reproduction {
                 crate::nets::Encoding::Sum => "summed",
             },
             s.train.order.name(),
+            s.train.has_information.name(),
             match s.train.keep {
                 crate::train::Keep::LowestValidation => "lowest-validation-loss epoch",
                 crate::train::Keep::Last => "last epoch",

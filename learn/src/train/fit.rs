@@ -20,7 +20,7 @@ use super::examples::SequenceExample;
 use super::loss::{Hits, Loss, LossTerms, loss};
 use super::optim::ClippedAdam;
 use super::weights::ClassWeights;
-use crate::nets::{Encoding, NetConfig, Network, SeededInit, System};
+use crate::nets::{Encoding, HasInformation, NetConfig, Network, SeededInit, System};
 
 /// How a network is trained.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -46,6 +46,9 @@ pub struct TrainConfig {
     /// How the GRU layers' states form the input encoding (the network's shape).
     #[serde(default)]
     pub encoding: Encoding,
+    /// The proposed network's has-information scalar (the network's shape).
+    #[serde(default)]
+    pub has_information: HasInformation,
 }
 
 /// Which epoch's weights a run keeps.
@@ -120,6 +123,7 @@ impl Default for TrainConfig {
             keep: Keep::LowestValidation,
             order: Order::Shuffled,
             encoding: Encoding::Concatenate,
+            has_information: HasInformation::Equation1,
         }
     }
 }

@@ -310,7 +310,7 @@ mod tests {
     /// it loads and predicts), and a fixed batch order gives the same run twice.
     #[test]
     fn the_authors_switches_keep_the_last_epoch_and_sum_the_encoding() {
-        use crate::nets::Encoding;
+        use crate::nets::{Encoding, HasInformation};
         use crate::train::{Keep, Order};
         let dataset = tiny(6);
         let (_folder, out) = scratch("authors");
@@ -318,12 +318,14 @@ mod tests {
             keep: Keep::Last,
             encoding: Encoding::Sum,
             order: Order::Fixed,
+            has_information: HasInformation::Unweighted,
             ..config(4, 1)
         };
         let curve = train(&dataset, System::Proposed, authors, &out);
         let run = Run::load(&out, &Device::Cpu).unwrap();
         assert_eq!(run.config.best_epoch, 4, "the last epoch, not the best ({curve:?})");
         assert_eq!(run.config.net.encoding, Encoding::Sum);
+        assert_eq!(run.config.net.has_information, HasInformation::Unweighted);
         assert_eq!(run.config.net.encoding_dim(), 32);
         let prepared =
             prepare(&dataset, System::Proposed, Fold::new(0, 4).unwrap(), None, &()).unwrap();

@@ -62,7 +62,8 @@ pub struct ReproduceArgs {
     /// The protocol: `ours` (the paper's text, the lowest-validation-loss epoch kept) or
     /// `authors` (what the authors' code does: the last epoch kept, GRU layers summed,
     /// batches in a fixed order, COREQA at 1e-4). The switches below override single
-    /// departures, e.g. for an ablation.
+    /// departures, e.g. for an ablation. `authors` also computes the has-information scalar
+    /// as the paper run did.
     #[arg(long, value_name = "ours|authors", default_value = "ours", value_parser = parse_protocol)]
     pub protocol: learn::reproduce::Protocol,
     /// Which epoch a run keeps: `lowest_validation` or `last`.
@@ -74,6 +75,10 @@ pub struct ReproduceArgs {
     /// The order of training batches: `shuffled` or `fixed`.
     #[arg(long, value_name = "shuffled|fixed", value_parser = parse_order)]
     pub order: Option<learn::train::Order>,
+    /// The proposed network's has-information scalar: `equation1` (Σ cᵢ aⱼ Hᵢⱼ, the paper's
+    /// Eq. 1) or `unweighted` (Σ aⱼ Hᵢⱼ, what the run behind the paper computed).
+    #[arg(long, value_name = "equation1|unweighted", value_parser = parse_has_information)]
+    pub has_information: Option<learn::nets::HasInformation>,
     /// COREQA's learning rate (the authors': 1e-4).
     #[arg(long, value_name = "RATE")]
     pub coreqa_lr: Option<f64>,
@@ -99,6 +104,12 @@ fn parse_keep(text: &str) -> Result<learn::train::Keep, String> {
 fn parse_encoding(text: &str) -> Result<learn::nets::Encoding, String> {
     learn::nets::Encoding::from_name(text)
         .ok_or_else(|| format!("unknown --encoding {text:?} (expected concatenate or sum)"))
+}
+
+fn parse_has_information(text: &str) -> Result<learn::nets::HasInformation, String> {
+    learn::nets::HasInformation::from_name(text).ok_or_else(|| {
+        format!("unknown --has-information {text:?} (expected equation1 or unweighted)")
+    })
 }
 
 fn parse_order(text: &str) -> Result<learn::train::Order, String> {
@@ -133,6 +144,9 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     }
     if let Some(order) = args.order {
         settings.train.order = order;
+    }
+    if let Some(has_information) = args.has_information {
+        settings.train.has_information = has_information;
     }
     if let Some(rate) = args.coreqa_lr {
         anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--coreqa-lr must be a positive number");
