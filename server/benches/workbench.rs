@@ -2,7 +2,9 @@
 //! server on a loopback socket, with the study in an on-disk SQLite database (WAL), as in
 //! production. Each evaluator loops: render an item page on the server (SSR, what a reload or
 //! first visit costs), then submit a label for each of its three outputs. Prints JSON with
-//! p50 / p95 / p99 of both, and the requests served.
+//! p50 / p95 / p99 of both, the requests served, and the integrity check: every label the
+//! server acknowledged as stored (`{"Stored": revision}`) must be in the database afterwards at
+//! that revision or a newer one (`acknowledged`, `stored`, `lost`, `conflicts`).
 //!
 //!     cargo bench -p server --bench workbench      (`-- EVALUATORS SECONDS`, default 20 20)
 //!
@@ -39,6 +41,14 @@ struct Report {
     item_page: Percentiles,
     label_submit: Percentiles,
     failures: usize,
+    /// Distinct (evaluator, item, output) labels the server acknowledged as stored.
+    acknowledged: usize,
+    /// Label rows in the database at the end.
+    stored: usize,
+    /// Acknowledged labels missing from the database or stored at an older revision.
+    lost: usize,
+    /// Submits answered `Conflict` (none expected: each evaluator writes alone).
+    conflicts: usize,
 }
 
 fn percentiles(mut samples: Vec<f64>) -> Percentiles {
@@ -201,6 +211,8 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
             let (client, base) = (client.clone(), base.clone());
             tokio::spawn(async move {
                 let (mut pages, mut submits, mut failures) = (Vec::new(), Vec::new(), 0_usize);
+                let mut acknowledged = std::collections::HashMap::new();
+                let mut conflicts = 0_usize;
                 let mut position = (e * 7) % 458;
                 let mut revision = 1;
                 while start.elapsed() < duration {
@@ -242,11 +254,21 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
                             .form(&form)
                             .send()
                             .await;
-                        match saved {
+                        let answer = match saved {
                             Ok(r) if r.status().is_success() => {
-                                submits.push(t.elapsed().as_secs_f64() * 1e3)
+                                r.json::<serde_json::Value>().await.ok()
                             }
-                            _ => failures += 1,
+                            _ => None,
+                        };
+                        match answer.as_ref().and_then(|a| a.get("Stored")?.as_i64()) {
+                            Some(stored) => {
+                                submits.push(t.elapsed().as_secs_f64() * 1e3);
+                                acknowledged.insert((position as i64, display as i64), stored);
+                            }
+                            None if answer.as_ref().is_some_and(|a| a.get("Conflict").is_some()) => {
+                                conflicts += 1;
+                            }
+                            None => failures += 1,
                         }
                     }
                     position = (position + 1) % 458;
@@ -254,17 +276,37 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
                         revision += 1;
                     }
                 }
-                (pages, submits, failures)
+                (pages, submits, failures, study, acknowledged, conflicts)
             })
         })
         .collect();
     let (mut pages, mut submits, mut failures) = (Vec::new(), Vec::new(), 0);
+    let (mut acknowledged, mut lost, mut conflicts) = (0, 0, 0);
+    let check = sqlx::SqlitePool::connect(&url).await.expect("a reading connection");
     for task in tasks {
-        let (p, s, f) = task.await.expect("evaluator task");
+        let (p, s, f, study, acks, c) = task.await.expect("evaluator task");
         pages.extend(p);
         submits.extend(s);
         failures += f;
+        conflicts += c;
+        acknowledged += acks.len();
+        let rows: Vec<(i64, i64, i64)> = sqlx::query_as(
+            "SELECT i.position, l.display_position, l.revision FROM labels l
+             JOIN outputs o ON o.id = l.output_id JOIN items i ON i.id = o.item_id
+             WHERE i.study_id = ?",
+        )
+        .bind(study)
+        .fetch_all(&check)
+        .await
+        .expect("stored labels");
+        let kept: std::collections::HashMap<(i64, i64), i64> =
+            rows.into_iter().map(|(p, d, r)| ((p, d), r)).collect();
+        lost += acks.iter().filter(|(key, rev)| kept.get(key).is_none_or(|k| k < rev)).count();
     }
+    let stored: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM labels")
+        .fetch_one(&check)
+        .await
+        .expect("label count");
     Report {
         evaluators,
         seconds: start.elapsed().as_secs_f64(),
@@ -272,5 +314,9 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
         item_page: percentiles(pages),
         label_submit: percentiles(submits),
         failures,
+        acknowledged,
+        stored: stored as usize,
+        lost,
+        conflicts,
     }
 }

@@ -101,8 +101,11 @@ pub fn train_fold(
     let fold = Fold::new(request.fold, request.dataset.databases.len())?;
     let cache = request.data_dir.map(|d| cluster_cache(d, request.system));
     let prepared = prepare(request.dataset, request.system, fold, cache.as_deref(), clustering)?;
-    let net =
-        NetConfig { encoding: request.config.encoding, ..net_config(&prepared, request.hidden) };
+    let net = NetConfig {
+        encoding: request.config.encoding,
+        has_information: request.config.has_information,
+        ..net_config(&prepared, request.hidden)
+    };
     let shape = Shape::of(&prepared, &net, &request.config);
     observe(Event::Prepared(&shape));
     let training = prepared.training();
