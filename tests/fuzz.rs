@@ -48,7 +48,8 @@ fn mutated(seed: String) -> impl Strategy<Value = String> {
 }
 
 fn run(name: &str, strategy: impl Strategy<Value = String>, check: impl Fn(&str)) {
-    let mut runner = TestRunner::new(Config { cases: cases(), failure_persistence: None, ..Config::default() });
+    let mut runner =
+        TestRunner::new(Config { cases: cases(), failure_persistence: None, ..Config::default() });
     runner
         .run(&strategy, |text| {
             check(&text);

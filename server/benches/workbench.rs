@@ -265,7 +265,10 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
                                 submits.push(t.elapsed().as_secs_f64() * 1e3);
                                 acknowledged.insert((position as i64, display as i64), stored);
                             }
-                            None if answer.as_ref().is_some_and(|a| a.get("Conflict").is_some()) => {
+                            None if answer
+                                .as_ref()
+                                .is_some_and(|a| a.get("Conflict").is_some()) =>
+                            {
                                 conflicts += 1;
                             }
                             None => failures += 1,
