@@ -318,7 +318,53 @@ pub fn reproduce(
     let job = Job { data, dataset: &dataset, out, settings, device, clustering, jobs };
     let files = schedule::train_and_predict(&job, &settings.folds, &mut observe)?;
     observe(Event::Judging);
-    let mut set = ours::build(&dataset, &files)?;
+    write_report(data, out, settings, &dataset, &files, &[])
+}
+
+/// `reproduce --report-only`: report.md / report.json (and the human subset's files) rebuilt
+/// from whatever folds of `out` have their `predictions.csv` — nothing is trained or predicted.
+/// The settings are the folder's own (`settings.json`); the folds asked for but not complete are
+/// returned and named in the report. Fold results need no model weights, so a folder of
+/// committed results (`results/…`) is enough.
+pub fn report_only(
+    data: &Path,
+    out: &Path,
+    folds: Option<&[usize]>,
+    mut observe: impl FnMut(Event<'_>),
+) -> Result<(Reproduction, Vec<usize>), ReproduceError> {
+    let path = out.join("settings.json");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|source| ReproduceError::Read { path: path.clone(), source })?;
+    let mut settings: Settings = serde_json::from_str(&text)
+        .map_err(|e| ReproduceError::OtherSettings { path: path.clone(), found: e.to_string() })?;
+    let asked: Vec<usize> = folds.map_or_else(|| (0..11).collect(), <[usize]>::to_vec);
+    let file = |k: usize| out.join("folds").join(format!("fold-{k}")).join("predictions.csv");
+    let (complete, missing): (Vec<usize>, Vec<usize>) =
+        asked.iter().partition(|&&k| file(k).is_file());
+    if complete.is_empty() {
+        return Err(ReproduceError::NoFolds);
+    }
+    let dataset = dataset(data, &settings, &mut observe)?;
+    let files = complete
+        .iter()
+        .map(|&k| Ok((file(k), crate::train::read_predictions(&file(k))?)))
+        .collect::<Result<Vec<_>, ReproduceError>>()?;
+    settings.folds = complete;
+    observe(Event::Judging);
+    let reproduction = write_report(data, out, &settings, &dataset, &files, &missing)?;
+    Ok((reproduction, missing))
+}
+
+/// Judges the folds' predictions and writes the report and the human subset's files.
+fn write_report(
+    data: &Path,
+    out: &Path,
+    settings: &Settings,
+    dataset: &Dataset,
+    files: &[(PathBuf, Vec<Prediction>)],
+    missing: &[usize],
+) -> Result<Reproduction, ReproduceError> {
+    let mut set = ours::build(dataset, files)?;
     judge_set(&mut set)?;
     let human = ours::first_interactions(&set, HUMAN_SUBSET_INTERACTIONS);
     let kept: std::collections::HashSet<(String, u32)> =
@@ -344,7 +390,8 @@ pub fn reproduce(
             judge_report(&slice).map(|r| (k, r))
         })
         .collect::<Result<Vec<(usize, JudgeReport)>, _>>()?;
-    let reproduction = Reproduction::new(data, settings, &set, &human, &per_fold, &files)?;
+    let mut reproduction = Reproduction::new(data, settings, &set, &human, &per_fold, files)?;
+    reproduction.missing_folds = missing.to_vec();
     let json = serde_json::to_string_pretty(&reproduction).expect("report serialises");
     write_atomic(&out.join("report.json"), &(json + "\n"))?;
     write_atomic(&out.join("report.md"), &reproduction.markdown())?;

@@ -78,6 +78,10 @@ pub struct ErrorCost {
 pub struct Reproduction {
     pub data: String,
     pub settings: Settings,
+    /// Folds asked for whose predictions are not there yet (`--report-only`); the report
+    /// covers `settings.folds` only.
+    #[serde(default)]
+    pub missing_folds: Vec<usize>,
     pub prediction_files: Vec<PathBuf>,
     pub all_turns: JudgeReport,
     pub human_subset: JudgeReport,
@@ -211,6 +215,7 @@ impl Reproduction {
         Ok(Reproduction {
             data: data.display().to_string(),
             settings: settings.clone(),
+            missing_folds: Vec::new(),
             prediction_files: files.iter().map(|(p, _)| p.clone()).collect(),
             error_costs: costs(&all_turns),
             spread: spread(&per_fold),
@@ -252,6 +257,14 @@ impl Reproduction {
                 crate::train::Keep::Last => "last epoch",
             },
         );
+        if !self.missing_folds.is_empty() {
+            let _ = writeln!(
+                md,
+                "**Incomplete:** folds {:?} have no predictions yet; this report covers folds \
+                 {:?} only.\n",
+                self.missing_folds, s.folds
+            );
+        }
         table_4(&mut md, "All test turns of the folds", &self.all_turns);
         table_4(
             &mut md,

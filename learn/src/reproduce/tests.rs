@@ -110,6 +110,19 @@ fn reproduces_resumes_and_refuses_other_settings() {
     let (_, skipped) = run(&settings());
     assert_eq!(skipped.len(), systems, "{skipped:?}");
 
+    // The report rebuilt from the fold results alone (no model weights, as in committed
+    // results), with a fold asked for that has none.
+    for system in System::ALL {
+        std::fs::remove_file(out.join(format!("folds/fold-1/{system}/model.safetensors"))).unwrap();
+    }
+    let (rebuilt, missing) = report_only(&data, &out, Some(&[1, 2]), |_| {}).unwrap();
+    assert_eq!(missing, [2]);
+    assert_eq!(rebuilt.all_turns, first.all_turns);
+    assert_eq!(rebuilt.settings.folds, [1]);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("folds [2] have no predictions yet"), "{md}");
+    assert!(matches!(report_only(&data, &out, Some(&[3]), |_| {}), Err(ReproduceError::NoFolds)));
+
     let other = Settings { hidden: 9, ..settings() };
     let err = run(&other).0.unwrap_err().to_string();
     assert!(err.contains("settings.json") && err.contains("other settings"), "{err}");

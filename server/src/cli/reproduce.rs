@@ -82,6 +82,11 @@ pub struct ReproduceArgs {
     /// COREQA's learning rate (the authors': 1e-4).
     #[arg(long, value_name = "RATE")]
     pub coreqa_lr: Option<f64>,
+    /// Rebuild report.md / report.json from the folds of --out that have predictions.csv
+    /// (e.g. committed results, which hold no model weights): nothing is trained; the settings
+    /// are the folder's settings.json; missing folds are named.
+    #[arg(long)]
+    pub report_only: bool,
     /// Print report.json instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -170,6 +175,16 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
 
 /// Runs the subcommand, printing the summary to `out`.
 pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
+    if args.report_only {
+        let (reproduction, missing) =
+            learn::reproduce::report_only(&args.data, &args.out, args.folds.as_deref(), |_| {})
+                .map_err(|e| anyhow::anyhow!("{e}"))
+                .with_context(|| format!("cannot report on {}", args.out.display()))?;
+        if !missing.is_empty() {
+            writeln!(out, "folds without predictions, left out of the report: {missing:?}")?;
+        }
+        return summary(args, &reproduction, out);
+    }
     let settings = settings(args)?;
     let bars = MultiProgress::new();
     let style = |template: &str| {
@@ -240,8 +255,17 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
     let reproduction = result.map_err(|e| anyhow::anyhow!("{e}")).with_context(|| {
         format!("cannot reproduce into {} (rerun to resume)", args.out.display())
     })?;
+    summary(args, &reproduction, out)
+}
+
+/// Prints report.json (`--json`) or the one-screen summary.
+fn summary(
+    args: &ReproduceArgs,
+    reproduction: &learn::reproduce::Reproduction,
+    out: &mut impl Write,
+) -> anyhow::Result<()> {
     if args.json {
-        serde_json::to_writer_pretty(&mut *out, &reproduction)?;
+        serde_json::to_writer_pretty(&mut *out, reproduction)?;
         writeln!(out)?;
         return Ok(());
     }
