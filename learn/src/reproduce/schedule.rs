@@ -59,6 +59,16 @@ pub(super) fn train_and_predict<O: FnMut(Event<'_>) + Send>(
             predictions[slot] = Some(read_predictions(&file)?);
             continue;
         }
+        // Committed fold results hold predictions but no model weights: a fold whose
+        // predictions cover every requested system is complete all the same.
+        if file.is_file() {
+            let found = read_predictions(&file)?;
+            if systems.iter().all(|s| found.iter().any(|p| p.system == *s)) {
+                observe(Event::Skipped { fold, what: "predictions (fold results)".to_owned() });
+                predictions[slot] = Some(found);
+                continue;
+            }
+        }
         std::fs::create_dir_all(&dir).map_err(write_err(&dir))?;
         let mut pending: Vec<Run> = Vec::new();
         for (index, &system) in systems.iter().enumerate() {

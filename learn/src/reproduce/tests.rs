@@ -122,6 +122,10 @@ fn reproduces_resumes_and_refuses_other_settings() {
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("folds [2] have no predictions yet"), "{md}");
     assert!(matches!(report_only(&data, &out, Some(&[3]), |_| {}), Err(ReproduceError::NoFolds)));
+    // A rerun over such fold results resumes from them instead of training again.
+    let (resumed, skipped) = run(&settings());
+    assert_eq!(skipped, ["predictions (fold results)"]);
+    assert_eq!(resumed.unwrap().all_turns, first.all_turns);
 
     let other = Settings { hidden: 9, ..settings() };
     let err = run(&other).0.unwrap_err().to_string();
