@@ -226,6 +226,44 @@ test("two tabs on one item: the change that loses says so and shows what is stor
   await context.close();
 });
 
+test("signed out elsewhere: retrying stops, nothing unacknowledged is counted, a new sign-in saves it", async ({ browser }) => {
+  const context = await browser.newContext();
+  const tab = await context.newPage();
+  await signIn(tab, "eva");
+  await tab.goto(`${studyUrl}/items/3`);
+  await hydratedItem(tab);
+  const labelled = async () => Number((await tab.locator("#progress-text").textContent())!.split(" ")[0]);
+  const before = await labelled();
+  await tab.keyboard.press("1");
+  await tab.keyboard.press("c");
+  await tab.keyboard.press("2");
+  await tab.keyboard.press("c");
+  await expect(tab.locator('p.save[data-status="saved"]')).toHaveCount(2);
+
+  // Another tab of the same browser signs out: this tab's session is gone.
+  const other = await context.newPage();
+  await other.goto("/");
+  await signOut(other);
+  await tab.keyboard.press("3");
+  await tab.keyboard.press("c");
+  const third = output(tab, 3).locator("p.save");
+  await expect(third).toHaveAttribute("data-status", "signed-out");
+  await expect(third).toContainText("not saved: you are signed out");
+  // All three outputs look labelled, but the third is not acknowledged: not counted.
+  await expect(tab.locator("#progress-text")).toHaveText(`${before} of 12 items labelled`);
+
+  // Signing in again (in the other tab) and asking for a retry saves it, with nothing lost.
+  await expect(third.locator("a.sign-in")).toHaveAttribute("href", /\/login\?next=\/studies\/\d+\/items\/3$/);
+  await signIn(other, "eva");
+  await third.locator("button.retry").click();
+  await expect(third).toHaveAttribute("data-status", "saved");
+  await expect(tab.locator("#progress-text")).toHaveText(`${before + 1} of 12 items labelled`);
+  await tab.reload();
+  await hydratedItem(tab);
+  await expect(output(tab, 3).locator('button[data-label="correct"]')).toHaveAttribute("aria-pressed", "true");
+  await context.close();
+});
+
 test("a second evaluator sees only the overlap subset", async ({ page }) => {
   const bodies = recordResponses(page);
   await signIn(page, "sam");
