@@ -554,3 +554,46 @@ fn outputs_as_shown_carry_no_style_cue_of_their_system() {
         }
     }
 }
+
+/// `serve` stops on SIGTERM (systemd, containers): the server's own shutdown future, a request
+/// answered before, a request whose connection is open when the signal comes still answered,
+/// and the serve loop returning cleanly. tokio's SIGTERM handler is installed first, so the
+/// signal can never take its default action on this test process.
+#[cfg(unix)]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serve_stops_on_sigterm_after_finishing_requests() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut installed =
+        tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).unwrap();
+    let bench = Bench::new().await;
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let address = listener.local_addr().unwrap();
+    let app = bench.app.clone();
+    let server = tokio::spawn(async move {
+        axum::serve(listener, app)
+            .with_graceful_shutdown(server::cli::serve::shutdown_signal())
+            .await
+    });
+    let get = |keep_open: bool| async move {
+        let mut stream = tokio::net::TcpStream::connect(address).await.unwrap();
+        let close = if keep_open { "keep-alive" } else { "close" };
+        let request = format!("GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: {close}\r\n\r\n");
+        stream.write_all(request.as_bytes()).await.unwrap();
+        let mut answer = vec![0_u8; 512];
+        let n = stream.read(&mut answer).await.unwrap();
+        (String::from_utf8_lossy(&answer[..n]).into_owned(), stream)
+    };
+    let (first, _) = get(false).await;
+    assert!(first.starts_with("HTTP/1.1 200"), "{first}");
+    let (open, stream) = get(true).await;
+    assert!(open.starts_with("HTTP/1.1 200"), "{open}");
+    let status = std::process::Command::new("kill")
+        .args(["-TERM", &std::process::id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    installed.recv().await;
+    drop(stream); // the idle keep-alive connection closes; the server may then finish
+    let stopped = tokio::time::timeout(Duration::from_secs(10), server).await;
+    assert!(matches!(stopped, Ok(Ok(Ok(())))), "serve did not stop cleanly: {stopped:?}");
+}

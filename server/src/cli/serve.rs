@@ -80,7 +80,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
 
 /// Ctrl-C or SIGTERM (systemd, containers): the server stops accepting connections and
 /// finishes the requests in flight (a label write is one statement, so it lands or not).
-async fn shutdown_signal() {
+pub async fn shutdown_signal() {
     let interrupt = async {
         let _ = tokio::signal::ctrl_c().await;
     };
