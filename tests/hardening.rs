@@ -597,3 +597,126 @@ async fn serve_stops_on_sigterm_after_finishing_requests() {
     let stopped = tokio::time::timeout(Duration::from_secs(10), server).await;
     assert!(matches!(stopped, Ok(Ok(Ok(())))), "serve did not stop cleanly: {stopped:?}");
 }
+
+/// An interaction's turns are stored once, not once per item: 20 items of one interaction
+/// whose histories grow turn by turn store about one history's bytes, and each item still
+/// shows exactly its own history.
+#[tokio::test]
+async fn an_interactions_turns_are_stored_once() {
+    let mut set = evaluation_set();
+    let template = set.items[0].clone();
+    let turn = template.context[0].clone();
+    let history: Vec<learn::evalset::ContextTurn> = (0..20)
+        .map(|k| learn::evalset::ContextTurn {
+            utterance: format!("turn {k:02} {}", "x".repeat(1000)),
+            ..turn.clone()
+        })
+        .collect();
+    set.items = (0..20)
+        .map(|k| learn::evalset::EvalItem {
+            interaction_id: "long".into(),
+            turn: k as u32 + 1,
+            context: history[..=k].to_vec(),
+            ..template.clone()
+        })
+        .collect();
+    let pool = server::db::connect("sqlite::memory:").await.unwrap();
+    let bench = Bench::setup(pool, &set, "ours").await;
+    let stored: i64 = sqlx::query_scalar(
+        "SELECT (SELECT SUM(length(context_json)) FROM items)
+              + (SELECT COALESCE(SUM(length(turns_json)), 0) FROM transcripts)",
+    )
+    .fetch_one(&bench.pool)
+    .await
+    .unwrap();
+    let one_history = serde_json::to_string(&history).unwrap().len() as i64;
+    assert!(stored < one_history * 11 / 10, "{stored} bytes stored for {one_history} of history");
+    let (eva, _) = bench.login("eva").await;
+    let page = bench.get(&format!("/studies/{}/items/5", bench.study), Some(&eva)).await;
+    assert!(page.body.contains("turn 05") && !page.body.contains("turn 06"), "item 5's history");
+    let payload =
+        bench.post("/api/item", Some(&eva), &format!("study={}&position=5", bench.study)).await;
+    assert_eq!(payload.body.matches("turn 0").count(), 6, "six turns of history");
+}
+
+/// Migration 6 converts studies stored the old way (every item with its own history) to shared
+/// transcripts, and only where an item's history is exactly a prefix: the pages show the same.
+#[tokio::test]
+async fn old_studies_are_converted_to_shared_transcripts() {
+    let mut set = evaluation_set();
+    let template = set.items[0].clone();
+    let turn = template.context[0].clone();
+    let history: Vec<learn::evalset::ContextTurn> = (0..6)
+        .map(|k| learn::evalset::ContextTurn { utterance: format!("turn {k:02}"), ..turn.clone() })
+        .collect();
+    set.items = (0..6)
+        .map(|k| learn::evalset::EvalItem {
+            interaction_id: "long".into(),
+            turn: k as u32 + 1,
+            context: history[..=k].to_vec(),
+            ..template.clone()
+        })
+        .collect();
+    let pool = server::db::connect("sqlite::memory:").await.unwrap();
+    let bench = Bench::setup(pool, &set, "ours").await;
+    let (eva, _) = bench.login("eva").await;
+    let page = |position: i64| {
+        let bench = &bench;
+        let eva = eva.clone();
+        async move {
+            bench
+                .post(
+                    "/api/item",
+                    Some(&eva),
+                    &format!("study={}&position={position}", bench.study),
+                )
+                .await
+                .body
+        }
+    };
+    let before: Vec<String> = item_payloads(&page).await;
+    // Back to the old form: each item's own history, no transcripts.
+    for (k, item) in set.items.iter().enumerate() {
+        sqlx::query("UPDATE items SET context_json = ?, transcript_id = NULL, context_turns = NULL WHERE position = ?")
+            .bind(serde_json::to_string(&item.context).unwrap())
+            .bind(k as i64)
+            .execute(&bench.pool)
+            .await
+            .unwrap();
+    }
+    // One item whose history is not a prefix of the longest: it must keep its own copy.
+    sqlx::query("UPDATE items SET context_json = replace(context_json, 'turn 01', 'turn 1X') WHERE position = 2")
+        .execute(&bench.pool)
+        .await
+        .unwrap();
+    sqlx::query("DELETE FROM transcripts").execute(&bench.pool).await.unwrap();
+    let old_page_2 = page(2).await;
+    sqlx::raw_sql(include_str!("../server/migrations/20261218000006_convert_transcripts.sql"))
+        .execute(&bench.pool)
+        .await
+        .unwrap();
+    let own: Vec<i64> =
+        sqlx::query_scalar("SELECT position FROM items WHERE transcript_id IS NULL")
+            .fetch_all(&bench.pool)
+            .await
+            .unwrap();
+    assert_eq!(own, [2], "only the item that is not a prefix keeps its own history");
+    let after: Vec<String> = item_payloads(&page).await;
+    for k in [0, 1, 3, 4, 5] {
+        assert_eq!(after[k], before[k], "item {k} shows the same after the conversion");
+    }
+    assert_eq!(after[2], old_page_2);
+}
+
+/// The item payloads of positions 0–5, one after another.
+async fn item_payloads<F, Fut>(page: &F) -> Vec<String>
+where
+    F: Fn(i64) -> Fut,
+    Fut: std::future::Future<Output = String>,
+{
+    let mut all = Vec::new();
+    for position in 0..6 {
+        all.push(page(position).await);
+    }
+    all
+}

@@ -221,13 +221,8 @@ pub mod ssr {
         .fetch_optional(pool)
         .await?;
         // Argon2 runs whatever the name: against the account's hash, or the dummy one.
-        let hash = user.as_ref().and_then(|u| u.password_hash.clone());
-        let password = password.to_owned();
-        let verified = tokio::task::spawn_blocking(move || {
-            verify_password(&password, hash.as_deref().unwrap_or(dummy_hash()))
-        })
-        .await
-        .map_err(|e| AppError::internal("password check", e))?;
+        let hash = user.as_ref().and_then(|u| u.password_hash.as_deref());
+        let verified = verify_password(password, hash.unwrap_or(dummy_hash()));
         match user {
             Some(user) if verified && user.password_hash.is_some() => Ok(user.id),
             _ => Err(AppError::BadRequest("unknown name or wrong password".into())),

@@ -100,6 +100,22 @@ pub async fn import_with(
     .fetch_one(&mut *tx)
     .await?;
     let sample = overlap::sample(&set.items, overlap_fraction, seed as u64);
+    // Each interaction's longest history, stored once, when every item of the interaction
+    // shows a prefix of it (as "the interaction so far" always is).
+    let mut transcripts: std::collections::HashMap<&str, (i64, usize)> = Default::default();
+    for (interaction, longest) in shared_transcripts(set) {
+        let turns = serde_json::to_string(longest)?;
+        let id = sqlx::query_scalar!(
+            r#"INSERT INTO transcripts (study_id, interaction_id, turns_json) VALUES (?, ?, ?)
+               RETURNING id AS "id!: i64""#,
+            study_id,
+            interaction,
+            turns
+        )
+        .fetch_one(&mut *tx)
+        .await?;
+        transcripts.insert(interaction, (id, longest.len()));
+    }
     let mut outputs = 0;
     for (position, item) in set.items.iter().enumerate() {
         let in_overlap = i64::from(sample.binary_search(&position).is_ok());
@@ -113,13 +129,19 @@ pub async fn import_with(
         let turn = i64::from(item.turn);
         let fold = item.fold.map(i64::from);
         let subset = item.subset.code();
-        let context = serde_json::to_string(&item.context)?;
+        let shared = transcripts.get(item.interaction_id.as_str());
+        let transcript = shared.map(|&(id, _)| id);
+        let context_turns = shared.map(|_| item.context.len() as i64);
+        // The item's own copy only when its interaction has no shared transcript.
+        let context =
+            if shared.is_some() { String::new() } else { serde_json::to_string(&item.context)? };
         let database = serde_json::to_string(database)?;
         let truth = serde_json::to_string(&item.truth)?;
         let item_id = sqlx::query_scalar!(
             r#"INSERT INTO items (study_id, position, interaction_id, turn, database_id, fold,
-                                  subset, context_json, database_json, truth_json, overlap)
-               VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
+                                  subset, context_json, database_json, truth_json, overlap,
+                                  transcript_id, context_turns)
+               VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
             study_id,
             position,
             item.interaction_id,
@@ -130,7 +152,9 @@ pub async fn import_with(
             context,
             database,
             truth,
-            in_overlap
+            in_overlap,
+            transcript,
+            context_turns
         )
         .fetch_one(&mut *tx)
         .await?;
@@ -172,4 +196,26 @@ pub async fn import_with(
         outputs,
         systems: set.systems(),
     })
+}
+
+/// The interactions whose items' histories are all prefixes of one longest history, with that
+/// history: what is stored once in `transcripts`.
+fn shared_transcripts(set: &EvalSet) -> Vec<(&str, &[learn::evalset::ContextTurn])> {
+    let mut longest: std::collections::BTreeMap<&str, &[learn::evalset::ContextTurn]> =
+        Default::default();
+    for item in &set.items {
+        let entry = longest.entry(item.interaction_id.as_str()).or_insert(&item.context);
+        if item.context.len() > entry.len() {
+            *entry = &item.context;
+        }
+    }
+    longest
+        .into_iter()
+        .filter(|(interaction, history)| {
+            set.items
+                .iter()
+                .filter(|i| i.interaction_id == *interaction)
+                .all(|i| history.starts_with(&i.context))
+        })
+        .collect()
 }

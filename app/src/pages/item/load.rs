@@ -114,7 +114,12 @@ pub async fn item(
     let access = access::access(pool, viewer, study).await?;
     let queued = access::queued_item(pool, study, position, access).await?;
     let row = sqlx::query!(
-        r#"SELECT i.interaction_id, i.turn, i.subset, i.context_json, i.database_json,
+        r#"SELECT i.interaction_id, i.turn, i.subset,
+                  CASE WHEN i.transcript_id IS NULL THEN i.context_json ELSE
+                    (SELECT json_group_array(json(j.value) ORDER BY j.key)
+                     FROM transcripts t, json_each(t.turns_json) j
+                     WHERE t.id = i.transcript_id AND j.key < i.context_turns) END
+                    AS "context_json!: String", i.database_json,
                   i.truth_json, s.name AS study
            FROM items i JOIN studies s ON s.id = i.study_id WHERE i.id = ?"#,
         queued.id

@@ -39,7 +39,13 @@ pub struct StoredLabel {
 pub async fn stored_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
     let rows = sqlx::query!(
         r#"SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
-                  i.fold, i.subset, i.context_json, o.system, o.judge_label,
+                  i.fold, i.subset,
+                  CASE WHEN i.transcript_id IS NULL THEN i.context_json ELSE
+                    (SELECT json_group_array(json(j.value) ORDER BY j.key)
+                     FROM transcripts t, json_each(t.turns_json) j
+                     WHERE t.id = i.transcript_id AND j.key < i.context_turns) END
+                    AS "context_json!: String",
+                  o.system, o.judge_label,
                   l.display_position, u.name AS evaluator, l.label, l.error_category, l.comment,
                   l.created_at, l.updated_at, l.duration_ms
            FROM labels l
