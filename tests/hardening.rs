@@ -598,21 +598,19 @@ async fn serve_stops_on_sigterm_after_finishing_requests() {
     assert!(matches!(stopped, Ok(Ok(Ok(())))), "serve did not stop cleanly: {stopped:?}");
 }
 
-/// An interaction's turns are stored once, not once per item: 20 items of one interaction
-/// whose histories grow turn by turn store about one history's bytes, and each item still
-/// shows exactly its own history.
-#[tokio::test]
-async fn an_interactions_turns_are_stored_once() {
+/// The fixture set reduced to one interaction of `turns` items, item k showing the first k + 1
+/// turns of its history (whose utterances `utterance` writes); with that history.
+fn one_interaction(
+    turns: usize,
+    utterance: impl Fn(usize) -> String,
+) -> (learn::evalset::EvalSet, Vec<learn::evalset::ContextTurn>) {
     let mut set = evaluation_set();
     let template = set.items[0].clone();
     let turn = template.context[0].clone();
-    let history: Vec<learn::evalset::ContextTurn> = (0..20)
-        .map(|k| learn::evalset::ContextTurn {
-            utterance: format!("turn {k:02} {}", "x".repeat(1000)),
-            ..turn.clone()
-        })
+    let history: Vec<learn::evalset::ContextTurn> = (0..turns)
+        .map(|k| learn::evalset::ContextTurn { utterance: utterance(k), ..turn.clone() })
         .collect();
-    set.items = (0..20)
+    set.items = (0..turns)
         .map(|k| learn::evalset::EvalItem {
             interaction_id: "long".into(),
             turn: k as u32 + 1,
@@ -620,6 +618,15 @@ async fn an_interactions_turns_are_stored_once() {
             ..template.clone()
         })
         .collect();
+    (set, history)
+}
+
+/// An interaction's turns are stored once, not once per item: 20 items of one interaction
+/// whose histories grow turn by turn store about one history's bytes, and each item still
+/// shows exactly its own history.
+#[tokio::test]
+async fn an_interactions_turns_are_stored_once() {
+    let (set, history) = one_interaction(20, |k| format!("turn {k:02} {}", "x".repeat(1000)));
     let pool = server::db::connect("sqlite::memory:").await.unwrap();
     let bench = Bench::setup(pool, &set, "ours").await;
     let stored: i64 = sqlx::query_scalar(
@@ -643,38 +650,11 @@ async fn an_interactions_turns_are_stored_once() {
 /// transcripts, and only where an item's history is exactly a prefix: the pages show the same.
 #[tokio::test]
 async fn old_studies_are_converted_to_shared_transcripts() {
-    let mut set = evaluation_set();
-    let template = set.items[0].clone();
-    let turn = template.context[0].clone();
-    let history: Vec<learn::evalset::ContextTurn> = (0..6)
-        .map(|k| learn::evalset::ContextTurn { utterance: format!("turn {k:02}"), ..turn.clone() })
-        .collect();
-    set.items = (0..6)
-        .map(|k| learn::evalset::EvalItem {
-            interaction_id: "long".into(),
-            turn: k as u32 + 1,
-            context: history[..=k].to_vec(),
-            ..template.clone()
-        })
-        .collect();
+    let (set, _) = one_interaction(6, |k| format!("turn {k:02}"));
     let pool = server::db::connect("sqlite::memory:").await.unwrap();
     let bench = Bench::setup(pool, &set, "ours").await;
     let (eva, _) = bench.login("eva").await;
-    let page = |position: i64| {
-        let bench = &bench;
-        let eva = eva.clone();
-        async move {
-            bench
-                .post(
-                    "/api/item",
-                    Some(&eva),
-                    &format!("study={}&position={position}", bench.study),
-                )
-                .await
-                .body
-        }
-    };
-    let before: Vec<String> = item_payloads(&page).await;
+    let before = item_payloads(&bench, &eva).await;
     // Back to the old form: each item's own history, no transcripts.
     for (k, item) in set.items.iter().enumerate() {
         sqlx::query("UPDATE items SET context_json = ?, transcript_id = NULL, context_turns = NULL WHERE position = ?")
@@ -690,7 +670,7 @@ async fn old_studies_are_converted_to_shared_transcripts() {
         .await
         .unwrap();
     sqlx::query("DELETE FROM transcripts").execute(&bench.pool).await.unwrap();
-    let old_page_2 = page(2).await;
+    let old_page_2 = item_payloads(&bench, &eva).await.remove(2);
     sqlx::raw_sql(include_str!("../server/migrations/20261218000006_convert_transcripts.sql"))
         .execute(&bench.pool)
         .await
@@ -701,22 +681,19 @@ async fn old_studies_are_converted_to_shared_transcripts() {
             .await
             .unwrap();
     assert_eq!(own, [2], "only the item that is not a prefix keeps its own history");
-    let after: Vec<String> = item_payloads(&page).await;
+    let after = item_payloads(&bench, &eva).await;
     for k in [0, 1, 3, 4, 5] {
         assert_eq!(after[k], before[k], "item {k} shows the same after the conversion");
     }
     assert_eq!(after[2], old_page_2);
 }
 
-/// The item payloads of positions 0–5, one after another.
-async fn item_payloads<F, Fut>(page: &F) -> Vec<String>
-where
-    F: Fn(i64) -> Fut,
-    Fut: std::future::Future<Output = String>,
-{
+/// The item payloads of positions 0–5 as `cookie`'s viewer receives them.
+async fn item_payloads(bench: &Bench, cookie: &str) -> Vec<String> {
     let mut all = Vec::new();
     for position in 0..6 {
-        all.push(page(position).await);
+        let form = format!("study={}&position={position}", bench.study);
+        all.push(bench.post("/api/item", Some(cookie), &form).await.body);
     }
     all
 }
