@@ -5,21 +5,22 @@
 
 use hmac::{Hmac, Mac};
 
-/// The signature of `message` under `key`, hex encoded.
-pub fn sign(key: &[u8], message: &str) -> String {
+/// The keyed MAC of `message`, ready to finish or verify.
+fn mac(key: &[u8], message: &str) -> Hmac<sha2::Sha256> {
     let mut mac = Hmac::<sha2::Sha256>::new_from_slice(key).expect("HMAC takes keys of any length");
     mac.update(b"shopkeeper notice v1\0");
     mac.update(message.as_bytes());
-    mac.finalize().into_bytes().iter().map(|b| format!("{b:02x}")).collect()
+    mac
+}
+
+/// The signature of `message` under `key`, hex encoded.
+pub fn sign(key: &[u8], message: &str) -> String {
+    mac(key, message).finalize().into_bytes().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Whether `signature` is `message`'s under `key` (compared in constant time).
 pub fn verify(key: &[u8], message: &str, signature: &str) -> bool {
-    let Some(bytes) = decode_hex(signature) else { return false };
-    let mut mac = Hmac::<sha2::Sha256>::new_from_slice(key).expect("HMAC takes keys of any length");
-    mac.update(b"shopkeeper notice v1\0");
-    mac.update(message.as_bytes());
-    mac.verify_slice(&bytes).is_ok()
+    decode_hex(signature).is_some_and(|bytes| mac(key, message).verify_slice(&bytes).is_ok())
 }
 
 fn decode_hex(text: &str) -> Option<Vec<u8>> {
