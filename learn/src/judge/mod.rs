@@ -63,7 +63,7 @@ use crate::shop::{Attribute, Cell, Database};
 use crate::sim::action::{Actor, ShopkeeperAction};
 use crate::stats::{Label, Verdict};
 pub use report::{JudgeReport, judge_report};
-use speech::{Act, Reading, read, recognisable, same_value, says};
+use speech::{Act, Reading, read, recognisable, said_at, same_value};
 
 /// The evaluator name of the judge's labels.
 pub const EVALUATOR: &str = "judge";
@@ -102,14 +102,19 @@ impl<'a> Shop<'a> {
 
     /// Whether `tokens` say the value of `cell` in one of the ways people say it.
     pub fn says(&self, tokens: &[String], cell: Cell) -> bool {
-        let Some(value) = self.database.value(cell) else { return false };
+        self.said_at(tokens, cell).is_some()
+    }
+
+    /// Where `tokens` say the value of `cell` in one of the ways people say it.
+    pub fn said_at(&self, tokens: &[String], cell: Cell) -> Option<(usize, usize)> {
+        let value = self.database.value(cell)?;
         let renderings = self
             .renderings
             .borrow_mut()
             .entry(cell)
             .or_insert_with(|| Rc::new(speech::renderings(cell.attribute, value)))
             .clone();
-        says(tokens, &renderings)
+        said_at(tokens, &renderings)
     }
 }
 
@@ -143,7 +148,7 @@ fn history(item: &EvalItem, matcher: &Matcher) -> History {
 
 /// The camera of conversation: the truth's, else the one presented or stood at, else the one
 /// the customer stands at.
-fn camera_of_conversation(item: &EvalItem) -> Option<usize> {
+pub fn camera_of_conversation(item: &EvalItem) -> Option<usize> {
     let truth = &item.truth;
     truth
         .camera
@@ -249,10 +254,19 @@ fn information(
                     }
             })
     };
+    // A match inside a value of C stated whole is part of that value, not another camera's
+    // ("50 mm" of "3x optical zoom with the 16-50 mm kit lens" is one edit from "50 mp").
+    let inside_stated = |m: &crate::matching::Mention| {
+        Attribute::ALL.into_iter().any(|attribute| {
+            shop.said_at(&reading.tokens, Cell { camera, attribute })
+                .is_some_and(|(start, end)| start <= m.start && m.end <= end)
+        })
+    };
     let other_camera_value = reading.mentions.iter().any(|m| {
         m.cell.attribute != Attribute::CameraId
             && m.cell.camera != camera
             && !states(m.cell.attribute)
+            && !inside_stated(m)
     });
     let due = item.truth.action;
     let answer =

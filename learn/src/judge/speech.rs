@@ -61,8 +61,21 @@ fn comparable(tokens: &[String]) -> Vec<String> {
 
 /// Whether `tokens` contain one of `renderings` (of [`renderings`]).
 pub fn says(tokens: &[String], renderings: &[Vec<String>]) -> bool {
+    said_at(tokens, renderings).is_some()
+}
+
+/// Where `tokens` contain one of `renderings`: the token range of the first, longest one.
+pub fn said_at(tokens: &[String], renderings: &[Vec<String>]) -> Option<(usize, usize)> {
     let tokens = comparable(tokens);
-    renderings.iter().any(|r| tokens.windows(r.len()).any(|w| w == r.as_slice()))
+    let mut best: Option<(usize, usize)> = None;
+    for r in renderings.iter().filter(|r| !r.is_empty()) {
+        if let Some(start) = tokens.windows(r.len()).position(|w| w == r.as_slice())
+            && best.is_none_or(|(s, e)| r.len() > e - s)
+        {
+            best = Some((start, start + r.len()));
+        }
+    }
+    best
 }
 
 /// The social act of an utterance.

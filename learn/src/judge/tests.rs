@@ -95,9 +95,19 @@ fn check(case: Case<'_>, predicted: &str, expect: (&str, Verdict, Option<&str>))
 
 #[track_caller]
 fn check_at(case: Case<'_>, predicted: &str, at: Location, expect: (&str, Verdict, Option<&str>)) {
-    let db = database();
+    check_in(&database(), case, predicted, at, expect);
+}
+
+#[track_caller]
+fn check_in(
+    db: &Database,
+    case: Case<'_>,
+    predicted: &str,
+    at: Location,
+    expect: (&str, Verdict, Option<&str>),
+) {
     let item = item(&case, predicted, at);
-    let got = judge_output(&item, &Shop::new(&db), &item.outputs[0].output);
+    let got = judge_output(&item, &Shop::new(db), &item.outputs[0].output);
     let (rule, verdict, category) = expect;
     assert_eq!(
         (got.rule.as_str(), got.verdict, got.category.as_deref()),
@@ -245,6 +255,37 @@ fn rule_7_information_must_be_the_databases() {
         ..Case::default()
     };
     check(thanks, "it is priced at $350 .", ("information", Incorrect, Some("other")));
+}
+
+/// Issue 18, kind (a): a zoom cell stated whole ("3x optical zoom with the 16-50 mm kit lens")
+/// is the database's value, though the string matching also finds another camera's value
+/// inside it ("50 mm" for "50 megapixels").
+#[test]
+fn rule_7_a_value_stated_whole_is_recognised() {
+    // The database-10 of the default simulation: CAMERA_2's "50 megapixels" is found (one
+    // edit away) in the "50 mm" of CAMERA_1's zoom.
+    let zoom = DB
+        .replace(
+            "$350,24.3 megapixels,,",
+            "$350,24.3 megapixels,3x optical zoom with the 16-50 mm kit lens,",
+        )
+        .replace("$700,20 megapixels", "$700,50 megapixels");
+    let db = Database::from_csv_str(&zoom, Path::new("judge-test-zoom.csv")).unwrap();
+    let case = || Case {
+        due_utterance: "it has a 3x optical zoom with the 16-50 mm kit lens",
+        asked: &[Attribute::OpticalZoom],
+        ..Case::default()
+    };
+    let right = ("information", Correct, None);
+    let at = Location::Camera1;
+    check_in(&db, case(), "it zooms 3x optical zoom with the 16-50 mm kit lens.", at, right);
+    check_in(
+        &db,
+        case(),
+        "it zooms 4.2x optical zoom.",
+        at,
+        ("information", Incorrect, Some("incorrect_information")),
+    );
 }
 
 #[test]

@@ -12,6 +12,7 @@
 //! `folds/fold-K/predictions.csv`, `human-subset-predictions.csv`, `study.json` (the human
 //! subset as a judged evaluation set, for the workbench), `report.json`, `report.md`.
 
+pub mod causes;
 pub mod protocol;
 pub mod report;
 mod schedule;

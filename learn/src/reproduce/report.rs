@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::causes::{InformationErrors, information_errors};
 use super::{ReproduceError, Settings};
 use crate::evalset::EvalSet;
 use crate::judge::{JudgeReport, judge_report};
@@ -89,6 +90,9 @@ pub struct Reproduction {
     pub per_fold: Vec<FoldRate>,
     pub spread: Vec<Spread>,
     pub has_information: Vec<HasInformation>,
+    /// The proposed system's information errors traced to their causes (`causes`).
+    #[serde(default)]
+    pub information_errors: Vec<InformationErrors>,
 }
 
 fn costs(report: &JudgeReport) -> Vec<ErrorCost> {
@@ -220,6 +224,7 @@ impl Reproduction {
             error_costs: costs(&all_turns),
             spread: spread(&per_fold),
             has_information: has_information(set, &predictions),
+            information_errors: information_errors(set, &predictions),
             all_turns,
             human_subset,
             per_fold,
@@ -343,6 +348,7 @@ impl Reproduction {
                 h.copied_empty_rows
             );
         }
+        super::causes::markdown(&mut md, &self.information_errors);
         md
     }
 }
