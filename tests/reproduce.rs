@@ -82,11 +82,14 @@ fn bad_arguments_are_one_line_errors() {
     tiny(&data);
     let out = dir.join("out");
     let base = ["--data", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 7] = [
         (&["--folds", "9", "--epochs", "1"], "fold 9 is outside 0–3"),
         (&["--epochs", "0"], "--epochs must be at least 1"),
         (&["--folds", "x"], "invalid value"),
         (&["--jobs", "0"], "invalid value '0' for '--jobs <N>'"),
+        (&["--window", "0"], "unknown --window \"0\" (expected whole or 1 to 1000 turns)"),
+        (&["--window", "ten"], "unknown --window \"ten\""),
+        (&["--batch-size", "0"], "invalid value '0' for '--batch-size <N>'"),
     ];
     for (extra, expect) in cases {
         let err = reproduce(&[&base[..], extra].concat()).unwrap_err();
@@ -94,4 +97,24 @@ fn bad_arguments_are_one_line_errors() {
     }
     // Nothing was trained or written for the refused runs.
     assert!(!out.join("folds").exists());
+}
+
+/// `--protocol authors` reads the last 10 turns in batches of 64 turns; `--window whole` and
+/// `--batch-size` switch that departure back off on their own.
+#[test]
+fn the_authors_protocol_has_the_input_window() {
+    let parse = |extra: &[&str]| {
+        let argv = ["shopkeeper", "reproduce", "--data", "d", "--out", "o"].iter().chain(extra);
+        let cli = Cli::try_parse_from(argv).unwrap();
+        let Command::Reproduce(args) = cli.command else { panic!("parsed as another subcommand") };
+        server::cli::reproduce::settings(&args).unwrap()
+    };
+    let authors = parse(&["--protocol", "authors"]);
+    assert_eq!((authors.train.window, authors.train.batch_size), (Some(10), 64));
+    assert_eq!(authors.protocol(), "authors");
+    let whole = parse(&["--protocol", "authors", "--window", "whole", "--batch-size", "8"]);
+    assert_eq!((whole.train.window, whole.train.batch_size), (None, 8));
+    assert!(!whole.protocol().contains("window"), "{}", whole.protocol());
+    let window = parse(&["--window", "10", "--batch-size", "64"]);
+    assert_eq!(window.protocol(), "ours + window=10 (batches of 64 turns)");
 }

@@ -47,6 +47,7 @@ fn config(r: &Value) -> NetConfig {
         leaky_slope: r["leaky_slope"].as_f64().unwrap(),
         encoding: learn::nets::Encoding::Concatenate,
         has_information: learn::nets::HasInformation::Equation1,
+        window: None,
     }
 }
 
@@ -71,6 +72,7 @@ fn examples(r: &Value) -> (Vec<SequenceExample>, ClassWeights) {
             interaction: b,
             database: 0,
             words: vec![],
+            counted_from: 0,
             has: r["has"][b]
                 .as_array()
                 .unwrap()

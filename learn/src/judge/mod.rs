@@ -45,6 +45,35 @@
 //!      answering a repeated question again is fine.
 //! 8. `unrecognised`: an utterance of none of these acts → incorrect (other).
 //!
+//! Why each rule is as it is, measured against the paper (issue 18). On the authors' own 458
+//! outputs (`predictions-458.csv`) the judge finds 69 errors of the proposed system where the
+//! paper's evaluator found 46 (§5.5: repeated utterance 26 %, inappropriate greeting 22 %,
+//! copied from an empty cell 15 %, wrong attribute 13 %, the rest 24 %, i.e. about 12 / 10 /
+//! 7 / 6 / 11). The judge's: repeated 9, greeting 6, empty cell 19, wrong attribute 6,
+//! incorrect information 15, other 14. Rule by rule:
+//! - Wrong attribute (6 = 6) and repetition (9 against 12) agree with the paper's counts; the
+//!   repetition rule counts only introductions of a feature already presented (Table 5, row 3:
+//!   "the settings on this one are manual and automatic settings" after "the camera has both
+//!   manual and automatic settings"); answering a repeated question again is fine, since the
+//!   customer asked.
+//! - Greetings (6 against 10): Table 5, row 5 counts a hello to a customer already greeted; the
+//!   paper also counts a greeting "not specific to the customer's greeting" (§5.5), which needs
+//!   a reading of the customer's words the judge does not attempt. The judge is the more
+//!   lenient here.
+//! - Empty cells (19 against about 7): "It has ." is Table 5's own example of the category,
+//!   and every one of the 19 outputs has an empty slot where the database holds nothing (or
+//!   names an attribute whose cell is empty). An evaluator who reads "it has ." after a
+//!   question the database cannot answer may take it as a clumsy "no"; the judge cannot, since
+//!   §5.3 asks for the database's information. This is the largest strictness gap and it is
+//!   deliberate: the category is one the paper names as an error.
+//! - "I don't have that information" for a cell the database holds (12, judged incorrect
+//!   information): §5.3's criterion (the information must be the database's) makes it wrong;
+//!   an evaluator who does not check the database for every NOT SURE would pass it.
+//! - Incorrect information and other (29 against about 11): values read by the string
+//!   matching must be recognisable (within [`speech::RECOGNISABLE`]) and must be the camera of
+//!   conversation's; a match found inside a value of that camera stated whole is part of it
+//!   (a false negative fixed in issue 18: "16-50 mm" read as another camera's "50 megapixels").
+//!
 //! A turn whose ground truth lacks what a rule needs (an answer without the asked attribute,
 //! information without a camera of conversation) is `cannot_judge`, excluded like the paper's
 //! 0.5 %. The rules are principled and not tuned item by item; what they miss is listed in the

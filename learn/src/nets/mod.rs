@@ -181,6 +181,11 @@ pub struct NetConfig {
     /// The proposed network's has-information scalar (other systems ignore it).
     #[serde(default)]
     pub has_information: HasInformation,
+    /// The input window: the encoder reads the last `window` turns, front-padded with empty
+    /// turns (the authors' `inputSeqLen = 10`), one example per turn; `None` reads the whole
+    /// interaction so far in one causal pass.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<usize>,
 }
 
 impl NetConfig {
@@ -193,6 +198,7 @@ impl NetConfig {
             leaky_slope: 0.2,
             encoding: Encoding::Concatenate,
             has_information: HasInformation::Equation1,
+            window: None,
         }
     }
 

@@ -12,9 +12,9 @@
 //! | `order` | seeded shuffle, length-bucketed | fixed data order (`randomizeTrainingBatches = False`) |
 //! | `coreqa-lr` | 3e-4 | 1e-4 (`CoreqaBased`'s Adam) |
 //! | `has-information` | Eq. (1), Σ cᵢ aⱼ Hᵢⱼ | the paper run's Σ aⱼ Hᵢⱼ (a bug fixed in c296750) |
+//! | `window` | the whole interaction so far, batches of 8 interactions | the last 10 turns, front-padded (`inputSeqLen = 10`), batches of 64 turns (the paper run's `batchSize`) |
 //!
-//! Not switchable yet (documented in the README's reproduction section): the 10-turn input
-//! window (`inputSeqLen = 10`), batches of turns instead of interactions, a single target
+//! Not switchable yet (documented in the README's reproduction section): a single target
 //! camera, lemmas instead of stems, vocabularies from all 11 databases, and the authors'
 //! COREQA network (no teacher forcing, three one-hot BiGRUs).
 
@@ -24,6 +24,16 @@ use crate::train::{Keep, Order};
 
 /// The authors' learning rate for COREQA.
 pub const AUTHORS_COREQA_LEARNING_RATE: f64 = 1e-4;
+
+/// The authors' input window in turns (`inputSeqLen`).
+pub const AUTHORS_WINDOW: usize = 10;
+
+/// The batch size of the run behind the paper, in turns (`batchSize`, log
+/// `2020-01-22_20-34-26`).
+pub const AUTHORS_BATCH_TURNS: usize = 64;
+
+/// Our batch size, in interactions.
+pub const OUR_BATCH_INTERACTIONS: usize = 8;
 
 /// A preset: every departure off, or every switchable one on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,6 +66,9 @@ impl Protocol {
         settings.train.order = if authors { Order::Fixed } else { Order::Shuffled };
         settings.train.has_information =
             if authors { HasInformation::Unweighted } else { HasInformation::Equation1 };
+        settings.train.window = authors.then_some(AUTHORS_WINDOW);
+        settings.train.batch_size =
+            if authors { AUTHORS_BATCH_TURNS } else { OUR_BATCH_INTERACTIONS };
         let coreqa = System::Coreqa.name().to_owned();
         if authors {
             settings.learning_rate_of.insert(coreqa, AUTHORS_COREQA_LEARNING_RATE);
@@ -66,34 +79,48 @@ impl Protocol {
 }
 
 /// The departures from ours that `settings` switch on, by name.
-pub fn departures(settings: &Settings) -> Vec<&'static str> {
-    let mut on = Vec::new();
+pub fn departures(settings: &Settings) -> Vec<String> {
+    let mut on: Vec<String> = Vec::new();
     if settings.train.keep == Keep::Last {
-        on.push("keep=last");
+        on.push("keep=last".to_owned());
     }
     if settings.train.encoding == Encoding::Sum {
-        on.push("encoding=sum");
+        on.push("encoding=sum".to_owned());
     }
     if settings.train.order == Order::Fixed {
-        on.push("order=fixed");
+        on.push("order=fixed".to_owned());
     }
     if settings.train.has_information == HasInformation::Unweighted {
-        on.push("has-information=unweighted");
+        on.push("has-information=unweighted".to_owned());
     }
     if settings.learning_rate_of.get(System::Coreqa.name()) == Some(&AUTHORS_COREQA_LEARNING_RATE) {
-        on.push("coreqa-lr=1e-4");
+        on.push("coreqa-lr=1e-4".to_owned());
+    }
+    if let Some(w) = settings.train.window {
+        on.push(format!("window={w} (batches of {} turns)", settings.train.batch_size));
+    } else if settings.train.batch_size != OUR_BATCH_INTERACTIONS {
+        on.push(format!("batch={} interactions", settings.train.batch_size));
     }
     on
+}
+
+/// Whether every switch is at the authors' value.
+fn all_authors(settings: &Settings) -> bool {
+    let mut authors = settings.clone();
+    Protocol::Authors.apply(&mut authors);
+    authors.train == settings.train && authors.learning_rate_of == settings.learning_rate_of
 }
 
 /// "ours", "authors" (every switch on) or the departures switched on, e.g. "ours +
 /// keep=last".
 pub fn describe(settings: &Settings) -> String {
     let on = departures(settings);
-    match on.len() {
-        0 => Protocol::Ours.name().to_owned(),
-        5 => Protocol::Authors.name().to_owned(),
-        _ => format!("ours + {}", on.join(" + ")),
+    if on.is_empty() {
+        Protocol::Ours.name().to_owned()
+    } else if all_authors(settings) {
+        Protocol::Authors.name().to_owned()
+    } else {
+        format!("ours + {}", on.join(" + "))
     }
 }
 
@@ -111,6 +138,11 @@ mod tests {
         assert_eq!(authors.train_config(System::Proposed).learning_rate, 3e-4);
         assert_eq!(authors.train_config(System::Proposed).keep, Keep::Last);
         assert_eq!(authors.train.has_information, HasInformation::Unweighted);
+        assert_eq!((authors.train.window, authors.train.batch_size), (Some(10), 64));
+        let mut window = Settings::paper();
+        window.train.window = Some(10);
+        window.train.batch_size = 64;
+        assert_eq!(window.protocol(), "ours + window=10 (batches of 64 turns)");
         let mut one = Settings::paper();
         one.train.encoding = Encoding::Sum;
         assert_eq!(one.protocol(), "ours + encoding=sum");

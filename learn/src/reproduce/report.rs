@@ -239,7 +239,7 @@ impl Reproduction {
         let _ = writeln!(
             md,
             "Data `{}`; protocol **{}**; folds {:?}; {} epochs{} at learning rate {}{}, batch {}, \
-             {} hidden units, GRU layers {}, batches {}, has-information {}, {} kept. Every label below is the \
+             {} hidden units, GRU layers {}, batches {}, has-information {}, input {}, {} kept. Every label below is the \
              automatic judge's (`learn::judge`), not a person's; the paper's figures are its \
              human evaluator's.\n",
             self.data,
@@ -257,6 +257,10 @@ impl Reproduction {
             },
             s.train.order.name(),
             s.train.has_information.name(),
+            match s.train.window {
+                Some(w) => format!("the last {w} turns (batches count turns)"),
+                None => "the whole interaction (batches count interactions)".to_owned(),
+            },
             match s.train.keep {
                 crate::train::Keep::LowestValidation => "lowest-validation-loss epoch",
                 crate::train::Keep::Last => "last epoch",

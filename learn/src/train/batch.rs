@@ -69,7 +69,7 @@ impl Batch {
         input_dim: usize,
         device: &Device,
     ) -> Result<Batch> {
-        let turns = sequences.iter().map(|s| s.turns.len()).sum();
+        let turns = sequences.iter().map(|s| s.counted()).sum();
         Batch::shard(sequences, turns, weights, input_dim, device)
     }
 
@@ -104,7 +104,7 @@ impl Batch {
         let mut attribute_weight = vec![0f32; rows * ATTRIBUTES];
         let mut real = 0;
         for (b, sequence) in sequences.iter().enumerate() {
-            for (t, turn) in sequence.turns.iter().enumerate() {
+            for (t, turn) in sequence.turns.iter().enumerate().skip(sequence.counted_from) {
                 let r = b * steps + t;
                 let y = &turn.target;
                 real += 1;

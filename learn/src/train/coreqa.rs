@@ -55,7 +55,7 @@ impl CoreqaTargets {
                     positions.len() - 1
                 }
             };
-            for t in 0..s.turns.len() {
+            for t in s.counted_from..s.turns.len() {
                 out.rows.push(b * steps + t);
                 out.row_database.push(slot);
                 out.targets.push(s.words.get(t).cloned().unwrap_or_default());

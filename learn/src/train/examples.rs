@@ -44,11 +44,108 @@ pub struct SequenceExample {
     /// for the other systems.
     #[serde(default)]
     pub words: Vec<Vec<String>>,
+    /// The turns before this one are context only: no loss, no hits (an input window's
+    /// history, [`SequenceExample::windows`]). 0 for a whole interaction.
+    #[serde(default)]
+    pub counted_from: usize,
 }
 
 impl SequenceExample {
     /// The inputs as slices, for `nets::input::Sequence`.
     pub fn input_slices(&self) -> Vec<&[u32]> {
         self.turns.iter().map(|t| t.input.as_slice()).collect()
+    }
+
+    /// The turns whose targets count.
+    pub fn counted(&self) -> usize {
+        self.turns.len().saturating_sub(self.counted_from)
+    }
+
+    /// The authors' input windows (`inputSeqLen`, `actionPrediction18.py`): one example per
+    /// counted turn, holding the last `window` turns up to it, front-padded with empty turns
+    /// (a zero input vector, as the authors' zero rows), of which only the last counts.
+    pub fn windows(&self, window: usize) -> Vec<SequenceExample> {
+        let window = window.max(1);
+        let blank = TurnExample {
+            input: Vec::new(),
+            target: ActionTarget {
+                speech: 0,
+                location: 0,
+                formation: 0,
+                target: 0,
+                cameras: [false; CAMERAS],
+                attributes: [false; ATTRIBUTES],
+            },
+        };
+        (self.counted_from..self.turns.len())
+            .map(|t| {
+                let start = (t + 1).saturating_sub(window);
+                let pad = window - (t + 1 - start);
+                let mut turns = vec![blank.clone(); pad];
+                turns.extend_from_slice(&self.turns[start..=t]);
+                let words = if self.words.is_empty() {
+                    Vec::new()
+                } else {
+                    let mut words = vec![Vec::new(); pad];
+                    words.extend(
+                        (start..=t).map(|k| self.words.get(k).cloned().unwrap_or_default()),
+                    );
+                    words
+                };
+                SequenceExample {
+                    interaction: self.interaction,
+                    has: self.has.clone(),
+                    turns,
+                    database: self.database,
+                    words,
+                    counted_from: window - 1,
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn turn(k: u32) -> TurnExample {
+        TurnExample {
+            input: vec![k],
+            target: ActionTarget {
+                speech: k,
+                location: 0,
+                formation: 0,
+                target: 0,
+                cameras: [false; CAMERAS],
+                attributes: [false; ATTRIBUTES],
+            },
+        }
+    }
+
+    #[test]
+    fn windows_hold_the_last_turns_front_padded() {
+        let s = SequenceExample {
+            interaction: 4,
+            has: vec![[1.0; ATTRIBUTES]; CAMERAS],
+            turns: (1..=5).map(turn).collect(),
+            database: 2,
+            words: (1..=5).map(|k| vec![format!("w{k}")]).collect(),
+            counted_from: 0,
+        };
+        let w = s.windows(3);
+        assert_eq!(w.len(), 5);
+        let inputs = |e: &SequenceExample| -> Vec<Vec<u32>> {
+            e.turns.iter().map(|t| t.input.clone()).collect()
+        };
+        assert_eq!(inputs(&w[0]), [vec![], vec![], vec![1]]);
+        assert_eq!(inputs(&w[1]), [vec![], vec![1], vec![2]]);
+        assert_eq!(inputs(&w[4]), [vec![3], vec![4], vec![5]]);
+        assert!(w.iter().all(|e| e.counted() == 1 && e.counted_from == 2));
+        assert_eq!(w[4].turns[2].target.speech, 5);
+        assert_eq!(w[0].words, [vec![], vec![], vec!["w1".to_owned()]]);
+        assert_eq!((w[3].interaction, w[3].database), (4, 2));
+        // Every window is exactly the window's length, so batches of windows need no padding.
+        assert!(s.windows(10).iter().all(|e| e.turns.len() == 10));
     }
 }

@@ -49,6 +49,10 @@ pub struct TrainConfig {
     /// The proposed network's has-information scalar (the network's shape).
     #[serde(default)]
     pub has_information: HasInformation,
+    /// The input window in turns (`NetConfig::window`); with one, a batch of `batch_size`
+    /// holds that many windows, i.e. turns (the authors' batches of 64 turns).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<usize>,
 }
 
 /// Which epoch's weights a run keeps.
@@ -124,6 +128,7 @@ impl Default for TrainConfig {
             order: Order::Shuffled,
             encoding: Encoding::Concatenate,
             has_information: HasInformation::Equation1,
+            window: None,
         }
     }
 }
@@ -172,6 +177,9 @@ pub struct TrainingData<'a> {
     pub coreqa: Option<CoreqaData<'a>>,
 }
 
+/// Windows per validation batch (32 interactions hold about as many turns).
+const VALIDATION_WINDOWS: usize = 512;
+
 /// Trains a fresh `system` network; `observe` sees every epoch as it ends.
 pub fn fit(
     system: System,
@@ -192,9 +200,19 @@ pub fn fit(
     let network = Network::build(system, net, coreqa.map(|c| &c.config), init.var_builder(device))?;
     let vars = init.varmap().all_vars();
     let mut optimizer = ClippedAdam::new(vars.clone(), config.learning_rate, config.clip)?;
+    // With an input window every counted turn is its own example (`SequenceExample::windows`).
+    let windowed: Option<(Vec<SequenceExample>, Vec<SequenceExample>)> = net.window.map(|w| {
+        let windows = |of: &[&SequenceExample]| of.iter().flat_map(|s| s.windows(w)).collect();
+        (windows(&data.training), windows(&data.validation))
+    });
+    let (training, validation): (Vec<&SequenceExample>, Vec<&SequenceExample>) = match &windowed {
+        Some((t, v)) => (t.iter().collect(), v.iter().collect()),
+        None => (data.training.clone(), data.validation.clone()),
+    };
+    let validation_size = if net.window.is_some() { VALIDATION_WINDOWS } else { 32 };
     let validation =
-        batches_with(&data.validation, 32, data.weights, coreqa, net.input_dim, device)?;
-    let mut order: Vec<usize> = (0..data.training.len()).collect();
+        batches_with(&validation, validation_size, data.weights, coreqa, net.input_dim, device)?;
+    let mut order: Vec<usize> = (0..training.len()).collect();
     let mut curve = Vec::with_capacity(config.epochs);
     let mut best: Option<(f64, usize, HashMap<String, Tensor>)> = None;
     for epoch in 1..=config.epochs {
@@ -204,15 +222,14 @@ pub fn fit(
         let chunks = match config.order {
             Order::Shuffled => {
                 order.shuffle(&mut rng);
-                bucketed(&order, &data.training, config.batch_size, &mut rng)
+                bucketed(&order, &training, config.batch_size, &mut rng)
             }
             Order::Fixed => order.chunks(config.batch_size).map(<[usize]>::to_vec).collect(),
         };
         let mut train = LossTerms::default();
-        let total_turns: usize = data.training.iter().map(|s| s.turns.len()).sum();
+        let total_turns: usize = training.iter().map(|s| s.counted()).sum();
         for chunk in chunks {
-            let sequences: Vec<&SequenceExample> =
-                chunk.iter().map(|&i| data.training[i]).collect();
+            let sequences: Vec<&SequenceExample> = chunk.iter().map(|&i| training[i]).collect();
             let (grads, terms, turns) =
                 gradients(&network, &vars, &sequences, data, config, net, device)?;
             optimizer.step(&grads)?;
@@ -264,7 +281,7 @@ fn gradients(
     net: &NetConfig,
     device: &Device,
 ) -> Result<(GradStore, LossTerms<f64>, usize)> {
-    let turns: usize = sequences.iter().map(|s| s.turns.len()).sum();
+    let turns: usize = sequences.iter().map(|s| s.counted()).sum();
     let workers = config.workers.clamp(1, sequences.len().max(1));
     let shards: Vec<Vec<&SequenceExample>> = (0..workers)
         .map(|w| sequences.iter().skip(w).step_by(workers).copied().collect())
@@ -353,7 +370,7 @@ pub fn batches_with(
     sequences
         .chunks(size.max(1))
         .map(|c| {
-            let turns = c.iter().map(|s| s.turns.len()).sum();
+            let turns = c.iter().map(|s| s.counted()).sum();
             Batch::build(c, turns, weights, coreqa, input_dim, device)
         })
         .collect()

@@ -104,6 +104,7 @@ pub fn train_fold(
     let net = NetConfig {
         encoding: request.config.encoding,
         has_information: request.config.has_information,
+        window: request.config.window,
         ..net_config(&prepared, request.hidden)
     };
     let shape = Shape::of(&prepared, &net, &request.config);
@@ -306,6 +307,41 @@ mod tests {
             );
         }
         std::fs::remove_dir_all(&out).unwrap();
+    }
+
+    /// The authors' input window (issue 18): with a window of 2 turns, a turn's prediction
+    /// reads only that turn and the one before — changing what the customer did at the
+    /// interaction's first turn leaves every prediction from the third turn on as it was —
+    /// and the run trains on one example per turn, saves the window and predicts with it.
+    #[test]
+    fn an_input_window_limits_what_a_prediction_reads() {
+        let dataset = tiny(6);
+        let (_folder, out) = scratch("window");
+        let windowed = TrainConfig { window: Some(2), batch_size: 16, ..config(3, 1) };
+        let curve = train(&dataset, System::Proposed, windowed, &out);
+        assert_eq!(curve.len(), 3);
+        assert!(curve.iter().all(|r| r.train.total().is_finite()));
+        let run = Run::load(&out, &Device::Cpu).unwrap();
+        assert_eq!(run.config.net.window, Some(2));
+        let test = &run.config.test_database;
+        let interaction =
+            dataset.interactions.iter().find(|i| &i.database == test && i.turns.len() > 4).unwrap();
+        let mut changed = interaction.clone();
+        changed.turns[0].customer.utterance = "how much does the cheapest one weigh".to_owned();
+        changed.turns[0].customer.location = crate::sim::action::Location::Camera3;
+        let before = predict(&run, &[interaction], &dataset.databases, &Device::Cpu).unwrap();
+        let after = predict(&run, &[&changed], &dataset.databases, &Device::Cpu).unwrap();
+        assert_eq!(before.len(), interaction.turns.len());
+        assert_eq!(before[2..], after[2..], "turns outside the window are not read");
+        // Without the window the same change reaches later turns' inputs (the GRU state).
+        let whole = TrainConfig { window: None, batch_size: 2, ..config(3, 1) };
+        train(&dataset, System::Proposed, whole, &out);
+        let run = Run::load(&out, &Device::Cpu).unwrap();
+        let probe = |i: &Interaction| -> Vec<f32> {
+            let p = predict(&run, &[i], &dataset.databases, &Device::Cpu).unwrap();
+            p[2..].iter().map(|p| p.has_information.unwrap()).collect()
+        };
+        assert_ne!(probe(interaction), probe(&changed));
     }
 
     /// The authors' switches: the last epoch is kept whatever its validation loss, the GRU

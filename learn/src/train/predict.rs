@@ -69,12 +69,12 @@ pub fn predict(
             continue;
         }
         let ChunkInputs { dbs, kept, .. } = &inputs;
-        let batch = inputs.batch(input_dim, device)?;
+        let (batch, rows) = inputs.batch(input_dim, run.config.net.window, device)?;
         let decoded = decode(&run.network.forward(&batch)?)?;
         for (b, &k) in kept.iter().enumerate() {
             let (interaction, db) = (chunk[k], dbs[k].0);
             for (t, turn) in interaction.turns.iter().enumerate() {
-                let d = &decoded[b * batch.steps + t];
+                let d = &decoded[rows[b][t]];
                 out.push(prediction(run, interaction, turn.index, d, db));
             }
         }
@@ -108,7 +108,7 @@ fn predict_coreqa(
             continue;
         }
         let ChunkInputs { dbs, kept, .. } = &inputs;
-        let batch = inputs.batch(input_dim, device)?;
+        let (batch, rows_of) = inputs.batch(input_dim, run.config.net.window, device)?;
         // The distinct databases of the chunk, as facts.
         let mut ids: Vec<&str> = Vec::new();
         let mut facts: Vec<DatabaseFacts> = Vec::new();
@@ -123,8 +123,8 @@ fn predict_coreqa(
                     ids.len() - 1
                 }
             };
-            for t in 0..inputs.inputs[k].len() {
-                rows.push(b * batch.steps + t);
+            for &row in &rows_of[b] {
+                rows.push(row);
                 row_database.push(slot);
             }
         }
@@ -141,7 +141,7 @@ fn predict_coreqa(
         for (b, &k) in kept.iter().enumerate() {
             let interaction = chunk[k];
             for (t, turn) in interaction.turns.iter().enumerate() {
-                let row = b * batch.steps + t;
+                let row = rows_of[b][t];
                 let said = g.next().expect("one generation per decoded row");
                 let cells: Vec<Cell> = said
                     .sources
@@ -190,17 +190,45 @@ struct ChunkInputs<'d> {
 }
 
 impl ChunkInputs<'_> {
-    /// The kept interactions as one padded network input.
-    fn batch(&self, input_dim: usize, device: &Device) -> Result<InputBatch, TrainError> {
-        let slices: Vec<Vec<&[u32]>> =
-            self.kept.iter().map(|&k| self.inputs[k].iter().map(Vec::as_slice).collect()).collect();
-        let sequences: Vec<Sequence<'_>> = self
-            .kept
-            .iter()
-            .zip(&slices)
-            .map(|(&k, turns)| Sequence { turns, has: &self.dbs[k].1 })
-            .collect();
-        Ok(InputBatch::new(&sequences, input_dim, device)?)
+    /// The kept interactions as one padded network input — one sequence per interaction, or
+    /// with an input `window` one per turn (its last `window` turns, front-padded with empty
+    /// turns, as in training: `SequenceExample::windows`) — and, for each kept interaction's
+    /// turn, the input row whose output is that turn's.
+    fn batch(
+        &self,
+        input_dim: usize,
+        window: Option<usize>,
+        device: &Device,
+    ) -> Result<(InputBatch, Vec<Vec<usize>>), TrainError> {
+        let mut slices: Vec<(usize, Vec<&[u32]>)> = Vec::new();
+        let mut ends: Vec<Vec<(usize, usize)>> = Vec::with_capacity(self.kept.len());
+        for &k in &self.kept {
+            let turns: Vec<&[u32]> = self.inputs[k].iter().map(Vec::as_slice).collect();
+            match window {
+                None => {
+                    ends.push((0..turns.len()).map(|t| (slices.len(), t)).collect());
+                    slices.push((k, turns));
+                }
+                Some(w) => {
+                    let w = w.max(1);
+                    let mut mine = Vec::with_capacity(turns.len());
+                    for t in 0..turns.len() {
+                        let start = (t + 1).saturating_sub(w);
+                        let mut window: Vec<&[u32]> = vec![&[]; w - (t + 1 - start)];
+                        window.extend_from_slice(&turns[start..=t]);
+                        mine.push((slices.len(), w - 1));
+                        slices.push((k, window));
+                    }
+                    ends.push(mine);
+                }
+            }
+        }
+        let sequences: Vec<Sequence<'_>> =
+            slices.iter().map(|(k, turns)| Sequence { turns, has: &self.dbs[*k].1 }).collect();
+        let batch = InputBatch::new(&sequences, input_dim, device)?;
+        let steps = batch.steps;
+        let rows = ends.into_iter().map(|e| e.into_iter().map(|(b, t)| b * steps + t).collect());
+        Ok((batch, rows.collect()))
     }
 }
 

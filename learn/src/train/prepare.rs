@@ -293,6 +293,7 @@ pub fn prepare(
             turns,
             database: d,
             words,
+            counted_from: 0,
         });
     }
     let facts = if system.generates() {

@@ -91,8 +91,14 @@ mod tests {
             turn(2, &[7]),
             turn(2, &[]),
         ];
-        let sequence =
-            SequenceExample { interaction: 0, has: vec![], turns, database: 0, words: vec![] };
+        let sequence = SequenceExample {
+            interaction: 0,
+            has: vec![],
+            turns,
+            database: 0,
+            words: vec![],
+            counted_from: 0,
+        };
         // Classes: 0 silence, 1, 2 junk, 3 never seen.
         let w = ClassWeights::from_training(&[&sequence], &[false, false, true, false]);
         // n = 4 non-junk turns, k = 3 non-junk classes: 4 / (3 · 2).

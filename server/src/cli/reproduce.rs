@@ -61,9 +61,9 @@ pub struct ReproduceArgs {
     pub jobs: usize,
     /// The protocol: `ours` (the paper's text, the lowest-validation-loss epoch kept) or
     /// `authors` (what the authors' code does: the last epoch kept, GRU layers summed,
-    /// batches in a fixed order, COREQA at 1e-4). The switches below override single
-    /// departures, e.g. for an ablation. `authors` also computes the has-information scalar
-    /// as the paper run did.
+    /// batches in a fixed order, COREQA at 1e-4, the has-information scalar as the paper run
+    /// computed it, 10-turn input windows in batches of 64 turns). The switches below
+    /// override single departures, e.g. for an ablation.
     #[arg(long, value_name = "ours|authors", default_value = "ours", value_parser = parse_protocol)]
     pub protocol: learn::reproduce::Protocol,
     /// Which epoch a run keeps: `lowest_validation` or `last`.
@@ -82,6 +82,14 @@ pub struct ReproduceArgs {
     /// COREQA's learning rate (the authors': 1e-4).
     #[arg(long, value_name = "RATE")]
     pub coreqa_lr: Option<f64>,
+    /// The input window: `whole` (the interaction so far, one causal pass; ours) or a number
+    /// of turns N (each turn its own example of its last N turns, front-padded; the authors'
+    /// 10). With a window, --batch-size counts turns.
+    #[arg(long, value_name = "whole|N", value_parser = parse_window)]
+    pub window: Option<Window>,
+    /// Examples per batch: interactions (ours: 8), or with --window turns (the authors': 64).
+    #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
+    pub batch_size: Option<usize>,
     /// Rebuild report.md / report.json from the folds of --out that have predictions.csv
     /// (e.g. committed results, which hold no model weights): nothing is trained; the settings
     /// are the folder's settings.json; missing folds are named.
@@ -90,6 +98,20 @@ pub struct ReproduceArgs {
     /// Print report.json instead of the summary.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--window`: the whole interaction or the last N turns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Window(pub Option<usize>);
+
+fn parse_window(text: &str) -> Result<Window, String> {
+    match text {
+        "whole" => Ok(Window(None)),
+        n => match n.parse::<usize>() {
+            Ok(n) if (1..=1000).contains(&n) => Ok(Window(Some(n))),
+            _ => Err(format!("unknown --window {text:?} (expected whole or 1 to 1000 turns)")),
+        },
+    }
 }
 
 fn parse_system(text: &str) -> Result<learn::nets::System, String> {
@@ -152,6 +174,12 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     }
     if let Some(has_information) = args.has_information {
         settings.train.has_information = has_information;
+    }
+    if let Some(Window(window)) = args.window {
+        settings.train.window = window;
+    }
+    if let Some(size) = args.batch_size {
+        settings.train.batch_size = size;
     }
     if let Some(rate) = args.coreqa_lr {
         anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--coreqa-lr must be a positive number");
