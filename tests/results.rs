@@ -100,6 +100,82 @@ async fn exported_labels_round_trip_and_match_the_page() {
     assert!(!page["disagreements"].as_array().unwrap().is_empty());
 }
 
+/// `name` labels every output of the items at `positions` correct.
+async fn label_correct(bench: &Bench, name: &str, positions: &[i64]) {
+    let (cookie, csrf) = bench.login(name).await;
+    for &position in positions {
+        for display in 1..=3 {
+            let client = format!("{name}-{position}-{display}");
+            let form = save_form(&csrf, bench.study, position, display, &client, 1, "correct");
+            let saved = bench.post("/api/save_label", Some(&cookie), &form).await;
+            assert_eq!(saved.status, StatusCode::OK, "{}", saved.body);
+        }
+    }
+}
+
+/// Issue 21, 1: a second evaluator with more label rows (4 overlap items × 3) than the primary
+/// (1 item × 3) does not take over Table 4: the page and `stats.json` show the assigned primary
+/// evaluator's labels and say how far they are; asking for the second evaluator still works.
+#[tokio::test]
+async fn table_4_defaults_to_the_assigned_primary_evaluator() {
+    let bench = Bench::new().await;
+    let overlap = bench.overlap_positions().await;
+    assert!(overlap.len() >= 2, "{overlap:?}");
+    label_correct(&bench, "eva", &overlap[..1]).await;
+    label_correct(&bench, "sam", &overlap).await;
+    let (rhea, _) = bench.login("rhea").await;
+    let page = bench.post("/api/results", Some(&rhea), &format!("study={}", bench.study)).await;
+    assert_eq!(page.status, StatusCode::OK, "{}", page.body);
+    let page: serde_json::Value = serde_json::from_str(&page.body).unwrap();
+    assert_eq!(page["evaluator"], "eva");
+    assert_eq!(page["coverage"], "primary evaluator eva: 1 of 40 items — preliminary");
+    let json = bench.get(&format!("/studies/{}/export/stats.json", bench.study), Some(&rhea)).await;
+    let json: serde_json::Value = serde_json::from_str(&json.body).unwrap();
+    assert_eq!(json["primary_evaluator"], "eva");
+    let form = format!("study={}&evaluator=sam", bench.study);
+    let page = bench.post("/api/results", Some(&rhea), &form).await;
+    let page: serde_json::Value = serde_json::from_str(&page.body).unwrap();
+    assert_eq!(page["evaluator"], "sam");
+    let n = overlap.len();
+    assert_eq!(page["coverage"], format!("second evaluator sam: {n} of {n} overlap items"));
+}
+
+/// Issue 21, 2: a study nobody has labelled says what to do next and shows the automatic
+/// judge's Table 4 from the verdicts imported with it — no empty Table 4, no statistics export
+/// that would answer 404.
+#[tokio::test]
+async fn a_study_without_labels_says_what_to_do_and_shows_the_judge() {
+    let mut set = crate::labeling::evaluation_set();
+    learn::judge::judge_set(&mut set).unwrap();
+    let bench = Bench::with(&set, "ours").await;
+    let (rhea, _) = bench.login("rhea").await;
+    let page = bench.post("/api/results", Some(&rhea), &format!("study={}", bench.study)).await;
+    assert_eq!(page.status, StatusCode::OK, "{}", page.body);
+    let page: serde_json::Value = serde_json::from_str(&page.body).unwrap();
+    assert_eq!(page["labels"], 0);
+    let next = page["warnings"][0].as_str().unwrap();
+    assert!(
+        next.starts_with("No labels yet. Next:") && next.contains("primary evaluator"),
+        "{next}"
+    );
+    let judge = page["judge_table"].as_array().unwrap();
+    assert_eq!(judge.len(), 9, "3 systems × overall and both subsets: {judge:?}");
+    let overall: Vec<u64> = judge
+        .iter()
+        .filter(|r| r["subset"] == "overall")
+        .map(|r| r["judged"].as_u64().unwrap())
+        .collect();
+    let cannot = set.items.iter().flat_map(|i| &i.outputs).filter(|o| {
+        o.judgement.as_ref().is_some_and(|j| j.verdict == learn::stats::Verdict::CannotJudge)
+    });
+    assert_eq!(overall.iter().sum::<u64>() + cannot.count() as u64, 3 * 40);
+    let html = bench.get(&format!("/studies/{}/results", bench.study), Some(&rhea)).await;
+    assert_eq!(html.status, StatusCode::OK);
+    assert!(html.body.contains("id=\"judge-table\""), "{}", html.body);
+    assert!(html.body.contains("No labels yet. Next:"));
+    assert!(!html.body.contains("stats.json") && !html.body.contains("id=\"table4\""));
+}
+
 #[tokio::test]
 async fn the_overlap_export_has_one_column_per_evaluator() {
     let (bench, rhea) = labelled().await;

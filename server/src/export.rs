@@ -197,7 +197,14 @@ pub async fn stats_json(
         Ok(found) => found,
         Err(refusal) => return refusal,
     };
-    match data::report(&labels, query.evaluator.as_deref().filter(|e| !e.is_empty())) {
+    let evaluator = match query.evaluator.filter(|e| !e.is_empty()) {
+        Some(asked) => Some(asked),
+        None => match data::primary_evaluator(&state.pool, study).await {
+            Ok(primary) => data::default_evaluator(&labels, primary),
+            Err(e) => return refuse(e.status_code(), &e.to_string()),
+        },
+    };
+    match data::report(&labels, evaluator.as_deref()) {
         Ok(Some(report)) => (
             [
                 (header::CONTENT_TYPE, "application/json".to_owned()),

@@ -106,6 +106,107 @@ pub fn label_set(labels: &[StoredLabel]) -> Result<LabelSet, AppError> {
     LabelSet::from_labels(labels).map_err(|e| AppError::internal("stored labels", e))
 }
 
+/// The study's assigned primary evaluator, if it has one.
+pub async fn primary_evaluator(pool: &SqlitePool, study: i64) -> Result<Option<String>, AppError> {
+    Ok(sqlx::query_scalar!(
+        "SELECT u.name FROM assignments a JOIN users u ON u.id = a.user_id
+         WHERE a.study_id = ? AND a.role = 'primary'",
+        study
+    )
+    .fetch_optional(pool)
+    .await?)
+}
+
+/// The evaluator whose labels a report shows when none is asked for: the assigned primary
+/// evaluator once they have labels; otherwise `None`, the statistics' own rule (the
+/// evaluator with the most labels).
+pub fn default_evaluator(labels: &[StoredLabel], primary: Option<String>) -> Option<String> {
+    primary.filter(|p| labels.iter().any(|l| &l.evaluator == p))
+}
+
+/// Whose labels a report shows and how far they are, e.g. "primary evaluator eva: 34 of 458
+/// items — preliminary": the items of the evaluator's queue (every item for a primary or an
+/// unassigned evaluator, the overlap subset for a second) whose every output they labelled.
+pub async fn coverage(
+    pool: &SqlitePool,
+    study: i64,
+    labels: &[StoredLabel],
+    evaluator: &str,
+) -> Result<String, AppError> {
+    let role = sqlx::query_scalar!(
+        "SELECT a.role FROM assignments a JOIN users u ON u.id = a.user_id
+         WHERE a.study_id = ? AND u.name = ?",
+        study,
+        evaluator
+    )
+    .fetch_optional(pool)
+    .await?;
+    let items = sqlx::query!(
+        r#"SELECT i.id AS "id!: i64", i.overlap AS "overlap!: i64",
+                  (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id) AS "outputs!: i64"
+           FROM items i WHERE i.study_id = ?"#,
+        study
+    )
+    .fetch_all(pool)
+    .await?;
+    let second = role.as_deref() == Some("second");
+    let mut done: BTreeMap<i64, i64> = BTreeMap::new();
+    for l in labels.iter().filter(|l| l.evaluator == evaluator) {
+        *done.entry(l.item_id).or_default() += 1;
+    }
+    let queue: Vec<_> = items.iter().filter(|i| !second || i.overlap == 1).collect();
+    let complete =
+        queue.iter().filter(|i| done.get(&i.id).is_some_and(|&n| n >= i.outputs)).count();
+    let who = match role.as_deref() {
+        Some("primary") => "primary evaluator",
+        Some("second") => "second evaluator",
+        _ => "evaluator",
+    };
+    let of = if second { " overlap" } else { "" };
+    let preliminary = if complete < queue.len() { " — preliminary" } else { "" };
+    Ok(format!("{who} {evaluator}: {complete} of {}{of} items{preliminary}", queue.len()))
+}
+
+/// Table 4 by the automatic judge over every item of the study (labelled or not), from the
+/// verdicts stored with the outputs at import: per system, overall then each subset,
+/// `(system, subset, correct, judged)`. Empty when the study was imported without verdicts.
+pub async fn judge_rates(
+    pool: &SqlitePool,
+    study: i64,
+) -> Result<Vec<(String, Subset, u64, u64)>, AppError> {
+    let rows = sqlx::query!(
+        r#"SELECT o.system, i.subset, o.judge_label AS "judge_label!: String"
+           FROM outputs o JOIN items i ON i.id = o.item_id
+           WHERE i.study_id = ? AND o.judge_label IS NOT NULL"#,
+        study
+    )
+    .fetch_all(pool)
+    .await?;
+    let mut counts: BTreeMap<(String, Subset), (u64, u64)> = BTreeMap::new();
+    for row in &rows {
+        let Some(ok) = Verdict::from_name(&row.judge_label).and_then(Verdict::judged) else {
+            continue;
+        };
+        let subset = Subset::from_label(&row.subset)
+            .ok_or_else(|| AppError::internal("stored subset", &row.subset))?;
+        for s in [Subset::Overall, subset] {
+            let c = counts.entry((row.system.clone(), s)).or_default();
+            c.0 += u64::from(ok);
+            c.1 += 1;
+        }
+    }
+    let systems = stats::analysis::order_systems(counts.keys().map(|(s, _)| s.as_str()));
+    let mut out = Vec::new();
+    for system in systems {
+        for subset in [Subset::Overall, Subset::ProvidesInformation, Subset::Other] {
+            if let Some(&(correct, judged)) = counts.get(&(system.clone(), subset)) {
+                out.push((system.clone(), subset, correct, judged));
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// The statistics report of the labels, for `evaluator` (default: the one with most labels).
 pub fn report(
     labels: &[StoredLabel],

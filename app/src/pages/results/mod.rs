@@ -17,6 +17,9 @@ use crate::error::{AppError, ErrorTemplate};
 pub mod data;
 #[cfg(feature = "ssr")]
 mod model;
+mod tables;
+
+use tables::{EmptyResults, JudgeTable, RatesTable};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RateView {
@@ -95,6 +98,9 @@ pub struct ResultsView {
     pub study_id: i64,
     pub study: String,
     pub evaluator: Option<String>,
+    /// Whose labels the page shows and how complete they are ("primary evaluator eva: 34 of
+    /// 458 items — preliminary").
+    pub coverage: Option<String>,
     pub evaluators: Vec<String>,
     pub labels: u64,
     pub cannot_judge: u64,
@@ -109,6 +115,8 @@ pub struct ResultsView {
     pub judge: Vec<JudgeView>,
     pub asr: Vec<RateView>,
     pub actions: Vec<ActionView>,
+    /// Table 4 by the automatic judge over every item (its verdicts stored at import).
+    pub judge_table: Vec<RateView>,
     pub warnings: Vec<String>,
     pub methods: Vec<(String, String)>,
 }
@@ -162,6 +170,17 @@ fn subset_title(subset: &str) -> &'static str {
 
 #[component]
 fn Results(results: ResultsView) -> impl IntoView {
+    if results.labels == 0 {
+        return view! {
+            <EmptyResults
+                study=results.study
+                notices=results.warnings
+                judge=results.judge_table
+                actions=results.actions
+            />
+        }
+        .into_any();
+    }
     let id = results.study_id;
     let exports = format!("/studies/{id}/export");
     let evaluator_query =
@@ -203,6 +222,7 @@ fn Results(results: ResultsView) -> impl IntoView {
                 <button type="submit">"Show"</button>
                 <span class="muted">{format!("{} labels, {} cannot judge (excluded)", results.labels, results.cannot_judge)}</span>
             </form>
+            {results.coverage.clone().map(|c| view! { <p id="coverage" class="coverage">{c}</p> })}
             <p class="actions exports">
                 "Export: "
                 <a href=format!("{exports}/labels.csv") download>"labels (CSV, long)"</a>
@@ -212,33 +232,7 @@ fn Results(results: ResultsView) -> impl IntoView {
             {results.warnings.iter().map(|w| view! { <p class="notice">{w.clone()}</p> }).collect_view()}
 
             <h2>"Table 4: correct actions"</h2>
-            <table id="table4">
-                <thead>
-                    <tr>
-                        <th scope="col">"System"</th>
-                        <th scope="col">"Subset"</th>
-                        <th scope="col" class="num">"Correct"</th>
-                        <th scope="col" class="num">"Judged"</th>
-                        <th scope="col" class="num">"Rate"</th>
-                        <th scope="col" class="num">"Wilson 95 % CI"</th>
-                    </tr>
-                </thead>
-                <tbody>
-                    {results.rates.iter().map(|r| view! {
-                        <tr data-system=r.system.clone() data-subset=r.subset.clone()>
-                            <td>{r.system.clone()}</td>
-                            <td>{subset_title(&r.subset)}</td>
-                            <td class="num correct">{r.correct}</td>
-                            <td class="num judged">{r.judged}</td>
-                            <td class="num rate">{percent(r.rate)}</td>
-                            <td class="num">{match (r.low, r.high) {
-                                (Some(l), Some(h)) => format!("{:.1} – {:.1} %", l * 100.0, h * 100.0),
-                                _ => "–".into(),
-                            }}</td>
-                        </tr>
-                    }).collect_view()}
-                </tbody>
-            </table>
+            <RatesTable id="table4" rates=results.rates.clone()/>
             <BarChart title="Share of correct actions with Wilson 95 % intervals".to_owned() bars/>
 
             <h2>"Tests"</h2>
@@ -343,7 +337,7 @@ fn Results(results: ResultsView) -> impl IntoView {
 
             <h2>"The automatic judge beside the human labels"</h2>
             {if results.judge.is_empty() {
-                view! { <p class="muted">"This study has no automatic verdicts (import it with the judge's verdicts to compare)."</p> }.into_any()
+                view! { <p class="muted">"No labelled output carries an automatic verdict."</p> }.into_any()
             } else {
                 results.judge.iter().map(|j| view! {
                     <figure class="judge-confusion">
@@ -359,6 +353,9 @@ fn Results(results: ResultsView) -> impl IntoView {
                     </figure>
                 }).collect_view().into_any()
             }}
+
+            <h3>"Table 4 by the automatic judge"</h3>
+            <JudgeTable rates=results.judge_table.clone()/>
 
             <h2>"What each system did, by the shopkeeper's real action"</h2>
             <p class="muted">

@@ -29,6 +29,10 @@ pub async fn results(
     {
         return Err(AppError::BadRequest(format!("{e:?} has no labels in this study")));
     }
+    let evaluator = match evaluator {
+        Some(asked) => Some(asked),
+        None => data::default_evaluator(&labels, data::primary_evaluator(pool, study).await?),
+    };
     let report = data::report(&labels, evaluator.as_deref())?;
     let (actions, confusion) = data::action_confusion(pool, study).await?;
     let actions: Vec<super::ActionView> = confusion
@@ -40,11 +44,22 @@ pub async fn results(
             counts,
         })
         .collect();
+    let judge_table: Vec<RateView> = data::judge_rates(pool, study)
+        .await?
+        .into_iter()
+        .map(|(system, subset, correct, judged)| rate_view(system, subset.name(), correct, judged))
+        .collect();
     let Some(report) = report else {
+        let next = format!(
+            "No labels yet. Next: on the study page (/studies/{study}) assign a primary evaluator \
+             (every item) and, for agreement, a second evaluator (the overlap subset); they label \
+             from their home page, and these results fill in as they do."
+        );
         return Ok(ResultsView {
             study_id: study,
             study: name,
             evaluator: None,
+            coverage: None,
             evaluators,
             labels: 0,
             cannot_judge: 0,
@@ -59,15 +74,18 @@ pub async fn results(
             judge: Vec::new(),
             asr: Vec::new(),
             actions,
-            warnings: vec!["No labels yet: the results appear as evaluators label.".into()],
+            judge_table,
+            warnings: vec![next],
             methods: Vec::new(),
         });
     };
     let primary = report.primary_evaluator.clone();
+    let coverage = data::coverage(pool, study, &labels, &primary).await?;
     Ok(ResultsView {
         study_id: study,
         study: name,
         evaluator: Some(primary.clone()),
+        coverage: Some(coverage),
         evaluators,
         labels: report.labels,
         cannot_judge: report.cannot_judge,
@@ -115,23 +133,27 @@ pub async fn results(
         judge: judge_of(&labels, &primary),
         asr: data::asr_accuracy(&labels, &primary)
             .into_iter()
-            .map(|(system, (correct, judged))| {
-                let rate = rates::wilson(correct, judged, rates::z_95()).ok();
-                RateView {
-                    system,
-                    subset: "asr_noise".into(),
-                    correct,
-                    judged,
-                    rate: rate.as_ref().map(|r| r.rate),
-                    low: rate.as_ref().map(|r| r.low),
-                    high: rate.as_ref().map(|r| r.high),
-                }
-            })
+            .map(|(system, (correct, judged))| rate_view(system, "asr_noise", correct, judged))
             .collect(),
         actions,
+        judge_table,
         warnings: report.warnings.clone(),
         methods: methods_of(&report),
     })
+}
+
+/// A rate with its Wilson 95 % interval.
+fn rate_view(system: String, subset: &str, correct: u64, judged: u64) -> RateView {
+    let rate = rates::wilson(correct, judged, rates::z_95()).ok();
+    RateView {
+        system,
+        subset: subset.to_owned(),
+        correct,
+        judged,
+        rate: rate.as_ref().map(|r| r.rate),
+        low: rate.as_ref().map(|r| r.low),
+        high: rate.as_ref().map(|r| r.high),
+    }
 }
 
 fn rates_of(report: &Report) -> Vec<RateView> {
