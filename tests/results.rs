@@ -95,6 +95,22 @@ async fn exported_labels_round_trip_and_match_the_page() {
         serde_json::to_string_pretty(&cli).unwrap(),
         "the JSON export is `stats --json`"
     );
+    // One p-value style everywhere (issue 21, 10): APA, three decimals, no leading zero.
+    let apa = |p: &str| {
+        p == "–"
+            || p == "p < .001"
+            || p == "p > .999"
+            || (p.len() == 8
+                && p.starts_with("p = .")
+                && p[5..].chars().all(|c| c.is_ascii_digit()))
+    };
+    for test in page["tests"].as_array().unwrap() {
+        let holm = test["p_holm"].as_str().unwrap();
+        assert!(apa(holm), "Holm p {holm:?}");
+        let mcnemar = test["mcnemar"].as_str().unwrap();
+        let exact = mcnemar.rsplit("exact ").next().unwrap();
+        assert!(mcnemar == "–" || apa(exact), "McNemar {mcnemar:?}");
+    }
     let kappa = &page["agreement"][0];
     assert_eq!(kappa["pair"], "eva – sam");
     assert!(!page["disagreements"].as_array().unwrap().is_empty());

@@ -83,3 +83,37 @@ async fn unknown_page_is_a_404_page() {
     assert_eq!(response.status(), StatusCode::NOT_FOUND);
     assert!(body_text(response).await.contains("page not found"));
 }
+
+/// Issue 21, 13: every page says in its `<title>` what it is (tabs and history of a day's
+/// work are told apart); the labeling page names the study and the queue place, never a
+/// system.
+#[tokio::test]
+async fn every_page_has_its_own_title() {
+    let bench = crate::labeling::Bench::new().await;
+    let (rhea, _) = bench.login("rhea").await;
+    let (eva, _) = bench.login("eva").await;
+    let study = bench.study;
+    let cases: [(&str, Option<&str>, &str); 7] = [
+        ("/login", None, "Sign in · Shopkeeper workbench"),
+        ("/", Some(&rhea), "Shopkeeper workbench"),
+        ("/people", Some(&rhea), "People · Shopkeeper workbench"),
+        ("/studies/new", Some(&rhea), "New study · Shopkeeper workbench"),
+        (&format!("/studies/{study}"), Some(&rhea), "fixture · Shopkeeper workbench"),
+        (
+            &format!("/studies/{study}/results"),
+            Some(&rhea),
+            "Results · fixture · Shopkeeper workbench",
+        ),
+        (
+            &format!("/studies/{study}/items/0"),
+            Some(&eva),
+            "Item 1 · fixture · Shopkeeper workbench",
+        ),
+    ];
+    for (path, cookie, title) in cases {
+        let page = bench.get(path, cookie).await;
+        assert_eq!(page.status, http::StatusCode::OK, "{path}");
+        let got = page.body.split("<title>").nth(1).and_then(|t| t.split("</title>").next());
+        assert_eq!(got, Some(title), "{path}");
+    }
+}

@@ -2,6 +2,7 @@
 //! without JavaScript (they post to their server functions, which redirect).
 
 use leptos::prelude::*;
+use leptos_meta::Title;
 use leptos_router::hooks::use_query_map;
 
 use crate::auth::{Login, Setup, needs_setup};
@@ -12,6 +13,7 @@ pub fn LoginPage() -> impl IntoView {
     let next = use_query_map().read_untracked().get("next").unwrap_or_default();
     let setup = Resource::new(|| (), |_| needs_setup());
     view! {
+        <Title text="Sign in · Shopkeeper workbench"/>
         <section class="panel narrow">
             <h1>"Sign in"</h1>
             <ActionForm action=login attr:id="login-form">
@@ -43,6 +45,7 @@ pub fn LoginPage() -> impl IntoView {
 pub fn SetupPage() -> impl IntoView {
     let setup = ServerAction::<Setup>::new();
     view! {
+        <Title text="Set up · Shopkeeper workbench"/>
         <section class="panel narrow">
             <h1>"Create the first researcher account"</h1>
             <p class="lede">

@@ -2,6 +2,7 @@
 //! researcher accounts. Passwords are set here and handed to the person out of band.
 
 use leptos::prelude::*;
+use leptos_meta::Title;
 use serde::{Deserialize, Serialize};
 
 use super::login::{FormError, error_text};
@@ -54,6 +55,7 @@ pub async fn create_account(
 pub fn PeoplePage() -> impl IntoView {
     let viewer = Resource::new(|| (), |_| current_viewer());
     view! {
+        <Title text="People · Shopkeeper workbench"/>
         <Suspense fallback=|| view! { <p class="muted">"Loading…"</p> }>
             {move || {
                 viewer.get().map(|v| match v {

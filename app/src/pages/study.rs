@@ -2,6 +2,7 @@
 //! evaluators) with their progress and median time per item, and assigning evaluators.
 
 use leptos::prelude::*;
+use leptos_meta::Title;
 use leptos_router::hooks::use_params_map;
 use serde::{Deserialize, Serialize};
 
@@ -235,6 +236,7 @@ pub fn StudyPage() -> impl IntoView {
 fn StudyScreen(study: StudyView, assign: ServerAction<Assign>) -> impl IntoView {
     let id = study.id;
     view! {
+        <Title text=format!("{} · Shopkeeper workbench", study.name)/>
         <section class="panel">
             <h1>{study.name.clone()}</h1>
             <dl class="facts">

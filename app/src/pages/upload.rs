@@ -3,6 +3,7 @@
 //! it, or back here with a one-line error naming the file and line at fault.
 
 use leptos::prelude::*;
+use leptos_meta::Title;
 use leptos_router::hooks::use_query_map;
 
 use crate::auth::{Role, current_viewer};
@@ -31,6 +32,7 @@ pub fn UploadPage() -> impl IntoView {
         },
     );
     view! {
+        <Title text="New study · Shopkeeper workbench"/>
         <Suspense fallback=|| ()>
             {move || {
                 let error = notice.get().flatten();

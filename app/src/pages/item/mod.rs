@@ -7,6 +7,7 @@
 //! position carries no information about the system either.
 
 use leptos::prelude::*;
+use leptos_meta::Title;
 use leptos_router::hooks::use_params_map;
 use serde::{Deserialize, Serialize};
 
@@ -168,7 +169,9 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
     };
     let outputs = item.outputs.clone();
     let categories = item.categories.clone();
+    let title = format!("Item {} · {} · Shopkeeper workbench", item.queue_index + 1, item.study);
     view! {
+        <Title text=title/>
         <section
             class="panel item"
             data-position=item.position

@@ -7,6 +7,7 @@
 //! holds no `learn`); no number is computed in the browser.
 
 use leptos::prelude::*;
+use leptos_meta::Title;
 use leptos_router::hooks::{use_params_map, use_query_map};
 use serde::{Deserialize, Serialize};
 
@@ -36,7 +37,8 @@ pub struct RateView {
 pub struct TestView {
     pub what: String,
     pub apa: String,
-    pub p_holm: Option<f64>,
+    /// The Holm-corrected p in APA style (`p = .257`, `p < .001`), or "–".
+    pub p_holm: String,
     pub mcnemar: String,
     pub phi: Option<f64>,
 }
@@ -207,6 +209,7 @@ fn Results(results: ResultsView) -> impl IntoView {
         })
         .collect();
     view! {
+        <Title text=format!("Results · {} · Shopkeeper workbench", results.study)/>
         <section class="panel results">
             <h1>{format!("Results · {}", results.study)}</h1>
             <form method="get" class="actions" id="evaluator-form">
@@ -251,7 +254,7 @@ fn Results(results: ResultsView) -> impl IntoView {
                         <tr>
                             <td>{t.what.clone()}</td>
                             <td class="apa">{t.apa.clone()}</td>
-                            <td class="num">{t.p_holm.map(|p| format!("{p:.4}")).unwrap_or_else(|| "–".into())}</td>
+                            <td class="num holm">{t.p_holm.clone()}</td>
                             <td>{t.mcnemar.clone()}</td>
                             <td class="num">{t.phi.map(|p| format!("{p:.2}")).unwrap_or_else(|| "–".into())}</td>
                         </tr>

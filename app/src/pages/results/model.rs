@@ -1,7 +1,7 @@
 //! From `learn::stats::Report` (and the extra breakdowns of `data.rs`) to the results page's
 //! display model: formatting and arrangement only, no statistics.
 
-use learn::stats::{Report, Subset, agreement, rates};
+use learn::stats::{Report, Subset, agreement, apa, rates};
 use sqlx::SqlitePool;
 
 use super::data::{self, StoredLabel};
@@ -179,11 +179,14 @@ fn tests_of(report: &Report) -> Vec<TestView> {
         .map(|c| TestView {
             what: format!("{} vs {} · {}", c.a, c.b, c.subset.name().replace('_', " ")),
             apa: c.apa.clone().or_else(|| c.reason.clone()).unwrap_or_default(),
-            p_holm: c.p_holm,
+            p_holm: c.p_holm.map(apa::p_value).unwrap_or_else(|| "–".into()),
             mcnemar: match c.mcnemar_exact_p {
                 Some(p) => format!(
-                    "{} pairs, {} vs {} discordant, exact p = {p:.4}",
-                    c.pairs, c.only_a_correct, c.only_b_correct
+                    "{} pairs, {} vs {} discordant, exact {}",
+                    c.pairs,
+                    c.only_a_correct,
+                    c.only_b_correct,
+                    apa::p_value(p)
                 ),
                 None => "–".into(),
             },

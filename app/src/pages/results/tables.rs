@@ -4,6 +4,7 @@
 //! no labels.
 
 use leptos::prelude::*;
+use leptos_meta::Title;
 
 use super::{ActionView, RateView, percent, subset_title};
 use crate::charts::Heatmap;
@@ -68,6 +69,7 @@ pub fn EmptyResults(
     actions: Vec<ActionView>,
 ) -> impl IntoView {
     view! {
+        <Title text=format!("Results · {study} · Shopkeeper workbench")/>
         <section class="panel results">
             <h1>{format!("Results · {study}")}</h1>
             {notices.into_iter().map(|w| view! { <p class="notice" id="next-step">{w}</p> }).collect_view()}
