@@ -512,3 +512,38 @@ fn the_browser_test_study_parses() {
         set.items.iter().all(|i| i.outputs.len() == 3 && set.database(&i.database_id).is_some())
     );
 }
+
+/// Issue 20, 5: "incorrect" without an error category is not a finished label — the item is
+/// not counted as done and "continue" still resumes at it — until the category is chosen.
+#[tokio::test]
+async fn an_incorrect_label_without_a_category_is_not_done() {
+    let bench = Bench::new().await;
+    let (eva, csrf) = bench.login("eva").await;
+    let study = bench.study;
+    let save = |display: usize, revision: i64, label: &str| {
+        save_form(&csrf, study, 0, display, &format!("eva-0-{display}-{revision}"), revision, label)
+    };
+    for (display, label) in [(1, "correct"), (2, "cannot_judge"), (3, "incorrect")] {
+        let saved = bench.post("/api/save_label", Some(&eva), &save(display, 1, label)).await;
+        assert_eq!(saved.status, StatusCode::OK, "{}", saved.body);
+    }
+    let done = |body: &str| -> (i64, i64) {
+        let item: serde_json::Value = serde_json::from_str(body).unwrap();
+        (item["queue_done"].as_i64().unwrap(), item["queue_index"].as_i64().unwrap())
+    };
+    let item = bench.post("/api/item", Some(&eva), &format!("study={study}&position=1")).await;
+    assert_eq!(done(&item.body).0, 0, "the incorrect label has no category");
+    let eva_id: i64 = sqlx::query_scalar("SELECT id FROM users WHERE name = 'eva'")
+        .fetch_one(&bench.pool)
+        .await
+        .unwrap();
+    let primary = app::pages::item::Access::Primary;
+    let resume =
+        app::pages::item::resume_position(&bench.pool, study, primary, eva_id).await.unwrap();
+    assert_eq!(resume, Some(0), "continue resumes at the unfinished item");
+    let with_category = save(3, 2, "incorrect") + "&category=incorrect_information";
+    let saved = bench.post("/api/save_label", Some(&eva), &with_category).await;
+    assert_eq!(saved.status, StatusCode::OK, "{}", saved.body);
+    let item = bench.post("/api/item", Some(&eva), &format!("study={study}&position=1")).await;
+    assert_eq!(done(&item.body).0, 1);
+}

@@ -41,11 +41,30 @@ pub fn focus(id: &str) {
     let _ = id;
 }
 
-/// Whether a key event comes from a text field (where letters are text, not shortcuts).
+/// Whether a key event comes from a field that takes typed text (a text box, a text area, a
+/// list box, an editable region), where letters are text, not shortcuts. Radio buttons,
+/// check boxes and buttons take no text: a shortcut pressed after clicking one still works.
 pub fn typing_in_field(event: &leptos::web_sys::KeyboardEvent) -> bool {
     use leptos::wasm_bindgen::JsCast;
-    event
-        .target()
-        .and_then(|t| t.dyn_into::<leptos::web_sys::Element>().ok())
-        .is_some_and(|e| matches!(e.tag_name().as_str(), "INPUT" | "TEXTAREA" | "SELECT"))
+    let Some(element) =
+        event.target().and_then(|t| t.dyn_into::<leptos::web_sys::HtmlElement>().ok())
+    else {
+        return false;
+    };
+    match element.tag_name().as_str() {
+        "TEXTAREA" | "SELECT" => true,
+        "INPUT" => {
+            let kind = element.get_attribute("type").unwrap_or_default().to_ascii_lowercase();
+            takes_text(&kind)
+        }
+        _ => element.is_content_editable(),
+    }
+}
+
+/// Whether an `<input type=kind>` takes typed text (an absent or unknown type is text).
+pub fn takes_text(kind: &str) -> bool {
+    !matches!(
+        kind,
+        "radio" | "checkbox" | "button" | "submit" | "reset" | "image" | "range" | "color" | "file"
+    )
 }

@@ -264,6 +264,51 @@ test("signed out elsewhere: retrying stops, nothing unacknowledged is counted, a
   await context.close();
 });
 
+test("shortcuts work after a click on a category, incorrect needs its category, a typed comment survives a reload", async ({ page }) => {
+  await signIn(page, "eva");
+  await page.goto(`${studyUrl}/items/5`);
+  await hydratedItem(page);
+  const labelled = async () => Number((await page.locator("#progress-text").textContent())!.split(" ")[0]);
+  const before = await labelled();
+
+  // Issue 20, 5: "i" then Esc stores "incorrect" without a category: shown incomplete, not done.
+  await page.keyboard.press("c");
+  await page.keyboard.press("c");
+  await page.keyboard.press("i");
+  await page.keyboard.press("Escape");
+  await expect(output(page, 3).locator("p.save")).toHaveAttribute("data-status", "saved");
+  await expect(output(page, 3).locator("p.incomplete")).toBeVisible();
+  await expect(page.locator("#progress-text")).toHaveText(`${before} of 12 items labelled`);
+  // A mouse click on a category radio finishes it, and the shortcuts still work afterwards.
+  await output(page, 3).locator("fieldset.categories input[type=radio]").first().click();
+  await expect(output(page, 3).locator("p.incomplete")).toBeHidden();
+  await expect(page.locator("#progress-text")).toHaveText(`${before + 1} of 12 items labelled`);
+  await page.keyboard.press("1");
+  await page.keyboard.press("u");
+  await expect(output(page, 1).locator('button[data-label="cannot_judge"]')).toHaveAttribute("aria-pressed", "true");
+
+  // Issue 20, 4: a comment typed and never left is saved as typing pauses; a reload keeps it.
+  await output(page, 2).locator("textarea").click();
+  const saved = page.waitForResponse((r) => r.url().includes("/api/save_label") && r.ok());
+  await page.keyboard.type("said the price twice");
+  await saved;
+  await expect(output(page, 2).locator("p.save")).toHaveAttribute("data-status", "saved");
+  await page.evaluate(() => ((window as unknown as { beforeReload: boolean }).beforeReload = true));
+  await page.reload();
+  await hydratedItem(page);
+  expect(await page.evaluate(() => (window as unknown as { beforeReload?: boolean }).beforeReload)).toBeUndefined();
+  await expect(output(page, 2).locator("textarea")).toHaveValue("said the price twice");
+
+  // Leaving while a comment is still being typed asks first.
+  await output(page, 1).locator("textarea").click();
+  await page.keyboard.type("x");
+  const dialog = page.waitForEvent("dialog");
+  await page.close({ runBeforeUnload: true });
+  const asked = await dialog;
+  expect(asked.type()).toBe("beforeunload");
+  await asked.accept();
+});
+
 test("a second evaluator sees only the overlap subset", async ({ page }) => {
   const bodies = recordResponses(page);
   await signIn(page, "sam");

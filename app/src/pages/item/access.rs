@@ -191,7 +191,8 @@ pub async fn done_items(
            WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1)
              AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
                = (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
-                  WHERE o.item_id = i.id AND l.evaluator_id = ?3)"#,
+                  WHERE o.item_id = i.id AND l.evaluator_id = ?3
+                    AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))"#,
         study,
         overlap_only,
         viewer
@@ -214,7 +215,8 @@ pub async fn resume_position(
            WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1)
              AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
                > (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
-                  WHERE o.item_id = i.id AND l.evaluator_id = ?3)"#,
+                  WHERE o.item_id = i.id AND l.evaluator_id = ?3
+                    AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))"#,
         study,
         overlap_only,
         viewer

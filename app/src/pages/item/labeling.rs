@@ -37,6 +37,18 @@ pub struct LabelState {
     pub revision: i64,
 }
 
+impl LabelState {
+    /// Whether the label is finished: a verdict, and for "incorrect" its error category
+    /// (an incorrect label without one is shown as incomplete and not counted as done).
+    pub fn complete(&self) -> bool {
+        match self.label.as_deref() {
+            None => false,
+            Some("incorrect") => self.category.is_some(),
+            Some(_) => true,
+        }
+    }
+}
+
 /// What the server answers a label change.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum SaveAnswer {
@@ -147,7 +159,12 @@ pub struct Card {
     pub state: RwSignal<LabelState>,
     pub status: RwSignal<SaveStatus>,
     sync: StoredValue<Sync>,
+    /// A comment typed but not yet handed to [`Card::change`] (the pause after the last key).
+    typing: StoredValue<Option<TimeoutHandle>>,
 }
+
+/// How long the comment box waits after the last key before saving what was typed.
+pub const COMMENT_PAUSE: Duration = Duration::from_millis(400);
 
 impl Card {
     pub fn new(display: usize, initial: LabelState) -> Card {
@@ -156,7 +173,46 @@ impl Card {
             state: RwSignal::new(initial),
             status: RwSignal::new(SaveStatus::Idle),
             sync: StoredValue::new(Sync::default()),
+            typing: StoredValue::new(None),
         }
+    }
+
+    /// The comment box's text as it is typed: saved once typing pauses, so a reload or a
+    /// closed tab does not lose a comment whose box was never left. `saved` gets the state
+    /// before the change (for undo).
+    pub fn type_comment(
+        &self,
+        ctx: Context,
+        text: String,
+        saved: impl Fn(LabelState) + Send + std::marker::Sync + 'static,
+    ) {
+        self.stop_typing();
+        let card = *self;
+        let handle = set_timeout_with_handle(
+            move || {
+                card.typing.set_value(None);
+                let before = card.change(ctx, |s| s.comment = text);
+                saved(before);
+            },
+            COMMENT_PAUSE,
+        );
+        self.typing.set_value(handle.ok());
+    }
+
+    /// Drops a pending comment save (its text is saved at once by the caller instead).
+    pub fn stop_typing(&self) {
+        if let Some(handle) = self.typing.try_update_value(Option::take).flatten() {
+            handle.clear();
+        }
+    }
+
+    /// Whether leaving the page now would lose something: a comment still being typed, a
+    /// save under way or one that failed.
+    pub fn unsaved(&self) -> bool {
+        self.typing.with_value(Option::is_some)
+            || self.status.with_untracked(|s| {
+                matches!(s, SaveStatus::Saving | SaveStatus::Failed(_) | SaveStatus::SignedOut)
+            })
     }
 
     /// Applies a change locally and schedules its save; returns the state before it.
@@ -280,7 +336,7 @@ impl Card {
         let acknowledged = self
             .status
             .with(|s| matches!(s, SaveStatus::Idle | SaveStatus::Saved | SaveStatus::Conflict(_)));
-        acknowledged && self.state.with(|s| s.label.is_some())
+        acknowledged && self.state.with(LabelState::complete)
     }
 }
 
@@ -358,6 +414,12 @@ pub fn OutputCard(
                             hidden=move || card.state.with(|s| s.label.as_deref() != Some("incorrect"))
                         >
                             <legend>"Error category"</legend>
+                            <p
+                                class="incomplete"
+                                hidden=move || card.state.with(|s| s.complete() || s.label.is_none())
+                            >
+                                "incomplete: choose the error category (1 – 9)"
+                            </p>
                             {categories
                                 .iter()
                                 .enumerate()
@@ -397,7 +459,14 @@ pub fn OutputCard(
                             rows="2"
                             maxlength="2000"
                             prop:value=move || card.state.with(|s| s.comment.clone())
+                            on:input=move |ev| {
+                                let text = event_target_value(&ev);
+                                card.type_comment(ctx, text, move |before| {
+                                    undo.update_value(|u| u.push((display, before)));
+                                });
+                            }
                             on:change=move |ev| {
+                                card.stop_typing();
                                 let text = event_target_value(&ev);
                                 let before = card.change(ctx, |s| s.comment = text);
                                 undo.update_value(|u| u.push((display, before)));

@@ -140,7 +140,7 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
     let picking = RwSignal::new(false);
     let undo = StoredValue::new(Vec::<(usize, LabelState)>::new());
     let was_complete =
-        !cards.is_empty() && cards.iter().all(|c| c.state.get_untracked().label.is_some());
+        !cards.is_empty() && cards.iter().all(|c| c.state.get_untracked().complete());
     let done_elsewhere = item.queue_done - i64::from(was_complete);
     let live_cards = cards.clone();
     let done = Signal::derive(move || {
@@ -161,6 +161,15 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
             previous: prev.clone(),
             next: next.clone(),
         });
+        // Leaving with a comment still being typed or a save not yet acknowledged asks first.
+        let watched = cards.clone();
+        let handle = window_event_listener(leptos::ev::beforeunload, move |event| {
+            if watched.iter().any(labeling::Card::unsaved) {
+                event.prevent_default();
+                event.set_return_value("");
+            }
+        });
+        on_cleanup(move || handle.remove());
     }
     let leave = move |_| {
         if can_label {
