@@ -41,6 +41,23 @@ pub fn focus(id: &str) {
     let _ = id;
 }
 
+/// Moves keyboard focus to the element with `id` unless the focus is already inside it (a
+/// click on a card's button or comment box keeps its focus there).
+pub fn focus_unless_within(id: &str) {
+    #[cfg(feature = "hydrate")]
+    {
+        let document = web_sys::window().and_then(|w| w.document());
+        let element = document.as_ref().and_then(|d| d.get_element_by_id(id));
+        let active = document.as_ref().and_then(|d| d.active_element());
+        if let (Some(element), Some(active)) = (&element, &active)
+            && element.contains(Some(active))
+        {
+            return;
+        }
+    }
+    focus(id);
+}
+
 /// Whether a key event comes from a field that takes typed text (a text box, a text area, a
 /// list box, an editable region), where letters are text, not shortcuts. Radio buttons,
 /// check boxes and buttons take no text: a shortcut pressed after clicking one still works.

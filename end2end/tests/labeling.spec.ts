@@ -182,6 +182,38 @@ test("the primary evaluator labels with the keyboard, undoes and reloads without
   await signOut(page);
 });
 
+test("the item screen fits 1440×900 without scrolling, and a phone without sideways scrolling", async ({ page }) => {
+  await page.setViewportSize({ width: 1440, height: 900 });
+  // The second evaluator (sign-ins are throttled per account, and eva signs in often here).
+  await signIn(page, "sam");
+  await page.goto("/");
+  await page.click("#assignments a.continue");
+  await hydratedItem(page);
+  await page.screenshot({ path: "end2end/test-results/item-1440.png" });
+  // Issue 20, 1-2: the last customer turn, all three outputs and every database value are in
+  // the viewport, and the page itself does not scroll.
+  const inView = async (what: string, locator: ReturnType<Page["locator"]>) => {
+    const box = await locator.boundingBox();
+    expect(box, what).not.toBeNull();
+    expect(box!.y, what).toBeGreaterThanOrEqual(0);
+    expect(box!.y + box!.height, what).toBeLessThanOrEqual(900);
+    expect(box!.x + box!.width, what).toBeLessThanOrEqual(1440);
+  };
+  await inView("last customer turn", page.locator("ol.transcript li.customer").last());
+  for (const d of [1, 2, 3]) await inView(`output ${d}`, output(page, d));
+  const cells = page.locator("table.database td");
+  await expect(cells).toHaveCount(14 * 3);
+  for (let i = 0; i < 14 * 3; i++) await inView(`database cell ${i}`, cells.nth(i));
+  expect(await page.evaluate(() => document.scrollingElement!.scrollHeight)).toBeLessThanOrEqual(900);
+  // Issue 20, 3: no sideways scrolling on a phone.
+  await page.setViewportSize({ width: 390, height: 844 });
+  await page.reload();
+  await hydratedItem(page);
+  expect(await page.evaluate(() => document.scrollingElement!.scrollWidth)).toBeLessThanOrEqual(390);
+  await page.screenshot({ path: "end2end/test-results/item-390.png", fullPage: true });
+  await signOut(page);
+});
+
 test("two tabs on one item: the change that loses says so and shows what is stored", async ({ browser }) => {
   const context = await browser.newContext();
   const tabA = await context.newPage();
@@ -286,6 +318,14 @@ test("shortcuts work after a click on a category, incorrect needs its category, 
   await page.keyboard.press("1");
   await page.keyboard.press("u");
   await expect(output(page, 1).locator('button[data-label="cannot_judge"]')).toHaveAttribute("aria-pressed", "true");
+
+  // Issue 20, 6: keyboard focus and the selected output are one.
+  await page.keyboard.press("2");
+  await expect(output(page, 2)).toHaveAttribute("aria-current", "true");
+  await expect.poll(() => page.evaluate(() => document.activeElement?.id)).toBe("output-2");
+  await output(page, 3).locator('button[data-label="correct"]').focus();
+  await expect(output(page, 3)).toHaveAttribute("aria-current", "true");
+  await expect(output(page, 2)).not.toHaveAttribute("aria-current", "true");
 
   // Issue 20, 4: a comment typed and never left is saved as typing pauses; a reload keeps it.
   await output(page, 2).locator("textarea").click();

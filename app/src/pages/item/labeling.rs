@@ -365,10 +365,13 @@ pub fn OutputCard(
     view! {
         <article
             class="output"
+            id=format!("output-{display}")
+            tabindex="-1"
             class:selected=is_selected
             data-display=display
             aria-current=move || is_selected().then_some("true")
             on:click=move |_| selected.set(display)
+            on:focusin=move |_| selected.set(display)
         >
             <h3>{format!("Output {display}")} <kbd>{display}</kbd></h3>
             <p class="utterance">

@@ -191,6 +191,16 @@ pub async fn item(
     let truth: Truth = stored(&row.truth_json, "stored truth")?;
     let [location, formation, target] =
         stance(truth.output.location, truth.output.spatial_formation, truth.output.state_target);
+    let asked: Vec<String> = context
+        .iter()
+        .rev()
+        .find(|t| t.actor == learn::sim::action::Actor::Customer)
+        .map(|t| {
+            let matcher = learn::matching::Matcher::new(&database);
+            let topics = learn::judge::speech::read(&t.utterance, &matcher).topics();
+            topics.into_iter().map(|a| a.column().to_owned()).collect()
+        })
+        .unwrap_or_default();
     Ok(ItemView {
         study_id: study,
         study: row.study,
@@ -201,6 +211,7 @@ pub async fn item(
         transcript: context.into_iter().map(turn_view).collect(),
         columns: Attribute::ALL.iter().map(|a| a.column().to_owned()).collect(),
         database: database.rows.into_iter().map(|r| r.into_iter().collect()).collect(),
+        asked,
         truth: TurnView {
             actor: "shopkeeper".to_owned(),
             action: truth.action.code().to_owned(),

@@ -11,6 +11,7 @@ use leptos_meta::Title;
 use leptos_router::hooks::use_params_map;
 use serde::{Deserialize, Serialize};
 
+use crate::client;
 use crate::error::{AppError, ErrorTemplate};
 use labeling::LabelState;
 
@@ -60,6 +61,11 @@ pub struct ItemView {
     pub transcript: Vec<TurnView>,
     pub columns: Vec<String>,
     pub database: Vec<Vec<Option<String>>>,
+    /// The attribute columns the customer's last utterance names, by the project's own
+    /// reading of it (`learn::judge::speech`) — what the evaluator reads too, never the
+    /// ground truth or a system output. Their rows are highlighted.
+    #[serde(default)]
+    pub asked: Vec<String>,
     pub truth: TurnView,
     pub outputs: Vec<OutputView>,
     /// Whether the viewer labels this item (evaluators) or previews it (researchers).
@@ -161,6 +167,14 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
             previous: prev.clone(),
             next: next.clone(),
         });
+        // Keyboard focus follows the selected output, so the focus ring and the output the
+        // keys act on are one (focus moving into a card selects it: `OutputCard`'s focusin).
+        Effect::new(move |_| {
+            let display = selected.get();
+            if hydrated.get() {
+                client::focus_unless_within(&format!("output-{display}"));
+            }
+        });
         // Leaving with a comment still being typed or a save not yet acknowledged asks first.
         let watched = cards.clone();
         let handle = window_event_listener(leptos::ev::beforeunload, move |event| {
@@ -186,6 +200,7 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
             data-position=item.position
             data-hydrated=move || hydrated.get().to_string()
         >
+            <header class="item-head">
             <nav class="item-nav" aria-label="Items">
                 <span>
                     {format!("{} · item {} of {}", item.study, item.queue_index + 1, item.queue_length)}
@@ -205,10 +220,14 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                 <p class="notice">"Preview: researchers see items as evaluators do, without labeling."</p>
             })}
             <h1>{format!("Interaction {}, turn {}", item.interaction_id, item.turn)}</h1>
+            </header>
             <div class="item-columns">
                 <div class="context">
                     <h2>"The interaction so far"</h2>
-                    {view! { <Transcript turns=item.transcript.clone()/> }.into_any()}
+                    // Scrolls on its own, starting at the latest turn (column-reverse).
+                    <div class="transcript-pane" tabindex="0" aria-label="The interaction so far, latest turn last">
+                        {view! { <Transcript turns=item.transcript.clone()/> }.into_any()}
+                    </div>
                     <details class="truth">
                         <summary>"Show what the shopkeeper really did"</summary>
                         <p>
@@ -217,8 +236,16 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                             <Speech text=item.truth.utterance.clone()/>
                         </p>
                     </details>
-                    <h2>"Product database of this interaction"</h2>
-                    {view! { <DatabaseTable columns=item.columns.clone() rows=item.database.clone()/> }.into_any()}
+                </div>
+                <div class="shop">
+                    <h2>"Product database"</h2>
+                    {view! {
+                        <DatabaseTable
+                            columns=item.columns.clone()
+                            rows=item.database.clone()
+                            asked=item.asked.clone()
+                        />
+                    }.into_any()}
                 </div>
                 <div class="candidates">
                     <h2>"Candidate next shopkeeper actions"</h2>
@@ -275,35 +302,53 @@ fn Transcript(turns: Vec<TurnView>) -> impl IntoView {
     }
 }
 
-/// The product database snapshot, empty cells shown as such.
+/// The product database snapshot with the cameras as columns and the attributes as rows, so a
+/// whole camera reads top to bottom without scrolling; empty cells are shown as such and the
+/// attributes the customer just named are highlighted.
 #[component]
-fn DatabaseTable(columns: Vec<String>, rows: Vec<Vec<Option<String>>>) -> impl IntoView {
+fn DatabaseTable(
+    columns: Vec<String>,
+    rows: Vec<Vec<Option<String>>>,
+    asked: Vec<String>,
+) -> impl IntoView {
+    let cameras: Vec<String> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| r.first().cloned().flatten().unwrap_or_else(|| format!("CAMERA_{}", i + 1)))
+        .collect();
+    let attributes: Vec<(usize, String)> = columns.into_iter().enumerate().skip(1).collect();
     view! {
-        <div class="scroll">
-            <table class="database">
-                <thead>
-                    <tr>{columns.into_iter().map(|c| view! { <th scope="col">{c}</th> }).collect_view()}</tr>
-                </thead>
-                <tbody>
-                    {rows
-                        .into_iter()
-                        .map(|row| {
-                            view! {
-                                <tr>
-                                    {row
-                                        .into_iter()
-                                        .map(|cell| match cell {
-                                            Some(v) => view! { <td>{v}</td> }.into_any(),
-                                            None => view! { <td class="empty">"(no information)"</td> }.into_any(),
-                                        })
-                                        .collect_view()}
-                                </tr>
-                            }
-                        })
-                        .collect_view()}
-                </tbody>
-            </table>
-        </div>
+        <table class="database">
+            <thead>
+                <tr>
+                    <th scope="col">"Attribute"</th>
+                    {cameras.into_iter().map(|c| view! { <th scope="col">{c.replace('_', " ").to_lowercase()}</th> }).collect_view()}
+                </tr>
+            </thead>
+            <tbody>
+                {attributes
+                    .into_iter()
+                    .map(|(j, attribute)| {
+                        let is_asked = asked.contains(&attribute);
+                        view! {
+                            <tr class:asked=is_asked data-attribute=attribute.clone()>
+                                <th scope="row">
+                                    {attribute.replace('_', " ")}
+                                    {is_asked.then(|| view! { <span class="asked-mark">" · asked"</span> })}
+                                </th>
+                                {rows
+                                    .iter()
+                                    .map(|row| match row.get(j).cloned().flatten() {
+                                        Some(v) => view! { <td>{v}</td> }.into_any(),
+                                        None => view! { <td class="empty">"(no information)"</td> }.into_any(),
+                                    })
+                                    .collect_view()}
+                            </tr>
+                        }
+                    })
+                    .collect_view()}
+            </tbody>
+        </table>
     }
 }
 
