@@ -547,3 +547,23 @@ async fn an_incorrect_label_without_a_category_is_not_done() {
     let item = bench.post("/api/item", Some(&eva), &format!("study={study}&position=1")).await;
     assert_eq!(done(&item.body).0, 1);
 }
+
+/// Issue 20, 11: the transcript says what each side did in words ("asks about a feature",
+/// "walks to camera 1"), not in the simulator's codes.
+#[tokio::test]
+async fn the_transcript_names_actions_in_words() {
+    let bench = Bench::new().await;
+    let (eva, _) = bench.login("eva").await;
+    let item =
+        bench.post("/api/item", Some(&eva), &format!("study={}&position=0", bench.study)).await;
+    let item: serde_json::Value = serde_json::from_str(&item.body).unwrap();
+    let actions: Vec<&str> = item["transcript"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["action"].as_str().unwrap())
+        .chain([item["truth"]["action"].as_str().unwrap()])
+        .collect();
+    assert!(actions.iter().all(|a| !a.contains("C_") && !a.contains("S_")), "{actions:?}");
+    assert!(actions.contains(&"asks about a feature"), "{actions:?}");
+}

@@ -200,6 +200,8 @@ test("the item screen fits 1440×900 without scrolling, and a phone without side
     expect(box!.x + box!.width, what).toBeLessThanOrEqual(1440);
   };
   await inView("last customer turn", page.locator("ol.transcript li.customer").last());
+  // "how much does this one cost": the project's matcher reads the price as asked.
+  await expect(page.locator("table.database tr.asked")).toHaveAttribute("data-attribute", "price");
   for (const d of [1, 2, 3]) await inView(`output ${d}`, output(page, d));
   const cells = page.locator("table.database td");
   await expect(cells).toHaveCount(14 * 3);

@@ -17,12 +17,43 @@ fn stance(location: Location, formation: SpatialFormation, target: StateTarget) 
     [location.label().to_owned(), formation.label().to_owned(), target.label().to_owned()]
 }
 
+/// An action in words ("asks about a feature", "walks to camera 2"), not its code; a code
+/// this build does not know is shown as it is.
+pub fn action_words(code: &str, location: Location) -> String {
+    use learn::sim::action::{CustomerAction as C, ShopkeeperAction as S};
+    let at = || location.label().to_owned();
+    if let Some(action) = C::from_code(code) {
+        return match action {
+            C::Enters => "enters the shop".to_owned(),
+            C::Greets => "greets".to_owned(),
+            C::WalksToCamera => format!("walks to {}", at()),
+            C::LookingForACamera => "says what camera they are looking for".to_owned(),
+            C::ExaminesCamera => format!("looks at {}", at()),
+            C::Leaves => "leaves".to_owned(),
+            C::QuestionAboutFeature => "asks about a feature".to_owned(),
+            C::SilentOrBackchannel => "listens or says little".to_owned(),
+            C::ThankYou => "says thank you".to_owned(),
+        };
+    }
+    match S::from_code(code) {
+        Some(S::None) => "does nothing new".to_owned(),
+        Some(S::Greets) => "greets".to_owned(),
+        Some(S::ReturnsToCounter) => "returns to the counter".to_owned(),
+        Some(S::LetMeKnowIfYouNeedHelp) => "offers more help".to_owned(),
+        Some(S::AnswersQuestionAboutFeature) => "answers the question".to_owned(),
+        Some(S::IntroducesFeature) => "introduces a feature".to_owned(),
+        Some(S::IntroducesCamera) => "introduces the camera".to_owned(),
+        Some(S::NotSure) => "says the database does not have it".to_owned(),
+        None => code.to_owned(),
+    }
+}
+
 fn turn_view(turn: ContextTurn) -> TurnView {
     let [location, formation, target] =
         stance(turn.location, turn.spatial_formation, turn.state_target);
     TurnView {
         actor: turn.actor.label().to_owned(),
-        action: turn.action,
+        action: action_words(&turn.action, turn.location),
         utterance: turn.utterance,
         location,
         formation,
@@ -214,7 +245,7 @@ pub async fn item(
         asked,
         truth: TurnView {
             actor: "shopkeeper".to_owned(),
-            action: truth.action.code().to_owned(),
+            action: action_words(truth.action.code(), truth.output.location),
             utterance: truth.output.utterance,
             location,
             formation,
