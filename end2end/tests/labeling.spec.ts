@@ -341,6 +341,15 @@ test("shortcuts work after a click on a category, incorrect needs its category, 
   expect(await page.evaluate(() => (window as unknown as { beforeReload?: boolean }).beforeReload)).toBeUndefined();
   await expect(output(page, 2).locator("textarea")).toHaveValue("said the price twice");
 
+  // Issue 20, 13: a save that cannot reach the server says so in one sentence and is retried.
+  await page.context().setOffline(true);
+  await page.keyboard.press("Escape");
+  await page.keyboard.press("3");
+  await page.keyboard.press("u");
+  await expect(output(page, 3).locator("p.save")).toHaveText(/^Not saved — no connection to the workbench; retrying in \d+ s$/);
+  await page.context().setOffline(false);
+  await expect(output(page, 3).locator("p.save")).toHaveAttribute("data-status", "saved", { timeout: 10000 });
+
   // Leaving while a comment is still being typed asks first.
   await output(page, 1).locator("textarea").click();
   await page.keyboard.type("x");

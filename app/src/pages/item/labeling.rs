@@ -112,7 +112,27 @@ pub enum SaveStatus {
     /// The session ended (signed out elsewhere, expired): nothing is retried until the
     /// evaluator signs in again and asks for it.
     SignedOut,
+    /// Not saved: one sentence saying why and whether it is retried ("Not saved — no
+    /// connection; retrying in 4 s").
     Failed(String),
+}
+
+/// The sentence a failed save shows: why, in words an evaluator can act on, and when it is
+/// tried again (`None`: it is not, since retrying cannot help).
+pub fn failure_sentence(error: &AppError, retry_in: Option<Duration>) -> String {
+    let why = match error {
+        AppError::ServerFn(_) => "no connection to the workbench".to_owned(),
+        AppError::Internal => "the server had an error".to_owned(),
+        AppError::Forbidden => "your account may not label this item".to_owned(),
+        AppError::TooManyRequests(_) => "too many requests".to_owned(),
+        AppError::NotFound => "this item is no longer in the study".to_owned(),
+        AppError::BadRequest(message) => message.clone(),
+        AppError::Unauthorized => "you are signed out".to_owned(),
+    };
+    match retry_in {
+        Some(pause) => format!("Not saved — {why}; retrying in {} s", pause.as_secs()),
+        None => format!("Not saved — {why}."),
+    }
 }
 
 /// What every card shares: where the item is and the session's token.
@@ -303,11 +323,13 @@ impl Card {
                 Err(error) => {
                     let failures = self.sync.with_value(|s| s.failures) + 1;
                     self.sync.update_value(|s| s.failures = failures);
-                    self.status.set(SaveStatus::Failed(error.to_string()));
                     // Bad requests will not succeed by retrying; everything else is retried
-                    // with a growing pause (1 s, 2 s, 4 s … at most 30 s).
-                    if !matches!(error, AppError::BadRequest(_) | AppError::Forbidden) {
-                        let pause = Duration::from_secs((1_u64 << failures.min(5)).min(30));
+                    // with a growing pause (2 s, 4 s, 8 s … at most 30 s).
+                    let retry = !matches!(error, AppError::BadRequest(_) | AppError::Forbidden);
+                    let pause = Duration::from_secs((1_u64 << failures.min(5)).min(30));
+                    let sentence = failure_sentence(&error, retry.then_some(pause));
+                    self.status.set(SaveStatus::Failed(sentence));
+                    if retry {
                         set_timeout(move || self.push(ctx), pause);
                     }
                 }
@@ -522,6 +544,6 @@ fn status_text(status: &SaveStatus) -> String {
         SaveStatus::Saved => "saved".into(),
         SaveStatus::Conflict(what) => what.clone(),
         SaveStatus::SignedOut => "not saved: you are signed out".into(),
-        SaveStatus::Failed(why) => format!("not saved ({why}); retrying"),
+        SaveStatus::Failed(sentence) => sentence.clone(),
     }
 }
