@@ -567,3 +567,44 @@ async fn the_transcript_names_actions_in_words() {
     assert!(actions.iter().all(|a| !a.contains("C_") && !a.contains("S_")), "{actions:?}");
     assert!(actions.contains(&"asks about a feature"), "{actions:?}");
 }
+
+/// Issue 21, 4: a researcher changes the primary (the one before becomes a second evaluator,
+/// labels stay theirs) and takes an evaluator off a study (they lose it; their labels stay in
+/// the results).
+#[tokio::test]
+async fn assignments_change_and_labels_stay_with_their_evaluator() {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let mut conn = bench.pool.acquire().await.unwrap();
+    app::auth::ssr::insert_user(&mut conn, "zoe", app::auth::Role::Evaluator, "password-1")
+        .await
+        .unwrap();
+    drop(conn);
+    let (eva, csrf) = bench.login("eva").await;
+    let form = save_form(&csrf, study, 0, 1, "eva-0-1", 1, "correct");
+    assert_eq!(bench.post("/api/save_label", Some(&eva), &form).await.status, StatusCode::OK);
+    let (rhea, rhea_csrf) = bench.login("rhea").await;
+    let assign = format!("csrf={rhea_csrf}&study={study}&evaluator=zoe&role=primary");
+    let answer = bench.post("/api/assign", Some(&rhea), &assign).await;
+    assert_eq!(answer.status, StatusCode::OK, "{}", answer.body);
+    let roles: Vec<(String, String)> = sqlx::query_as(
+        "SELECT u.name, a.role FROM assignments a JOIN users u ON u.id = a.user_id
+         WHERE a.study_id = ? ORDER BY u.name",
+    )
+    .bind(study)
+    .fetch_all(&bench.pool)
+    .await
+    .unwrap();
+    let roles: Vec<(&str, &str)> = roles.iter().map(|(n, r)| (n.as_str(), r.as_str())).collect();
+    assert_eq!(roles, [("eva", "second"), ("sam", "second"), ("zoe", "primary")]);
+    let unassign = format!("csrf={rhea_csrf}&study={study}&evaluator=eva");
+    let answer = bench.post("/api/unassign", Some(&rhea), &unassign).await;
+    assert_eq!(answer.status, StatusCode::OK, "{}", answer.body);
+    let item = bench.post("/api/item", Some(&eva), &format!("study={study}&position=0")).await;
+    assert_eq!(item.status, StatusCode::FORBIDDEN, "{}", item.body);
+    let export = bench.get(&format!("/studies/{study}/export/labels.csv"), Some(&rhea)).await;
+    assert!(export.body.lines().skip(1).any(|l| l.contains(",eva,")), "{}", export.body);
+    let again = bench.post("/api/unassign", Some(&rhea), &unassign).await;
+    assert_eq!(again.status, StatusCode::BAD_REQUEST);
+    assert!(again.body.contains("is not assigned"), "{}", again.body);
+}

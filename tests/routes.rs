@@ -99,6 +99,7 @@ const ROUTES: &[Row] = &[
         "csrf={csrf}&study={s}&evaluator=otto&role=second",
         [401, 403, 403, 200],
     ),
+    row("POST", "/api/unassign", "csrf={csrf}&study={s}&evaluator=otto", [401, 403, 403, 200]),
 ];
 
 async fn bench() -> Bench {

@@ -32,6 +32,9 @@ pub struct StudyView {
     pub assignees: Vec<Assignee>,
     /// Evaluator accounts not yet assigned to this study.
     pub unassigned: Vec<String>,
+    /// Every evaluator account (the assignment form changes assigned ones' roles too).
+    #[serde(default)]
+    pub evaluators: Vec<String>,
     pub csrf: String,
 }
 
@@ -55,7 +58,19 @@ pub async fn assign(
     ssr::assign(&state.pool, study, evaluator.trim(), &role).await
 }
 
-/// Assigns the evaluator `name` to `study` as `primary` or `second` (also `shopkeeper user assign`).
+/// Takes an evaluator off a study: they no longer see or label it; their labels stay theirs
+/// (in the results and exports under their name).
+#[server(endpoint = "unassign")]
+pub async fn unassign(csrf: String, study: i64, evaluator: String) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
+    crate::auth::ssr::check_csrf(&viewer, &csrf)?;
+    ssr::unassign(&state.pool, study, evaluator.trim()).await
+}
+
+/// Assigns the evaluator `name` to `study` as `primary` or `second` (also `shopkeeper user
+/// assign`). A new primary takes the place of the old one, who becomes a second evaluator
+/// (their labels stay theirs); assigning an assigned evaluator changes their role.
 #[cfg(feature = "ssr")]
 pub async fn assign_evaluator(
     pool: &sqlx::SqlitePool,
@@ -136,6 +151,10 @@ mod ssr {
         )
         .fetch_all(pool)
         .await?;
+        let evaluators =
+            sqlx::query_scalar!("SELECT name FROM users WHERE role = 'evaluator' ORDER BY name")
+                .fetch_all(pool)
+                .await?;
         Ok(StudyView {
             id,
             name: row.name,
@@ -148,6 +167,7 @@ mod ssr {
                 .map_err(|e| AppError::internal("stored categories", e))?,
             assignees,
             unassigned,
+            evaluators,
             csrf,
         })
     }
@@ -178,19 +198,15 @@ mod ssr {
         .await?
         .ok_or_else(|| AppError::BadRequest(format!("there is no evaluator named {name:?}")))?;
         if role == "primary" {
-            let primary = sqlx::query_scalar!(
-                "SELECT u.name FROM assignments a JOIN users u ON u.id = a.user_id
-                 WHERE a.study_id = ? AND a.role = 'primary' AND a.user_id != ?",
+            // One primary per study: the one before becomes a second evaluator.
+            sqlx::query!(
+                "UPDATE assignments SET role = 'second'
+                 WHERE study_id = ? AND role = 'primary' AND user_id != ?",
                 study,
                 user
             )
-            .fetch_optional(&mut *tx)
+            .execute(&mut *tx)
             .await?;
-            if let Some(primary) = primary {
-                return Err(AppError::BadRequest(format!(
-                    "{primary} is already this study's primary evaluator"
-                )));
-            }
         }
         sqlx::query!(
             "INSERT INTO assignments (study_id, user_id, role) VALUES (?, ?, ?)
@@ -204,6 +220,21 @@ mod ssr {
         tx.commit().await?;
         Ok(())
     }
+
+    pub async fn unassign(pool: &SqlitePool, study: i64, name: &str) -> Result<(), AppError> {
+        let removed = sqlx::query!(
+            "DELETE FROM assignments WHERE study_id = ?
+               AND user_id = (SELECT id FROM users WHERE name = ?)",
+            study,
+            name
+        )
+        .execute(pool)
+        .await?;
+        if removed.rows_affected() == 0 {
+            return Err(AppError::BadRequest(format!("{name:?} is not assigned to this study")));
+        }
+        Ok(())
+    }
 }
 
 #[component]
@@ -211,8 +242,9 @@ pub fn StudyPage() -> impl IntoView {
     let params = use_params_map();
     let id = move || params.read().get("study").and_then(|v| v.parse::<i64>().ok());
     let assign = ServerAction::<Assign>::new();
+    let unassign = ServerAction::<Unassign>::new();
     let study = Resource::new(
-        move || (id(), assign.version().get()),
+        move || (id(), assign.version().get() + unassign.version().get()),
         |(id, _)| async move {
             match id {
                 Some(id) => get_study(id).await,
@@ -224,7 +256,7 @@ pub fn StudyPage() -> impl IntoView {
         <Suspense fallback=|| view! { <p class="muted">"Loading the study…"</p> }>
             {move || {
                 study.get().map(|s| match s {
-                    Ok(s) => view! { <StudyScreen study=s assign/> }.into_any(),
+                    Ok(s) => view! { <StudyScreen study=s assign unassign/> }.into_any(),
                     Err(error) => view! { <ErrorTemplate error/> }.into_any(),
                 })
             }}
@@ -233,8 +265,54 @@ pub fn StudyPage() -> impl IntoView {
 }
 
 #[component]
-fn StudyScreen(study: StudyView, assign: ServerAction<Assign>) -> impl IntoView {
+fn StudyScreen(
+    study: StudyView,
+    assign: ServerAction<Assign>,
+    unassign: ServerAction<Unassign>,
+) -> impl IntoView {
     let id = study.id;
+    let csrf = study.csrf.clone();
+    let assignee_rows = study
+        .assignees
+        .clone()
+        .into_iter()
+        .map(|a| {
+            let csrf = csrf.clone();
+            let evaluator = a.name.clone();
+            let remove = format!("Remove {}", a.name);
+            view! {
+                <tr data-evaluator=a.name.clone()>
+                    <td>{a.name.clone()}</td>
+                    <td>{if a.role == "primary" { "every item (primary)" } else { "overlap subset (second)" }}</td>
+                    <td class="num">{a.labelled}</td>
+                    <td class="num">{a.assigned}</td>
+                    <td class="num">{a.median_seconds.map(|s| format!("{s:.1}")).unwrap_or_else(|| "–".into())}</td>
+                    <td>
+                        <ActionForm action=unassign attr:class="unassign">
+                            <input type="hidden" name="csrf" value=csrf/>
+                            <input type="hidden" name="study" value=id/>
+                            <input type="hidden" name="evaluator" value=evaluator.clone()/>
+                            <button type="submit" class="quiet" title="Their labels stay theirs">
+                                {remove.clone()}
+                            </button>
+                        </ActionForm>
+                    </td>
+                </tr>
+            }
+        })
+        .collect_view();
+    let options = study
+        .evaluators
+        .iter()
+        .map(|n| {
+            let now = study.assignees.iter().find(|a| &a.name == n).map(|a| a.role.clone());
+            let text = match now {
+                Some(role) => format!("{n} (now {role})"),
+                None => n.clone(),
+            };
+            view! { <option value=n.clone()>{text}</option> }
+        })
+        .collect_view();
     view! {
         <Title text=format!("{} · Shopkeeper workbench", study.name)/>
         <section class="panel">
@@ -261,22 +339,15 @@ fn StudyScreen(study: StudyView, assign: ServerAction<Assign>) -> impl IntoView 
                         <th scope="col" class="num">"Items done"</th>
                         <th scope="col" class="num">"Assigned"</th>
                         <th scope="col" class="num">"Median s / item"</th>
+                        <th scope="col"><span class="visually-hidden">"Remove"</span></th>
                     </tr>
                 </thead>
                 <tbody>
-                    {study.assignees.iter().map(|a| view! {
-                        <tr>
-                            <td>{a.name.clone()}</td>
-                            <td>{if a.role == "primary" { "every item" } else { "overlap subset" }}</td>
-                            <td class="num">{a.labelled}</td>
-                            <td class="num">{a.assigned}</td>
-                            <td class="num">{a.median_seconds.map(|s| format!("{s:.1}")).unwrap_or_else(|| "–".into())}</td>
-                        </tr>
-                    }).collect_view()}
+                    {assignee_rows}
                 </tbody>
             </table>
-            {if study.unassigned.is_empty() {
-                view! { <p class="muted">"Every evaluator account is assigned. "<a href="/people">"Create more"</a>"."</p> }.into_any()
+            {if study.evaluators.is_empty() {
+                view! { <p class="muted" id="no-evaluators">"There are no evaluator accounts yet. "<a href="/people">"Create them on People"</a>", then assign them here."</p> }.into_any()
             } else {
                 view! {
                     <ActionForm action=assign attr:id="assign-form">
@@ -285,7 +356,7 @@ fn StudyScreen(study: StudyView, assign: ServerAction<Assign>) -> impl IntoView 
                         <label>
                             "Evaluator "
                             <select name="evaluator">
-                                {study.unassigned.iter().map(|n| view! { <option value=n.clone()>{n.clone()}</option> }).collect_view()}
+                                {options}
                             </select>
                         </label>
                         <label>
@@ -297,9 +368,11 @@ fn StudyScreen(study: StudyView, assign: ServerAction<Assign>) -> impl IntoView 
                         </label>
                         <button type="submit">"Assign"</button>
                     </ActionForm>
+                    <p class="muted">"A new primary evaluator takes over the queue; the one before becomes a second evaluator. Labels always stay with the evaluator who gave them."</p>
                 }.into_any()
             }}
             <FormError message=Signal::derive(move || error_text(&assign.value().get()))/>
+            <FormError message=Signal::derive(move || error_text(&unassign.value().get()))/>
         </section>
     }
 }
