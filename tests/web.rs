@@ -117,3 +117,19 @@ async fn every_page_has_its_own_title() {
         assert_eq!(got, Some(title), "{path}");
     }
 }
+
+/// Issue 21, 5: once an account exists `/setup` says so instead of offering a form that can
+/// only fail.
+#[tokio::test]
+async fn setup_answers_already_set_up_once_an_account_exists() {
+    let bench = crate::labeling::Bench::new().await;
+    let page = bench.get("/setup", None).await;
+    assert_eq!(page.status, StatusCode::OK);
+    assert!(page.body.contains("id=\"already-set-up\""), "{}", page.body);
+    assert!(!page.body.contains("id=\"setup-form\""));
+    let fresh = test_app().await;
+    let response =
+        fresh.oneshot(Request::get("/setup").body(Body::empty()).unwrap()).await.unwrap();
+    let body = body_text(response).await;
+    assert!(body.contains("id=\"setup-form\"") && !body.contains("already-set-up"), "{body}");
+}

@@ -44,8 +44,34 @@ pub fn LoginPage() -> impl IntoView {
 #[component]
 pub fn SetupPage() -> impl IntoView {
     let setup = ServerAction::<Setup>::new();
+    let needed = Resource::new(|| (), |_| needs_setup());
     view! {
         <Title text="Set up · Shopkeeper workbench"/>
+        <Suspense fallback=|| ()>
+            {move || {
+                needed.get().map(|n| match n {
+                    Ok(false) => view! {
+                        <section class="panel narrow" id="already-set-up">
+                            <h1>"Already set up"</h1>
+                            <p>
+                                "This workbench has accounts. "
+                                <a href="/login">"Sign in"</a>
+                                "; a researcher creates further accounts on People."
+                            </p>
+                        </section>
+                    }
+                    .into_any(),
+                    _ => view! { <SetupForm setup/> }.into_any(),
+                })
+            }}
+        </Suspense>
+    }
+}
+
+/// The first researcher account's form (while the workbench has no account).
+#[component]
+fn SetupForm(setup: ServerAction<Setup>) -> impl IntoView {
+    view! {
         <section class="panel narrow">
             <h1>"Create the first researcher account"</h1>
             <p class="lede">
