@@ -89,6 +89,8 @@ test("a researcher sets up the workbench, imports a study and assigns evaluators
   // A bad upload names the problem and writes nothing.
   await page.goto("/studies/new");
   await page.fill("#upload-form input[name=name]", "broken");
+  await page.fill("#upload-form input[name=overlap]", "0.2");
+  await page.fill("#upload-form input[name=seed]", "7");
   await page.setInputFiles("#upload-form input[name=files]", {
     name: "broken.json",
     mimeType: "application/json",
@@ -96,6 +98,10 @@ test("a researcher sets up the workbench, imports a study and assigns evaluators
   });
   await page.click("#upload-form button[type=submit]");
   await expect(page.locator("#upload-error")).toContainText("broken.json:1: not an evaluation set");
+  // Issue 21, 6: the form keeps what was typed.
+  await expect(page.locator("#upload-form input[name=name]")).toHaveValue("broken");
+  await expect(page.locator("#upload-form input[name=overlap]")).toHaveValue("0.2");
+  await expect(page.locator("#upload-form input[name=seed]")).toHaveValue("7");
 
   await page.goto("/people");
   for (const name of ["eva", "sam"]) {

@@ -14,6 +14,34 @@ use learn::evalset::EvalSet;
 /// The largest upload accepted (the authors' 458-turn file is 1.1 MB).
 pub const MAX_UPLOAD_BYTES: usize = 64 * 1024 * 1024;
 
+/// What the researcher typed into the form's text fields, sent back with an error so the form
+/// keeps it (bounded, control characters dropped; shown only as input values).
+#[derive(Default)]
+struct Typed {
+    name: String,
+    overlap: String,
+    seed: String,
+}
+
+impl Typed {
+    fn keep(text: &str, most: usize) -> String {
+        text.chars().filter(|c| !c.is_control()).take(most).collect()
+    }
+
+    /// `&name=…&overlap=…&seed=…` for the fields that were read.
+    fn query(&self) -> String {
+        let mut q = form_urlencoded::Serializer::new(String::new());
+        for (key, value) in [("name", &self.name), ("overlap", &self.overlap), ("seed", &self.seed)]
+        {
+            if !value.is_empty() {
+                q.append_pair(key, value);
+            }
+        }
+        let q = q.finish();
+        if q.is_empty() { q } else { format!("&{q}") }
+    }
+}
+
 struct Form {
     csrf: String,
     name: String,
@@ -38,13 +66,15 @@ pub async fn upload(
         return (http::StatusCode::FORBIDDEN, "your account may not import studies")
             .into_response();
     }
-    match import(&state, &viewer, multipart).await {
+    let mut typed = Typed::default();
+    match import(&state, &viewer, multipart, &mut typed).await {
         Ok(id) => Redirect::to(&format!("/studies/{id}")).into_response(),
         Err(message) => {
             tracing::info!("study upload refused: {message}");
-            // Signed, so the form shows only messages this server wrote (`app::notice`).
+            // Signed, so the form shows only messages this server wrote (`app::notice`); what
+            // was typed comes back as plain values for the form's fields.
             let query = app::notice::error_query(state.notice_key.as_slice(), &message);
-            Redirect::to(&format!("/studies/new?{query}")).into_response()
+            Redirect::to(&format!("/studies/new?{query}{}", typed.query())).into_response()
         }
     }
 }
@@ -53,8 +83,9 @@ async fn import(
     state: &AppState,
     viewer: &app::auth::Viewer,
     multipart: Multipart,
+    typed: &mut Typed,
 ) -> Result<i64, String> {
-    let form = read_form(multipart).await?;
+    let form = read_form(multipart, typed).await?;
     auth::check_csrf(viewer, &form.csrf).map_err(|e| e.to_string())?;
     if form.files.is_empty() {
         return Err("choose the files to import".into());
@@ -81,7 +112,7 @@ async fn import(
     Ok(imported.study_id)
 }
 
-async fn read_form(mut multipart: Multipart) -> Result<Form, String> {
+async fn read_form(mut multipart: Multipart, typed: &mut Typed) -> Result<Form, String> {
     let mut form = Form {
         csrf: String::new(),
         name: String::new(),
@@ -98,13 +129,18 @@ async fn read_form(mut multipart: Multipart) -> Result<Form, String> {
         let text = || String::from_utf8_lossy(&bytes).trim().to_owned();
         match name.as_str() {
             "csrf" => form.csrf = text(),
-            "name" => form.name = text(),
+            "name" => {
+                form.name = text();
+                typed.name = Typed::keep(&form.name, 200);
+            }
             "overlap" => {
+                typed.overlap = Typed::keep(&text(), 32);
                 form.overlap = text()
                     .parse()
                     .map_err(|_| format!("overlap share {:?} is not a number", text()))?
             }
             "seed" => {
+                typed.seed = Typed::keep(&text(), 32);
                 form.seed =
                     text().parse().map_err(|_| format!("seed {:?} is not an integer", text()))?
             }

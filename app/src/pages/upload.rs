@@ -22,6 +22,12 @@ pub fn UploadPage() -> impl IntoView {
     let viewer = Resource::new(|| (), |_| current_viewer());
     let query = use_query_map();
     let (error, sig) = query.with_untracked(|q| (q.get("error"), q.get("sig")));
+    // What was typed before a refused import (the server sends it back with the error).
+    let typed = |key: &str, default: &str| {
+        query.with_untracked(|q| q.get(key)).unwrap_or_else(|| default.to_owned())
+    };
+    let (name, overlap, seed) =
+        (typed("name", ""), typed("overlap", "0.11"), typed("seed", "2021"));
     let notice = Resource::new(
         move || (error.clone(), sig.clone()),
         |(error, sig)| async move {
@@ -36,6 +42,7 @@ pub fn UploadPage() -> impl IntoView {
         <Suspense fallback=|| ()>
             {move || {
                 let error = notice.get().flatten();
+                let (name, overlap, seed) = (name.clone(), overlap.clone(), seed.clone());
                 viewer.get().map(move |v| match v {
                     Ok(Some(v)) if v.role == Role::Researcher => view! {
                         <section class="panel narrow">
@@ -52,13 +59,13 @@ pub fn UploadPage() -> impl IntoView {
                             {error.map(|e| view! { <p class="error" role="alert" id="upload-error">{e}</p> })}
                             <form method="post" action="/studies/upload" enctype="multipart/form-data" id="upload-form">
                                 <input type="hidden" name="csrf" value=v.csrf/>
-                                <label>"Study name" <input type="text" name="name" required maxlength="200"/></label>
+                                <label>"Study name" <input type="text" name="name" required maxlength="200" value=name/></label>
                                 <label>"Files" <input type="file" name="files" multiple required accept=".csv,.json"/></label>
                                 <label>
                                     "Overlap subset for second evaluators (share of items)"
-                                    <input type="number" name="overlap" min="0" max="1" step="0.01" value="0.11"/>
+                                    <input type="number" name="overlap" min="0" max="1" step="0.01" value=overlap/>
                                 </label>
-                                <label>"Seed of the overlap draw" <input type="number" name="seed" value="2021"/></label>
+                                <label>"Seed of the overlap draw" <input type="number" name="seed" value=seed/></label>
                                 <p class="hint">"The seed only picks the overlap subset; the order of the outputs on screen comes from a secret key the server draws for each study."</p>
                                 <button type="submit">"Import"</button>
                             </form>
