@@ -18,6 +18,7 @@ pub mod pages;
 pub mod state;
 #[cfg(feature = "ssr")]
 pub mod throttle;
+pub mod when;
 
 pub use app::{App, shell};
 pub use error::AppError;

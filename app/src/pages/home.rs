@@ -326,7 +326,7 @@ fn ResearcherStudies() -> impl IntoView {
                                                         <td>{s.source_format}</td>
                                                         <td class="num">{s.items}</td>
                                                         <td class="num">{s.systems}</td>
-                                                        <td>{s.created_at}</td>
+                                                        <td><time datetime=s.created_at.clone()>{crate::when::readable(&s.created_at)}</time></td>
                                                     </tr>
                                                 }
                                             })

@@ -97,7 +97,7 @@ fn People(viewer: Viewer) -> impl IntoView {
                                             <td>{p.role}</td>
                                             <td class="num">{p.studies}</td>
                                             <td class="num">{p.labels}</td>
-                                            <td>{p.created_at}</td>
+                                            <td><time datetime=p.created_at.clone()>{crate::when::readable(&p.created_at)}</time></td>
                                         </tr>
                                     }).collect_view()}
                                 </tbody>

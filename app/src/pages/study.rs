@@ -335,7 +335,7 @@ fn StudyScreen(
                 <thead>
                     <tr>
                         <th scope="col">"Evaluator"</th>
-                        <th scope="col">"Labels"</th>
+                        <th scope="col">"Queue"</th>
                         <th scope="col" class="num">"Items done"</th>
                         <th scope="col" class="num">"Assigned"</th>
                         <th scope="col" class="num">"Median s / item"</th>
