@@ -376,14 +376,21 @@ test("a second evaluator sees only the overlap subset", async ({ page }) => {
   // The primary evaluator's labels are not shown to anyone else.
   await expect(page.locator('button[aria-pressed="true"]')).toHaveCount(0);
   const overlap: string[] = [];
+  await expect(page.locator("#queue-finished")).toBeHidden();
   for (let i = 0; i < 3; i++) {
     overlap.push(new URL(page.url()).pathname);
+    // Sam labels his whole queue: all three outputs correct.
+    for (const key of ["c", "c", "c"]) await page.keyboard.press(key);
+    await expect(page.locator('p.save[data-status="saved"]')).toHaveCount(3);
     if (i < 2) {
       await page.keyboard.press("n");
       await expect(page.locator(".item-nav")).toContainText(`item ${i + 2} of 3`);
       await hydratedItem(page);
     }
   }
+  // Issue 20, 12: the last label of the queue shows the summary and the way back.
+  await expect(page.locator("#queue-finished")).toBeVisible();
+  await expect(page.locator("#queue-finished")).toContainText("Queue finished: all 3 items labelled");
   // An item outside the overlap subset does not exist for a second evaluator.
   const base = overlap[0].replace(/\d+$/, "");
   for (let position = 0; position < 12; position++) {

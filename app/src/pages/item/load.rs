@@ -217,6 +217,15 @@ pub async fn item(
     .await?
     .unwrap_or(0);
 
+    // Time on the study's items so far, for the "queue finished" summary.
+    let queue_ms = sqlx::query_scalar!(
+        r#"SELECT COALESCE(SUM(v.duration_ms), 0) AS "ms!: i64" FROM item_visits v
+           JOIN items i ON i.id = v.item_id WHERE i.study_id = ? AND v.evaluator_id = ?"#,
+        study,
+        viewer.id
+    )
+    .fetch_one(pool)
+    .await?;
     let context: Vec<ContextTurn> = stored(&row.context_json, "stored context")?;
     let database: Database = stored(&row.database_json, "stored database")?;
     let truth: Truth = stored(&row.truth_json, "stored truth")?;
@@ -261,6 +270,7 @@ pub async fn item(
         previous: place.previous,
         next: place.next,
         spent_ms,
+        queue_ms,
         csrf: viewer.csrf.clone(),
     })
 }

@@ -77,6 +77,10 @@ pub struct ItemView {
     pub queue_index: i64,
     pub queue_length: i64,
     pub queue_done: i64,
+    /// The viewer's time on this study's items so far (milliseconds), for the summary shown
+    /// when the queue is finished.
+    #[serde(default)]
+    pub queue_ms: i64,
     pub previous: Option<i64>,
     pub next: Option<i64>,
     /// Time the viewer has already spent on the item.
@@ -215,6 +219,16 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                         {move || format!("{} of {} items labelled", done.get(), length)}
                     </span>
                 </div>
+            })}
+            {can_label.then(|| {
+                let minutes = (item.queue_ms + 30_000) / 60_000;
+                view! {
+                    <p class="notice finished" id="queue-finished" hidden=move || done.get() < length>
+                        {format!("Queue finished: all {length} items labelled, about {minutes} min on them. ")}
+                        "Labels can still be changed here. "
+                        <a href="/">"Back to your studies"</a>
+                    </p>
+                }
             })}
             {(!can_label).then(|| view! {
                 <p class="notice">"Preview: researchers see items as evaluators do, without labeling."</p>
