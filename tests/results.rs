@@ -95,6 +95,22 @@ async fn exported_labels_round_trip_and_match_the_page() {
         serde_json::to_string_pretty(&cli).unwrap(),
         "the JSON export is `stats --json`"
     );
+    // Table 4 and the tests as Markdown and LaTeX carry the page's numbers (issue 21, 10).
+    let text = |id: &str| -> String {
+        let copies = page["as_text"].as_array().unwrap();
+        let copy = copies.iter().find(|c| c["id"] == id).unwrap_or_else(|| panic!("{id}"));
+        copy["text"].as_str().unwrap().to_owned()
+    };
+    let (markdown, latex) = (text("table4-markdown"), text("table4-latex"));
+    for row in &cli.rates {
+        let cell = format!("({}/{})", row.correct, row.judged);
+        assert!(markdown.contains(&cell) && latex.contains(&cell), "{cell} in {markdown}\n{latex}");
+    }
+    for test in page["tests"].as_array().unwrap() {
+        let holm = test["p_holm"].as_str().unwrap();
+        assert!(text("tests-markdown").contains(holm), "{holm}");
+    }
+    assert!(latex.contains("\\toprule") && text("tests-latex").contains("$\\chi^2$"));
     // One p-value style everywhere (issue 21, 10): APA, three decimals, no leading zero.
     let apa = |p: &str| {
         p == "–"

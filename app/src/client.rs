@@ -41,6 +41,16 @@ pub fn focus(id: &str) {
     let _ = id;
 }
 
+/// Puts `text` on the clipboard (the results page's "Copy" buttons).
+pub fn copy_text(text: &str) {
+    #[cfg(feature = "hydrate")]
+    if let Some(window) = web_sys::window() {
+        let _ = window.navigator().clipboard().write_text(text);
+    }
+    #[cfg(not(feature = "hydrate"))]
+    let _ = text;
+}
+
 /// Moves keyboard focus to the element with `id` unless the focus is already inside it (a
 /// click on a card's button or comment box keeps its focus there).
 pub fn focus_unless_within(id: &str) {

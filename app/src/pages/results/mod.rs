@@ -15,6 +15,8 @@ use crate::charts::{Bar, BarChart, Heatmap};
 use crate::error::{AppError, ErrorTemplate};
 
 #[cfg(feature = "ssr")]
+mod copy;
+#[cfg(feature = "ssr")]
 pub mod data;
 #[cfg(feature = "ssr")]
 mod model;
@@ -33,6 +35,15 @@ pub struct RateView {
     pub high: Option<f64>,
 }
 
+/// A table as text to paste into a paper.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TextCopy {
+    /// `table4-markdown`, `table4-latex`, `tests-markdown`, `tests-latex`.
+    pub id: String,
+    pub title: String,
+    pub text: String,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TestView {
     pub what: String,
@@ -40,7 +51,8 @@ pub struct TestView {
     /// The Holm-corrected p in APA style (`p = .257`, `p < .001`), or "–".
     pub p_holm: String,
     pub mcnemar: String,
-    pub phi: Option<f64>,
+    /// φ in APA style (`.12`), or "–".
+    pub phi: String,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -119,6 +131,9 @@ pub struct ResultsView {
     pub actions: Vec<ActionView>,
     /// Table 4 by the automatic judge over every item (its verdicts stored at import).
     pub judge_table: Vec<RateView>,
+    /// Table 4 and the tests as Markdown and LaTeX, from the numbers above (`copy.rs`).
+    #[serde(default)]
+    pub as_text: Vec<TextCopy>,
     pub warnings: Vec<String>,
     pub methods: Vec<(String, String)>,
 }
@@ -256,12 +271,27 @@ fn Results(results: ResultsView) -> impl IntoView {
                             <td class="apa">{t.apa.clone()}</td>
                             <td class="num holm">{t.p_holm.clone()}</td>
                             <td>{t.mcnemar.clone()}</td>
-                            <td class="num">{t.phi.map(|p| format!("{p:.2}")).unwrap_or_else(|| "–".into())}</td>
+                            <td class="num phi">{t.phi.clone()}</td>
                         </tr>
                     }).collect_view()}
                 </tbody>
             </table>
             <ul class="cochran">{results.cochran.iter().map(|c| view! { <li>{c.clone()}</li> }).collect_view()}</ul>
+            <details class="as-text" id="as-text">
+                <summary>"Table 4 and the tests as Markdown or LaTeX"</summary>
+                {results.as_text.iter().map(|t| {
+                    let text = t.text.clone();
+                    view! {
+                        <figure class="copy">
+                            <figcaption>
+                                {t.title.clone()} " "
+                                <button type="button" class="quiet" on:click=move |_| crate::client::copy_text(&text)>"Copy"</button>
+                            </figcaption>
+                            <textarea id=t.id.clone() readonly rows="6">{t.text.clone()}</textarea>
+                        </figure>
+                    }
+                }).collect_view()}
+            </details>
 
             <h2>"Overall correctness from its two subsets (equation 2)"</h2>
             <ul class="decomposition" id="decomposition">

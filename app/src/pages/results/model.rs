@@ -75,12 +75,21 @@ pub async fn results(
             asr: Vec::new(),
             actions,
             judge_table,
+            as_text: Vec::new(),
             warnings: vec![next],
             methods: Vec::new(),
         });
     };
     let primary = report.primary_evaluator.clone();
     let coverage = data::coverage(pool, study, &labels, &primary).await?;
+    let rates = rates_of(&report);
+    let tests = tests_of(&report);
+    let as_text = vec![
+        text_copy("table4-markdown", "Table 4, Markdown", super::copy::table4_markdown(&rates)),
+        text_copy("table4-latex", "Table 4, LaTeX (booktabs)", super::copy::table4_latex(&rates)),
+        text_copy("tests-markdown", "Tests, Markdown", super::copy::tests_markdown(&tests)),
+        text_copy("tests-latex", "Tests, LaTeX (booktabs)", super::copy::tests_latex(&tests)),
+    ];
     Ok(ResultsView {
         study_id: study,
         study: name,
@@ -89,8 +98,9 @@ pub async fn results(
         evaluators,
         labels: report.labels,
         cannot_judge: report.cannot_judge,
-        rates: rates_of(&report),
-        tests: tests_of(&report),
+        rates,
+        tests,
+        as_text,
         cochran: report
             .cochran_q
             .iter()
@@ -142,6 +152,10 @@ pub async fn results(
     })
 }
 
+fn text_copy(id: &str, title: &str, text: String) -> super::TextCopy {
+    super::TextCopy { id: id.to_owned(), title: title.to_owned(), text }
+}
+
 /// A rate with its Wilson 95 % interval.
 fn rate_view(system: String, subset: &str, correct: u64, judged: u64) -> RateView {
     let rate = rates::wilson(correct, judged, rates::z_95()).ok();
@@ -190,7 +204,7 @@ fn tests_of(report: &Report) -> Vec<TestView> {
                 ),
                 None => "–".into(),
             },
-            phi: c.phi,
+            phi: c.phi.map(|p| apa::bounded(p, 2)).unwrap_or_else(|| "–".into()),
         })
         .collect()
 }
