@@ -6,6 +6,10 @@
 //! `learn`) is an optional dependency behind `ssr`, so the wasm bundle never
 //! contains database, model or runtime code.
 
+// Leptos views are deeply nested types; the results page exceeds the default depth when
+// the hydrate build lays out its async views.
+#![recursion_limit = "256"]
+
 pub mod app;
 pub mod auth;
 pub mod charts;
