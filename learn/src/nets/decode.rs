@@ -111,14 +111,7 @@ pub fn fill_symbols(template: &str, camera: usize, database: &Database) -> Fille
     while let Some(open) = rest.find('<') {
         text.push_str(&rest[..open]);
         let after = &rest[open..];
-        let symbol = after.find('>').and_then(|close| {
-            let name = &after[1..close];
-            Attribute::ALL
-                .into_iter()
-                .find(|a| a.column().eq_ignore_ascii_case(name))
-                .map(|a| (a, close))
-        });
-        match symbol {
+        match symbol_at(after) {
             Some((attribute, close)) => {
                 let cell = Cell { camera, attribute };
                 match database.value(cell) {
@@ -141,6 +134,32 @@ pub fn fill_symbols(template: &str, camera: usize, database: &Database) -> Fille
         text.split_whitespace().collect::<Vec<_>>().join(" ")
     };
     Filled { text, copied, copied_empty }
+}
+
+/// The attribute symbol `after` starts with (`<price>`, case ignored) and the index of its
+/// `>`; `None` when the `<…>` names no attribute.
+fn symbol_at(after: &str) -> Option<(Attribute, usize)> {
+    let close = after.find('>')?;
+    let name = &after[1..close];
+    Attribute::ALL.into_iter().find(|a| a.column().eq_ignore_ascii_case(name)).map(|a| (a, close))
+}
+
+/// The attributes of a template's symbols, in order: what [`fill_symbols`] copies, whatever
+/// the camera.
+pub fn symbols(template: &str) -> Vec<Attribute> {
+    let mut out = Vec::new();
+    let mut rest = template;
+    while let Some(open) = rest.find('<') {
+        let after = &rest[open..];
+        match symbol_at(after) {
+            Some((attribute, close)) => {
+                out.push(attribute);
+                rest = &after[close + 1..];
+            }
+            None => rest = &after[1..],
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -168,6 +187,20 @@ mod tests {
         let filled = fill_symbols(template, camera, &database());
         assert_eq!(filled.text, expect);
         assert_eq!(filled.copied_empty.len(), empty);
+    }
+
+    #[test]
+    fn symbols_are_read_from_a_template() {
+        assert_eq!(
+            symbols("it costs <price> and weighs <weight>."),
+            [Attribute::Price, Attribute::Weight]
+        );
+        assert_eq!(symbols("the iso goes 100 to 6400."), []);
+        assert_eq!(symbols("a <nonsense> and <ISO>"), [Attribute::Iso]);
+        let template = "the <CAMERA_NAME> costs <Price> .";
+        let copied: Vec<Attribute> =
+            fill_symbols(template, 0, &database()).copied.iter().map(|c| c.attribute).collect();
+        assert_eq!(symbols(template), copied);
     }
 
     #[test]

@@ -27,8 +27,7 @@ use serde::{Deserialize, Serialize};
 use crate::evalset::{EvalItem, EvalSet, Subset};
 use crate::judge::camera_of_conversation;
 use crate::nets::System;
-use crate::nets::decode::fill_symbols;
-use crate::shop::Attribute;
+use crate::nets::decode::symbols;
 use crate::sim::action::Actor;
 use crate::stats::Verdict;
 use crate::train::Prediction;
@@ -93,24 +92,8 @@ pub struct InformationErrors {
     pub causes: Vec<CauseCount>,
 }
 
-fn symbols(template: &str) -> Vec<Attribute> {
-    let mut out = Vec::new();
-    let mut rest = template;
-    while let Some(open) = rest.find('<') {
-        let after = &rest[open + 1..];
-        let Some(close) = after.find('>') else { break };
-        let name = &after[..close];
-        if let Some(a) = Attribute::ALL.into_iter().find(|a| a.column().eq_ignore_ascii_case(name))
-        {
-            out.push(a);
-        }
-        rest = &after[close + 1..];
-    }
-    out
-}
-
 /// The cause of one incorrect information verdict.
-fn cause(item: &EvalItem, rule: &str, category: &str, p: &Prediction, set: &EvalSet) -> usize {
+fn cause(item: &EvalItem, rule: &str, category: &str, p: &Prediction) -> usize {
     let index = |name: &str| CAUSES.iter().position(|c| *c == name).expect("a listed cause");
     match rule {
         "not_sure" => return index("not_sure_for_filled_cell"),
@@ -136,11 +119,8 @@ fn cause(item: &EvalItem, rule: &str, category: &str, p: &Prediction, set: &Eval
     if p.camera.is_some() && p.camera != conversation {
         return index("camera_index");
     }
-    let empty = match (set.database(&item.database_id), p.camera) {
-        (Some(db), Some(camera)) => !fill_symbols(&p.template, camera, db).copied_empty.is_empty(),
-        _ => !p.copied_empty.is_empty(),
-    };
-    if empty || category == "copied_from_empty_database_cell" {
+    // The row's copy step ran on this item's database: its empty copies are the cells'.
+    if !p.copied_empty.is_empty() || category == "copied_from_empty_database_cell" {
         return index("copied_empty_cell");
     }
     index("right_cell_judged_wrong")
@@ -182,7 +162,7 @@ pub fn information_errors(set: &EvalSet, predictions: &[&Prediction]) -> Vec<Inf
         let Some(p) = by_turn.get(&key) else { continue };
         incorrect += 1;
         let category = j.category.clone().unwrap_or_default();
-        let row = &mut causes[cause(item, &j.rule, &category, p, set)];
+        let row = &mut causes[cause(item, &j.rule, &category, p)];
         row.count += 1;
         *row.categories.entry(category.clone()).or_default() += 1;
         let asked = &item.truth.attributes;
@@ -295,6 +275,8 @@ mod tests {
 
     use super::*;
     use crate::evalset::{ActionOutput, ContextTurn, Truth};
+    use crate::nets::decode::fill_symbols;
+    use crate::shop::Attribute;
     use crate::shop::Database;
     use crate::sim::action::{Location, ShopkeeperAction, SpatialFormation, StateTarget};
 
@@ -339,7 +321,10 @@ mod tests {
         EvalSet { items: vec![item], databases: vec![db] }
     }
 
+    /// A proposed prediction row as `train::predict` writes it: the template filled from
+    /// camera `camera` of the test database.
     fn prediction(template: &str, camera: usize) -> Prediction {
+        let filled = fill_symbols(template, camera, &set().databases[0]);
         Prediction {
             interaction_id: 7,
             database_id: "db".to_owned(),
@@ -348,7 +333,7 @@ mod tests {
             fold: 0,
             speech_class: 1,
             speech_cluster: Some(1),
-            utterance: template.to_owned(),
+            utterance: filled.text,
             template: template.to_owned(),
             location: Location::Camera1,
             spatial_formation: SpatialFormation::PresentObject,
@@ -356,7 +341,7 @@ mod tests {
             camera: Some(camera),
             attributes: vec![Attribute::Price],
             has_information: Some(0.9),
-            copied_empty: Vec::new(),
+            copied_empty: filled.copied_empty,
         }
     }
 
@@ -365,7 +350,7 @@ mod tests {
     fn check(rule: &str, category: &str, template: &str, camera: usize, expect: &str) {
         let set = set();
         let p = prediction(template, camera);
-        let got = CAUSES[cause(&set.items[0], rule, category, &p, &set)];
+        let got = CAUSES[cause(&set.items[0], rule, category, &p)];
         assert_eq!(got, expect, "{rule} {category} {template:?} at camera {camera}");
     }
 
@@ -413,7 +398,7 @@ mod tests {
         let set = set();
         let mut p = prediction("it has <effects> and costs <price>", 0);
         p.attributes = vec![Attribute::Effects];
-        let got = CAUSES[cause(&set.items[0], "information", "incorrect_information", &p, &set)];
+        let got = CAUSES[cause(&set.items[0], "information", "incorrect_information", &p)];
         assert_eq!(got, "copied_empty_cell");
     }
 
@@ -439,15 +424,5 @@ mod tests {
         assert_eq!((camera.count, camera.examples.len()), (1, 1));
         assert_eq!(camera.examples[0].customer, "how much is it");
         assert_eq!(e.causes.iter().map(|c| c.count).sum::<u64>(), 1);
-    }
-
-    #[test]
-    fn symbols_are_read_from_a_medoid() {
-        assert_eq!(
-            symbols("it costs <price> and weighs <weight>."),
-            [Attribute::Price, Attribute::Weight]
-        );
-        assert_eq!(symbols("the iso goes 100 to 6400."), []);
-        assert_eq!(symbols("a <nonsense> and <ISO>"), [Attribute::Iso]);
     }
 }
