@@ -48,6 +48,11 @@ async function hydratedItem(page: Page) {
   await expect(page.locator("section.item")).toHaveAttribute("data-hydrated", "true");
 }
 
+/** The number of items the progress line counts as labelled. */
+async function labelledItems(page: Page): Promise<number> {
+  return Number((await page.locator("#progress-text").textContent())!.split(" ")[0]);
+}
+
 function output(page: Page, display: number) {
   return page.locator(`article.output[data-display="${display}"]`);
 }
@@ -272,8 +277,7 @@ test("signed out elsewhere: retrying stops, nothing unacknowledged is counted, a
   await signIn(tab, "eva");
   await tab.goto(`${studyUrl}/items/3`);
   await hydratedItem(tab);
-  const labelled = async () => Number((await tab.locator("#progress-text").textContent())!.split(" ")[0]);
-  const before = await labelled();
+  const before = await labelledItems(tab);
   await tab.keyboard.press("1");
   await tab.keyboard.press("c");
   await tab.keyboard.press("2");
@@ -308,8 +312,7 @@ test("shortcuts work after a click on a category, incorrect needs its category, 
   await signIn(page, "eva");
   await page.goto(`${studyUrl}/items/5`);
   await hydratedItem(page);
-  const labelled = async () => Number((await page.locator("#progress-text").textContent())!.split(" ")[0]);
-  const before = await labelled();
+  const before = await labelledItems(page);
 
   // Issue 20, 5: "i" then Esc stores "incorrect" without a category: shown incomplete, not done.
   await page.keyboard.press("c");

@@ -22,7 +22,7 @@ pub mod data;
 mod model;
 mod tables;
 
-use tables::{EmptyResults, JudgeTable, RatesTable};
+use tables::{ActionHeatmaps, EmptyResults, JudgeTable, RatesTable};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RateView {
@@ -394,20 +394,7 @@ fn Results(results: ResultsView) -> impl IntoView {
             <p class="muted">
                 "Rows: the ground-truth action; columns: the kind of act the judge reads from the system's utterance (every item, labelled or not)."
             </p>
-            <div class="action-confusion">
-                {results.actions.iter().map(|a| view! {
-                    <figure>
-                        <Heatmap
-                            title=format!("{}: real action × act of its output", a.system)
-                            row_title="real action".to_owned()
-                            column_title=format!("{} said", a.system)
-                            rows=a.actions.clone()
-                            columns=a.acts.clone()
-                            counts=a.counts.clone()
-                        />
-                    </figure>
-                }).collect_view()}
-            </div>
+            <ActionHeatmaps actions=results.actions.clone()/>
 
             <h2>"Customer turns with speech-recognition noise"</h2>
             {if results.asr.is_empty() {

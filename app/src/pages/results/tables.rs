@@ -59,6 +59,27 @@ pub fn JudgeTable(rates: Vec<RateView>) -> impl IntoView {
     .into_any()
 }
 
+/// What each system did, by the shopkeeper's real action: one heatmap per system.
+#[component]
+pub fn ActionHeatmaps(actions: Vec<ActionView>) -> impl IntoView {
+    view! {
+        <div class="action-confusion">
+            {actions.into_iter().map(|a| view! {
+                <figure>
+                    <Heatmap
+                        title=format!("{}: real action × act of its output", a.system)
+                        row_title="real action".to_owned()
+                        column_title=format!("{} said", a.system)
+                        rows=a.actions
+                        columns=a.acts
+                        counts=a.counts
+                    />
+                </figure>
+            }).collect_view()}
+        </div>
+    }
+}
+
 /// The results of a study nobody has labelled yet: the next step, the judge's Table 4, and
 /// what each system did; no empty tables, charts or exports that would answer 404.
 #[component]
@@ -76,20 +97,7 @@ pub fn EmptyResults(
             <h2>"Table 4 by the automatic judge"</h2>
             <JudgeTable rates=judge/>
             <h2>"What each system did, by the shopkeeper's real action"</h2>
-            <div class="action-confusion">
-                {actions.into_iter().map(|a| view! {
-                    <figure>
-                        <Heatmap
-                            title=format!("{}: real action × act of its output", a.system)
-                            row_title="real action".to_owned()
-                            column_title=format!("{} said", a.system)
-                            rows=a.actions.clone()
-                            columns=a.acts.clone()
-                            counts=a.counts.clone()
-                        />
-                    </figure>
-                }).collect_view()}
-            </div>
+            <ActionHeatmaps actions/>
         </section>
     }
 }
