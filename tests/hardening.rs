@@ -697,3 +697,46 @@ async fn item_payloads(bench: &Bench, cookie: &str) -> Vec<String> {
     }
     all
 }
+
+/// Building a router used to list the app's routes again, and listing them suppresses resource
+/// loading process-wide (leptos issue #4773): a page whose resource was first polled on another
+/// thread meanwhile never finished, which stalled a CI run of this binary for 90 minutes. Here
+/// routers are built in a loop on another thread while item pages render; every page completes.
+#[tokio::test]
+async fn pages_render_while_other_routers_are_built() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let bench = Bench::new().await;
+    let (eva, _) = bench.login("eva").await;
+    let stop = Arc::new(AtomicBool::new(false));
+    let builder = {
+        let (pool, study, stop) = (bench.pool.clone(), bench.study, stop.clone());
+        std::thread::spawn(move || {
+            let runtime = tokio::runtime::Builder::new_current_thread().build().unwrap();
+            let _inside = runtime.enter();
+            let mut built = 0;
+            while !stop.load(Ordering::Relaxed) {
+                drop(Bench::on(pool.clone(), study, |state| state));
+                built += 1;
+            }
+            built
+        })
+    };
+    let mut rendered = 0;
+    for round in 0..20 {
+        for position in 0..10 {
+            let path = format!("/studies/{}/items/{position}", bench.study);
+            let page = tokio::time::timeout(Duration::from_secs(10), bench.get(&path, Some(&eva)))
+                .await
+                .unwrap_or_else(|_| {
+                    stop.store(true, Ordering::Relaxed);
+                    panic!("round {round}: {path} never finished while routers were built")
+                });
+            assert_eq!(page.status, StatusCode::OK, "{}", page.body);
+            rendered += 1;
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    let built = builder.join().unwrap();
+    assert!(built > 0 && rendered == 200, "{built} routers built, {rendered} pages rendered");
+}

@@ -66,6 +66,9 @@ pub(crate) fn evaluation_set() -> EvalSet {
     EvalSet { items, databases }
 }
 
+/// How long a test waits for one response (a debug build under a loaded CI takes < 1 s).
+pub(crate) const RESPONSE_LIMIT: std::time::Duration = std::time::Duration::from_secs(60);
+
 /// A workbench with one study, a researcher, a primary and a second evaluator.
 pub(crate) struct Bench {
     pub app: axum::Router,
@@ -120,6 +123,15 @@ impl Bench {
     }
 
     pub async fn send(&self, request: Request<Body>) -> Response {
+        // A response that never comes fails its test by name instead of stalling the run.
+        let what = format!("{} {}", request.method(), request.uri());
+        match tokio::time::timeout(RESPONSE_LIMIT, self.send_now(request)).await {
+            Ok(response) => response,
+            Err(_) => panic!("{what} had no complete response within {RESPONSE_LIMIT:?}"),
+        }
+    }
+
+    async fn send_now(&self, request: Request<Body>) -> Response {
         let response = self.app.clone().oneshot(request).await.unwrap();
         let status = response.status();
         let headers = response.headers().clone();

@@ -195,7 +195,9 @@ async fn the_table_covers_every_route() {
         .iter()
         .map(|r| r.path.replace("{s}", "{study}").replace("/items/0", "/items/{position}"))
         .collect();
-    let pages = leptos_axum::generate_route_list(app::App);
+    // Through the server's one listing: listing again here would stall pages rendering on
+    // the other test threads (see `server::web::route_list`).
+    let pages = server::web::route_list();
     let mut missing: Vec<String> = pages
         .iter()
         .map(|route| route.path().to_owned())

@@ -10,7 +10,7 @@ use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use http::{HeaderValue, Method, StatusCode, header};
-use leptos_axum::{LeptosRoutes, generate_route_list};
+use leptos_axum::{AxumRouteListing, LeptosRoutes, generate_route_list};
 use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::set_header::SetResponseHeaderLayer;
 
@@ -20,7 +20,7 @@ pub const MAX_FORM_BYTES: usize = 64 * 1024;
 
 /// Builds the complete router of the workbench.
 pub fn app(state: AppState) -> Router {
-    let routes = generate_route_list(App);
+    let routes = route_list();
     let options = state.leptos_options.clone();
     // The upload has its own body limit; everything else the small one. Bodies over a limit
     // are answered 413 before a handler reads them.
@@ -49,6 +49,16 @@ pub fn app(state: AppState) -> Router {
 }
 
 /// A header every response carries unless its handler set one.
+/// The app's routes, listed once per process. Listing them renders the app with resource
+/// loading suppressed by a process-global flag (leptos_server's `SuppressResourceLoad`): a
+/// resource that a render on another thread first polls meanwhile waits forever (leptos issue
+/// #4773). Listed once, before the first router exists, no render can overlap it; building a
+/// router per test (or per restart) would.
+pub fn route_list() -> Vec<AxumRouteListing> {
+    static ROUTES: std::sync::OnceLock<Vec<AxumRouteListing>> = std::sync::OnceLock::new();
+    ROUTES.get_or_init(|| generate_route_list(App)).clone()
+}
+
 fn security_header(
     name: header::HeaderName,
     value: &'static str,
