@@ -275,3 +275,99 @@ async fn the_results_show_what_each_system_did_per_real_action() {
         );
     }
 }
+
+/// Issue 21, 3: a disagreement opens an adjudication view that names each output's system
+/// and shows every evaluator's label, category and comment; the researcher's decision is the
+/// evaluator "adjudicated" (the primary's labels elsewhere) that the results select and
+/// export, and never a rater in the agreement. Evaluators cannot reach any of it.
+#[tokio::test]
+async fn adjudicated_labels_are_their_own_evaluator_and_never_a_rater() {
+    let (bench, _) = labelled().await;
+    let study = bench.study;
+    let (rhea, csrf) = bench.login("rhea").await;
+    let results = |evaluator: Option<&'static str>| {
+        let form = match evaluator {
+            Some(e) => format!("study={study}&evaluator={e}"),
+            None => format!("study={study}"),
+        };
+        let (bench, rhea) = (&bench, rhea.clone());
+        async move {
+            let page = bench.post("/api/results", Some(&rhea), &form).await;
+            assert_eq!(page.status, StatusCode::OK, "{}", page.body);
+            serde_json::from_str::<serde_json::Value>(&page.body).unwrap()
+        }
+    };
+    let before = results(None).await;
+    let first = &before["disagreements"][0];
+    let position = first["position"].as_i64().unwrap();
+    let system = first["unit"].as_str().unwrap().rsplit(" · ").next().unwrap().to_owned();
+    assert_eq!(first["adjudicated"], serde_json::Value::Null);
+
+    let path = format!("/studies/{study}/adjudicate/{position}");
+    let page = bench.get(&path, Some(&rhea)).await;
+    assert_eq!(page.status, StatusCode::OK, "{}", page.body);
+    for shown in ["proposed", "baseline", "coreqa", "eva (primary)", "sam (second)", "wrong price"]
+    {
+        assert!(page.body.contains(shown), "{shown:?} not on the adjudication view");
+    }
+    let (eva, eva_csrf) = bench.login("eva").await;
+    assert_eq!(bench.get(&path, Some(&eva)).await.status, StatusCode::FORBIDDEN);
+    let asked = format!("study={study}&position={position}");
+    assert_eq!(bench.post("/api/adjudication", Some(&eva), &asked).await.status, 403);
+    let decide = |csrf: &str, label: &str| {
+        format!("csrf={csrf}&study={study}&position={position}&system={system}&label={label}")
+    };
+    let refused = bench.post("/api/adjudicate", Some(&eva), &decide(&eva_csrf, "correct")).await;
+    assert_eq!(refused.status, StatusCode::FORBIDDEN);
+    let incomplete = bench.post("/api/adjudicate", Some(&rhea), &decide(&csrf, "incorrect")).await;
+    assert_eq!(incomplete.status, StatusCode::BAD_REQUEST);
+    assert!(incomplete.body.contains("needs its error category"), "{}", incomplete.body);
+    let stored = bench.post("/api/adjudicate", Some(&rhea), &decide(&csrf, "correct")).await;
+    assert_eq!(stored.status, StatusCode::OK, "{}", stored.body);
+
+    // The raters' statistics are unchanged; the decision shows beside the disagreement.
+    let after = results(None).await;
+    assert_eq!(after["agreement"], before["agreement"]);
+    assert_eq!(after["evaluator"], "eva");
+    assert_eq!(after["disagreements"][0]["adjudicated"], "adjudicated: correct");
+    assert_eq!(after["evaluators"], serde_json::json!(["adjudicated", "eva", "sam"]));
+    // As an evaluator of its own: eva's labels with the one decision in place of hers.
+    let adjudicated = results(Some("adjudicated")).await;
+    assert!(adjudicated["coverage"].as_str().unwrap().starts_with("adjudicated labels"));
+    let correct = |page: &serde_json::Value| -> u64 {
+        let rates = page["rates"].as_array().unwrap();
+        let row = rates.iter().find(|r| r["system"] == system.as_str() && r["subset"] == "overall");
+        row.unwrap()["correct"].as_u64().unwrap()
+    };
+    let eva_label = first["labels"].as_str().unwrap().split(", ").next().unwrap().to_owned();
+    let gained = u64::from(eva_label != "eva: correct");
+    assert_eq!(correct(&adjudicated), correct(&after) + gained, "{eva_label}");
+
+    // The export carries it, and `stats --labels --evaluator adjudicated` reads the page's
+    // numbers from the file.
+    let export = bench.get(&format!("/studies/{study}/export/labels.csv"), Some(&rhea)).await;
+    let from_file =
+        LabelSet::from_csv_str(&export.body, std::path::Path::new("labels.csv")).unwrap();
+    let rows = from_file.labels().iter().filter(|l| l.evaluator == "adjudicated").count();
+    assert_eq!(rows, 30, "one per output eva labelled");
+    let cli = learn::stats::analyse(&from_file, Some("adjudicated")).unwrap();
+    for row in &cli.rates {
+        let shown = adjudicated["rates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["system"] == row.system.as_str() && r["subset"] == row.subset.name())
+            .unwrap();
+        assert_eq!(shown["correct"].as_u64(), Some(row.correct));
+    }
+    assert_eq!(cli.agreement.len(), 1, "eva – sam only");
+
+    // Cleared, the evaluator is gone again; and nobody can take its name.
+    let cleared = bench.post("/api/adjudicate", Some(&rhea), &decide(&csrf, "clear")).await;
+    assert_eq!(cleared.status, StatusCode::OK, "{}", cleared.body);
+    assert_eq!(results(None).await["evaluators"], serde_json::json!(["eva", "sam"]));
+    let taken = format!("csrf={csrf}&name=Adjudicated&password=12345678&role=evaluator");
+    let account = bench.post("/api/create_account", Some(&rhea), &taken).await;
+    assert_eq!(account.status, StatusCode::BAD_REQUEST);
+    assert!(account.body.contains("reserved"), "{}", account.body);
+}

@@ -52,6 +52,7 @@ const ROUTES: &[Row] = &[
     row("GET", "/studies/{s}", "", [401, 403, 403, 200]),
     row("GET", "/studies/{s}/results", "", [401, 403, 403, 200]),
     row("GET", "/studies/{s}/items/0", "", [401, 200, 403, 200]),
+    row("GET", "/studies/{s}/adjudicate/0", "", [401, 403, 403, 200]),
     row("GET", "/healthz", "", [200, 200, 200, 200]),
     // Exports (researchers only).
     row("GET", "/studies/{s}/export/labels.csv", "", [401, 403, 403, 200]),
@@ -83,6 +84,13 @@ const ROUTES: &[Row] = &[
         [401, 200, 403, 403],
     ),
     row("POST", "/api/results", "study={s}", [401, 403, 403, 200]),
+    row("POST", "/api/adjudication", "study={s}&position=0", [401, 403, 403, 200]),
+    row(
+        "POST",
+        "/api/adjudicate",
+        "csrf={csrf}&study={s}&position=0&system=proposed&label=correct",
+        [401, 403, 403, 200],
+    ),
     row("POST", "/api/people", "", [401, 403, 403, 200]),
     row(
         "POST",
@@ -193,7 +201,12 @@ async fn every_route_answers_every_caller_as_the_table_says() {
 async fn the_table_covers_every_route() {
     let in_table: BTreeSet<String> = ROUTES
         .iter()
-        .map(|r| r.path.replace("{s}", "{study}").replace("/items/0", "/items/{position}"))
+        .map(|r| {
+            r.path
+                .replace("{s}", "{study}")
+                .replace("/items/0", "/items/{position}")
+                .replace("/adjudicate/0", "/adjudicate/{position}")
+        })
         .collect();
     // Through the server's one listing: listing again here would stall pages rendering on
     // the other test threads (see `server::web::route_list`).

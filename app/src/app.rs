@@ -10,6 +10,7 @@ use leptos_router::{
 
 use crate::auth::{Logout, current_viewer};
 use crate::error::{AppError, ErrorTemplate};
+use crate::pages::adjudicate::AdjudicatePage;
 use crate::pages::home::HomePage;
 use crate::pages::item::ItemPage;
 use crate::pages::login::{LoginPage, SetupPage};
@@ -64,6 +65,7 @@ pub fn App() -> impl IntoView {
                     <Route path=path!("/studies/new") view=UploadPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/:study") view=StudyPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/:study/results") view=ResultsPage ssr=SsrMode::Async/>
+                    <Route path=path!("/studies/:study/adjudicate/:position") view=AdjudicatePage ssr=SsrMode::Async/>
                     <Route
                         path=path!("/studies/:study/items/:position")
                         view=ItemPage

@@ -177,6 +177,11 @@ pub mod ssr {
                 "name {name:?} may not contain commas or control characters"
             )));
         }
+        if name.eq_ignore_ascii_case(learn::stats::ADJUDICATED) {
+            return Err(AppError::BadRequest(format!(
+                "the name {name:?} is reserved for a study's adjudicated labels"
+            )));
+        }
         if password.chars().count() < MIN_PASSWORD {
             return Err(AppError::BadRequest(format!(
                 "a password needs at least {MIN_PASSWORD} characters"

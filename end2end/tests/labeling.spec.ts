@@ -14,6 +14,8 @@ const SYSTEMS = ["proposed", "baseline", "coreqa"];
 test.describe.configure({ mode: "serial" });
 
 let studyUrl = "";
+/** The items of the second evaluator's queue (the overlap subset), as paths. */
+let overlapPaths: string[] = [];
 
 async function signIn(page: Page, name: string) {
   await page.goto("/login");
@@ -391,6 +393,7 @@ test("a second evaluator sees only the overlap subset", async ({ page }) => {
       await hydratedItem(page);
     }
   }
+  overlapPaths = overlap;
   // Issue 20, 12: the last label of the queue shows the summary and the way back.
   await expect(page.locator("#queue-finished")).toBeVisible();
   await expect(page.locator("#queue-finished")).toContainText("Queue finished: all 3 items labelled");
@@ -435,4 +438,47 @@ test("a researcher reads the results, which match the CLI on the exported labels
   await expect(page.locator("section.error")).toContainText("may not open this page");
   const refused = await page.request.get(`${studyUrl}/export/labels.csv`);
   expect(refused.status()).toBe(403);
+});
+
+test("a researcher adjudicates a disagreement, which the results then offer as an evaluator", async ({ page }) => {
+  expect(overlapPaths.length).toBeGreaterThan(0);
+  const item = overlapPaths[0];
+  // Sam changes his label of one output to "cannot judge"; Eva calls all three correct.
+  await signIn(page, "sam");
+  await page.goto(item);
+  await hydratedItem(page);
+  for (const key of ["1", "u"]) await page.keyboard.press(key);
+  await expect(page.locator('p.save[data-status="saved"]')).toHaveCount(1);
+  await signOut(page);
+  await signIn(page, "eva");
+  await page.goto(item);
+  await hydratedItem(page);
+  for (const key of ["1", "c", "2", "c", "3", "c"]) await page.keyboard.press(key);
+  // (Outputs she had called correct before need no save.)
+  await expect(page.locator('button[data-label="correct"][aria-pressed="true"]')).toHaveCount(3);
+  await expect(page.locator('p.save[data-status="saved"]')).toHaveCount(await page.locator('p.save:not([data-status="idle"])').count());
+  await expect(page.locator('p.save[data-status="saving"]')).toHaveCount(0);
+  await signOut(page);
+
+  await signIn(page, "rhea");
+  await page.goto(`${studyUrl}/results`);
+  const disagreement = page.locator("#disagreements li", { hasText: "sam: cannot judge" }).first();
+  await disagreement.locator("a").click();
+  await expect(page).toHaveURL(/\/adjudicate\/\d+$/);
+  await expect(page.locator("article.unit")).toHaveCount(3);
+  const unit = page.locator("article.unit", { hasText: "cannot judge" }).first();
+  await expect(unit.locator('li[data-evaluator="eva"]')).toContainText("correct");
+  await expect(unit.locator('li[data-evaluator="sam"]')).toContainText("cannot judge");
+  const system = await unit.getAttribute("data-system");
+  expect(SYSTEMS).toContain(system);
+  await page.screenshot({ path: "end2end/test-results/adjudicate.png", fullPage: true });
+  await unit.locator('input[name=label][value=correct]').check();
+  await unit.locator("button[type=submit]").click();
+  await expect(unit.locator("p.decided")).toHaveText("Adjudicated: correct");
+  // The results show the decision and offer "adjudicated" as an evaluator; the agreement
+  // stays between the two evaluators.
+  await page.goto(`${studyUrl}/results`);
+  await expect(page.locator("#disagreements")).toContainText("adjudicated: correct");
+  await expect(page.locator("#agreement")).not.toContainText("adjudicated");
+  await expect(page.locator('select[name=evaluator] option[value="adjudicated"]')).toHaveCount(1);
 });

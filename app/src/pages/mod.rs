@@ -1,5 +1,6 @@
 //! One page per file; each page keeps its server functions beside it.
 
+pub mod adjudicate;
 pub mod home;
 pub mod item;
 pub mod login;

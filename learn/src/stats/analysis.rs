@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use super::agreement::{self, Band};
 use super::contingency::{self, Paired, TwoByTwo};
-use super::labels::{LabelSet, Subset, Verdict};
+use super::labels::{ADJUDICATED, LabelSet, Subset, Verdict};
 use super::rates::{self, z_95};
 use super::report::{AgreementRow, CochranRow, Comparison, ErrorShare, Methods, RateRow, Report};
 use super::{Undefined, apa};
@@ -131,10 +131,13 @@ pub fn analyse(set: &LabelSet, evaluator: Option<&str>) -> Result<Report, Analys
         })
         .collect();
 
+    // Agreement is between raters: the adjudicated labels are derived from theirs.
+    let raters: Vec<&String> = evaluators.iter().filter(|e| *e != ADJUDICATED).collect();
+    by_evaluator.remove(ADJUDICATED);
     let mut warnings = Vec::new();
     let mut agreement = Vec::new();
-    for (i, a) in evaluators.iter().enumerate() {
-        for b in &evaluators[i + 1..] {
+    for (i, a) in raters.iter().enumerate() {
+        for b in &raters[i + 1..] {
             let row = agree(
                 by_evaluator.get(a.as_str()).unwrap_or(&empty),
                 by_evaluator.get(b.as_str()).unwrap_or(&empty),
@@ -146,11 +149,11 @@ pub fn analyse(set: &LabelSet, evaluator: Option<&str>) -> Result<Report, Analys
             agreement.push(row);
         }
     }
-    let many = evaluators.len() > 2;
+    let many = raters.len() > 2;
     let units = unit_counts(&by_evaluator);
     let complete: Vec<Vec<u64>> = units
         .values()
-        .filter(|c| many && c.iter().sum::<u64>() == evaluators.len() as u64)
+        .filter(|c| many && c.iter().sum::<u64>() == raters.len() as u64)
         .cloned()
         .collect();
     let pairable = units.values().filter(|c| many && c.iter().sum::<u64>() >= 2).count();

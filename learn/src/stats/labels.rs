@@ -11,6 +11,11 @@ use serde::{Deserialize, Serialize};
 /// The columns a labels CSV must have; the export's other columns are optional and ignored.
 pub const REQUIRED_COLUMNS: [&str; 5] = ["item_id", "subset", "system", "evaluator", "label"];
 
+/// The evaluator name of a study's adjudicated labels: a researcher's decision on units the
+/// evaluators disagreed on, over the primary evaluator's labels elsewhere. Derived from the
+/// raters, so it is reported like an evaluator but never counted as a rater in agreement.
+pub const ADJUDICATED: &str = "adjudicated";
+
 /// The paper's action subsets (§5.3): `Overall` is their union and never appears in a label.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

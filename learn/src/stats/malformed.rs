@@ -123,3 +123,25 @@ fn systems_follow_the_papers_order_then_names() {
         ["proposed", "baseline", "coreqa", "alpha", "zeta"]
     );
 }
+
+#[test]
+fn adjudicated_labels_are_reported_but_never_rated_for_agreement() {
+    use Verdict::*;
+    let set = LabelSet::from_labels(vec![
+        label("i1", "proposed", "ann", Correct),
+        label("i2", "proposed", "ann", Incorrect),
+        label("i1", "proposed", "bea", Incorrect),
+        label("i2", "proposed", "bea", Incorrect),
+        label("i1", "proposed", super::ADJUDICATED, Correct),
+        label("i2", "proposed", super::ADJUDICATED, Incorrect),
+    ])
+    .unwrap();
+    let report = analyse(&set, Some(super::ADJUDICATED)).unwrap();
+    assert_eq!((report.rates[0].correct, report.rates[0].judged), (1, 2));
+    // Listed among the evaluators (to be chosen), but one pair of raters only: no Fleiss.
+    assert_eq!(report.evaluators, ["adjudicated", "ann", "bea"]);
+    let pairs: Vec<(&str, &str)> =
+        report.agreement.iter().map(|r| (r.a.as_str(), r.b.as_str())).collect();
+    assert_eq!(pairs, [("ann", "bea")]);
+    assert_eq!(report.fleiss_kappa, None);
+}

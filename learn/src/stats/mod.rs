@@ -24,7 +24,7 @@ mod malformed;
 mod reference;
 
 pub use analysis::{AnalysisError, analyse};
-pub use labels::{Label, LabelSet, LabelsError, Subset, Verdict};
+pub use labels::{ADJUDICATED, Label, LabelSet, LabelsError, Subset, Verdict};
 pub use report::Report;
 pub use table::render;
 

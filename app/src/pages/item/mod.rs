@@ -27,7 +27,9 @@ mod store;
 #[cfg(feature = "ssr")]
 pub use access::{Access, access as study_access, done_items, resume_position};
 #[cfg(feature = "ssr")]
-pub use load::normalise_utterance;
+pub use load::{item as load_item, normalise_utterance};
+#[cfg(feature = "ssr")]
+pub use store::{MAX_COMMENT, categories};
 
 /// A transcript line as shown.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -293,7 +295,7 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
 
 /// The interaction so far, one line per turn.
 #[component]
-fn Transcript(turns: Vec<TurnView>) -> impl IntoView {
+pub(crate) fn Transcript(turns: Vec<TurnView>) -> impl IntoView {
     view! {
         <ol class="transcript">
             {turns
@@ -320,7 +322,7 @@ fn Transcript(turns: Vec<TurnView>) -> impl IntoView {
 /// whole camera reads top to bottom without scrolling; empty cells are shown as such and the
 /// attributes the customer just named are highlighted.
 #[component]
-fn DatabaseTable(
+pub(crate) fn DatabaseTable(
     columns: Vec<String>,
     rows: Vec<Vec<Option<String>>>,
     asked: Vec<String>,
@@ -368,7 +370,7 @@ fn DatabaseTable(
 
 /// An utterance in quotes, or a visible note that nothing was said.
 #[component]
-fn Speech(text: String) -> impl IntoView {
+pub(crate) fn Speech(text: String) -> impl IntoView {
     if text.trim().is_empty() {
         view! { <span class="muted">"(no speech)"</span> }.into_any()
     } else {

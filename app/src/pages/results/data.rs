@@ -35,8 +35,74 @@ pub struct StoredLabel {
     pub asr_noise: Option<bool>,
 }
 
-/// Every label of `study`, ordered by item, system and evaluator (the export order).
+/// Every label of `study`, ordered by item, system and evaluator (the export order). Once a
+/// researcher has adjudicated a unit, the study also has the evaluator [`stats::ADJUDICATED`]:
+/// the adjudicated label of every adjudicated unit and the primary evaluator's elsewhere.
 pub async fn stored_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
+    let mut labels = rater_labels(pool, study).await?;
+    let decided = adjudications(pool, study).await?;
+    if decided.is_empty() {
+        return Ok(labels);
+    }
+    let primary = primary_evaluator(pool, study).await?;
+    let units: std::collections::BTreeSet<(i64, &str)> =
+        decided.iter().map(|l| (l.item_id, l.system.as_str())).collect();
+    let kept: Vec<StoredLabel> = labels
+        .iter()
+        .filter(|l| Some(&l.evaluator) == primary.as_ref())
+        .filter(|l| !units.contains(&(l.item_id, l.system.as_str())))
+        .map(|l| StoredLabel { evaluator: stats::ADJUDICATED.to_owned(), ..l.clone() })
+        .collect();
+    labels.extend(kept);
+    labels.extend(decided);
+    labels.sort_by(|a, b| {
+        (a.position, &a.system, &a.evaluator).cmp(&(b.position, &b.system, &b.evaluator))
+    });
+    Ok(labels)
+}
+
+/// The researchers' adjudications of `study` as labels of [`stats::ADJUDICATED`].
+async fn adjudications(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
+    let rows = sqlx::query!(
+        r#"SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
+                  i.fold, i.subset, o.system, o.judge_label,
+                  a.label, a.error_category, a.comment, a.created_at, a.updated_at
+           FROM adjudications a
+           JOIN outputs o ON o.id = a.output_id
+           JOIN items i ON i.id = o.item_id
+           WHERE i.study_id = ?
+           ORDER BY i.position, o.system"#,
+        study
+    )
+    .fetch_all(pool)
+    .await?;
+    Ok(rows
+        .into_iter()
+        .map(|r| StoredLabel {
+            item_id: r.item_id,
+            position: r.position,
+            interaction_id: r.interaction_id,
+            turn: r.turn,
+            database_id: r.database_id,
+            fold: r.fold,
+            subset: r.subset,
+            system: r.system,
+            display_position: 0,
+            evaluator: stats::ADJUDICATED.to_owned(),
+            label: r.label,
+            error_category: r.error_category,
+            comment: r.comment,
+            created_at: r.created_at,
+            updated_at: r.updated_at,
+            duration_ms: 0,
+            judge_label: r.judge_label,
+            asr_noise: None,
+        })
+        .collect())
+}
+
+/// The evaluators' own labels of `study`.
+async fn rater_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
     let rows = sqlx::query!(
         r#"SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
                   i.fold, i.subset,
@@ -164,6 +230,13 @@ pub async fn coverage(
     };
     let of = if second { " overlap" } else { "" };
     let preliminary = if complete < queue.len() { " — preliminary" } else { "" };
+    if evaluator == stats::ADJUDICATED {
+        return Ok(format!(
+            "adjudicated labels (the researchers' decisions, the primary evaluator's labels \
+             elsewhere): {complete} of {} items{preliminary}",
+            queue.len()
+        ));
+    }
     Ok(format!("{who} {evaluator}: {complete} of {}{of} items{preliminary}", queue.len()))
 }
 
@@ -258,12 +331,20 @@ pub struct Disagreement {
     pub system: String,
     /// (evaluator, label) for every evaluator of the unit.
     pub labels: Vec<(String, String)>,
+    /// The researcher's decision, once the unit is adjudicated.
+    pub adjudicated: Option<String>,
 }
 
+/// The units the raters disagree on (the adjudicated labels are no rater's).
 pub fn disagreements(labels: &[StoredLabel]) -> Vec<Disagreement> {
     let mut units: BTreeMap<(i64, String), Vec<&StoredLabel>> = BTreeMap::new();
+    let mut decided: BTreeMap<(i64, &str), &str> = BTreeMap::new();
     for l in labels {
-        units.entry((l.position, l.system.clone())).or_default().push(l);
+        if l.evaluator == stats::ADJUDICATED {
+            decided.insert((l.position, &l.system), &l.label);
+        } else {
+            units.entry((l.position, l.system.clone())).or_default().push(l);
+        }
     }
     units
         .into_values()
@@ -274,6 +355,9 @@ pub fn disagreements(labels: &[StoredLabel]) -> Vec<Disagreement> {
             turn: ls[0].turn,
             system: ls[0].system.clone(),
             labels: ls.iter().map(|l| (l.evaluator.clone(), l.label.clone())).collect(),
+            adjudicated: decided
+                .get(&(ls[0].position, ls[0].system.as_str()))
+                .map(|l| (*l).to_owned()),
         })
         .collect()
 }

@@ -80,6 +80,8 @@ pub struct DisagreementView {
     pub position: i64,
     pub unit: String,
     pub labels: String,
+    /// "adjudicated: correct", once decided.
+    pub adjudicated: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -345,8 +347,9 @@ fn Results(results: ResultsView) -> impl IntoView {
                     <ul class="disagreements" id="disagreements">
                         {results.disagreements.iter().map(|d| view! {
                             <li>
-                                <a href=format!("/studies/{id}/items/{}", d.position)>{d.unit.clone()}</a>
+                                <a href=format!("/studies/{id}/adjudicate/{}", d.position)>{d.unit.clone()}</a>
                                 ": " {d.labels.clone()}
+                                {d.adjudicated.clone().map(|a| view! { " · " <strong>{a}</strong> })}
                             </li>
                         }).collect_view()}
                     </ul>

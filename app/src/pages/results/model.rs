@@ -128,6 +128,7 @@ pub async fn results(
                     .map(|(e, l)| format!("{e}: {}", l.replace('_', " ")))
                     .collect::<Vec<_>>()
                     .join(", "),
+                adjudicated: d.adjudicated.map(|l| format!("adjudicated: {}", l.replace('_', " "))),
             })
             .collect(),
         errors: report
