@@ -9,7 +9,10 @@ bin="$target/debug/shopkeeper"
 [ -x "$bin" ] || { echo "e2e.sh: $bin is missing; run scripts/build.sh --dev" >&2; exit 1; }
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 tmp=$(mktemp -d)
+# The serial tests sign the same evaluators in many times: a looser per-account throttle than
+# the default 5 (the throttle itself is tested in tests/hardening.rs).
 "$bin" serve --addr "127.0.0.1:$port" --database "sqlite://$tmp/e2e.db" --site-root "$target/site" \
+  --sign-in-attempts 100 \
   >"$tmp/server.log" 2>&1 &
 server=$!
 cleanup() { kill "$server" 2>/dev/null || true; wait "$server" 2>/dev/null || true; rm -rf "$tmp"; }

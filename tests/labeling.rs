@@ -620,3 +620,48 @@ async fn assignments_change_and_labels_stay_with_their_evaluator() {
     assert_eq!(again.status, StatusCode::BAD_REQUEST);
     assert!(again.body.contains("is not assigned"), "{}", again.body);
 }
+
+/// Issue 20, 9: an evaluator flags an item with a note, apart from any label; the item shows
+/// it back to them, the researcher finds it on the study page and in the adjudication view,
+/// and removing it removes it everywhere. Only an evaluator with the item in their queue can.
+#[tokio::test]
+async fn a_flag_with_a_note_reaches_the_researcher() {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let (eva, csrf) = bench.login("eva").await;
+    let flag = |csrf: &str, position: i64, flagged: bool, note: &str| {
+        let note: String = form_urlencoded::byte_serialize(note.as_bytes()).collect();
+        format!("csrf={csrf}&study={study}&position={position}&flagged={flagged}&note={note}")
+    };
+    let note = "the customer's question <is> cut off";
+    let saved = bench.post("/api/flag_item", Some(&eva), &flag(&csrf, 3, true, note)).await;
+    assert_eq!(saved.status, StatusCode::OK, "{}", saved.body);
+    let item = bench.post("/api/item", Some(&eva), &format!("study={study}&position=3")).await;
+    let item: serde_json::Value = serde_json::from_str(&item.body).unwrap();
+    assert_eq!(item["flag"], note);
+    assert!(item["labels"].as_array().unwrap().iter().all(|l| l["label"].is_null()), "no label");
+
+    let (rhea, rhea_csrf) = bench.login("rhea").await;
+    let page = bench.get(&format!("/studies/{study}"), Some(&rhea)).await;
+    assert!(page.body.contains("the customer's question &lt;is&gt; cut off"), "{}", page.body);
+    assert!(page.body.contains(&format!("/studies/{study}/adjudicate/3")));
+    let view = bench.get(&format!("/studies/{study}/adjudicate/3"), Some(&rhea)).await;
+    assert!(view.body.contains("Flagged by eva"), "{}", view.body);
+    // Researchers do not flag; a second evaluator cannot reach items outside the overlap.
+    let refused = bench.post("/api/flag_item", Some(&rhea), &flag(&rhea_csrf, 3, true, "x")).await;
+    assert_eq!(refused.status, StatusCode::FORBIDDEN);
+    let overlap = bench.overlap_positions().await;
+    let outside = (0..40).find(|p| !overlap.contains(p)).unwrap();
+    let (sam, sam_csrf) = bench.login("sam").await;
+    let answer =
+        bench.post("/api/flag_item", Some(&sam), &flag(&sam_csrf, outside, true, "")).await;
+    assert_eq!(answer.status, StatusCode::NOT_FOUND);
+    let long = "x".repeat(2001);
+    let answer = bench.post("/api/flag_item", Some(&eva), &flag(&csrf, 3, true, &long)).await;
+    assert_eq!(answer.status, StatusCode::BAD_REQUEST);
+
+    let removed = bench.post("/api/flag_item", Some(&eva), &flag(&csrf, 3, false, "")).await;
+    assert_eq!(removed.status, StatusCode::OK, "{}", removed.body);
+    let page = bench.get(&format!("/studies/{study}"), Some(&rhea)).await;
+    assert!(page.body.contains("No evaluator has flagged an item"));
+}

@@ -83,6 +83,12 @@ const ROUTES: &[Row] = &[
         "csrf={csrf}&study={s}&position=0&duration_ms=5",
         [401, 200, 403, 403],
     ),
+    row(
+        "POST",
+        "/api/flag_item",
+        "csrf={csrf}&study={s}&position=0&flagged=true&note=look",
+        [401, 200, 403, 403],
+    ),
     row("POST", "/api/results", "study={s}", [401, 403, 403, 200]),
     row("POST", "/api/adjudication", "study={s}&position=0", [401, 403, 403, 200]),
     row(

@@ -41,6 +41,23 @@ pub fn focus(id: &str) {
     let _ = id;
 }
 
+/// Clicks the element with `id`, if there is one (a shortcut for an on-screen button).
+pub fn click(id: &str) {
+    #[cfg(feature = "hydrate")]
+    {
+        use wasm_bindgen::JsCast;
+        if let Some(element) = web_sys::window()
+            .and_then(|w| w.document())
+            .and_then(|d| d.get_element_by_id(id))
+            .and_then(|e| e.dyn_into::<web_sys::HtmlElement>().ok())
+        {
+            element.click();
+        }
+    }
+    #[cfg(not(feature = "hydrate"))]
+    let _ = id;
+}
+
 /// Puts `text` on the clipboard (the results page's "Copy" buttons).
 pub fn copy_text(text: &str) {
     #[cfg(feature = "hydrate")]

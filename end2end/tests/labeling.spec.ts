@@ -466,7 +466,9 @@ test("a researcher adjudicates a disagreement, which the results then offer as a
   await disagreement.locator("a").click();
   await expect(page).toHaveURL(/\/adjudicate\/\d+$/);
   await expect(page.locator("article.unit")).toHaveCount(3);
-  const unit = page.locator("article.unit", { hasText: "cannot judge" }).first();
+  const samSaysCannotJudge = page.locator('li[data-evaluator="sam"]', { hasText: "cannot judge" });
+  const unit = page.locator("article.unit").filter({ has: samSaysCannotJudge });
+  await expect(unit).toHaveCount(1);
   await expect(unit.locator('li[data-evaluator="eva"]')).toContainText("correct");
   await expect(unit.locator('li[data-evaluator="sam"]')).toContainText("cannot judge");
   const system = await unit.getAttribute("data-system");
@@ -481,4 +483,29 @@ test("a researcher adjudicates a disagreement, which the results then offer as a
   await expect(page.locator("#disagreements")).toContainText("adjudicated: correct");
   await expect(page.locator("#agreement")).not.toContainText("adjudicated");
   await expect(page.locator('select[name=evaluator] option[value="adjudicated"]')).toHaveCount(1);
+});
+
+test("an evaluator flags an item with the keyboard and the researcher finds it on the study page", async ({ page }) => {
+  // (Sam: Eva has signed in so often that the sign-in throttle would make her wait.)
+  const item = overlapPaths[0];
+  await signIn(page, "sam");
+  await page.goto(item);
+  await hydratedItem(page);
+  await page.keyboard.press("f");
+  await expect(page.locator("#flag-note")).toBeFocused();
+  await page.keyboard.type("the price in the database looks wrong");
+  await page.keyboard.press("Enter");
+  await expect(page.locator("#flag .flag-status")).toHaveText("flagged for the researcher");
+  // Keys work again at once, and the flag survives a reload.
+  await page.keyboard.press("n");
+  await expect(page).not.toHaveURL(new RegExp(`${item}$`));
+  await page.goto(item);
+  await expect(page.locator("#flag")).toHaveAttribute("data-flagged", "true");
+  await signOut(page);
+  await signIn(page, "rhea");
+  await page.goto(studyUrl);
+  await expect(page.locator("#flags tbody tr")).toHaveCount(1);
+  await expect(page.locator("#flags")).toContainText("the price in the database looks wrong");
+  await page.click("#flags a");
+  await expect(page.locator("#item-flags")).toContainText("Flagged by sam");
 });

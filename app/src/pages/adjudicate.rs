@@ -55,6 +55,8 @@ pub struct AdjudicationView {
     /// The next and previous item with a disagreement, for going through them in turn.
     pub next_disagreement: Option<i64>,
     pub previous_disagreement: Option<i64>,
+    /// Evaluators' flags on the item: (evaluator, note).
+    pub flags: Vec<(String, String)>,
     pub csrf: String,
 }
 
@@ -178,7 +180,18 @@ mod ssr {
         )
         .fetch_one(pool)
         .await?;
+        let flags = sqlx::query!(
+            "SELECT u.name, f.note FROM item_flags f JOIN users u ON u.id = f.evaluator_id
+             WHERE f.item_id = ? ORDER BY u.name",
+            item_id
+        )
+        .fetch_all(pool)
+        .await?
+        .into_iter()
+        .map(|f| (f.name, f.note))
+        .collect();
         Ok(AdjudicationView {
+            flags,
             study_id: study,
             study: item.study,
             position,
@@ -437,6 +450,13 @@ fn AdjudicationScreen(item: AdjudicationView, decide: ServerAction<Adjudicate>) 
                     if item.overlap { "overlap subset" } else { "not in the overlap subset" },
                 )}
             </p>
+            {(!item.flags.is_empty()).then(|| view! {
+                <ul class="notice flags" id="item-flags">
+                    {item.flags.iter().map(|(who, note)| view! {
+                        <li>{format!("Flagged by {who}: ")}{if note.is_empty() { "(no note)".to_owned() } else { note.clone() }}</li>
+                    }).collect_view()}
+                </ul>
+            })}
             <FormError message=Signal::derive(move || error_text(&decide.value().get()))/>
             <div class="adjudication-units">{units}</div>
             <details class="truth" open>

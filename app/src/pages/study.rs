@@ -35,7 +35,19 @@ pub struct StudyView {
     /// Every evaluator account (the assignment form changes assigned ones' roles too).
     #[serde(default)]
     pub evaluators: Vec<String>,
+    /// Items evaluators flagged for the researcher, newest first.
+    #[serde(default)]
+    pub flags: Vec<FlagView>,
     pub csrf: String,
+}
+
+/// An evaluator's flag on an item, as the study page lists it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlagView {
+    pub position: i64,
+    pub evaluator: String,
+    pub note: String,
+    pub updated_at: String,
 }
 
 #[server(endpoint = "study")]
@@ -83,7 +95,7 @@ pub async fn assign_evaluator(
 
 #[cfg(feature = "ssr")]
 mod ssr {
-    use super::{Assignee, StudyView};
+    use super::{Assignee, FlagView, StudyView};
     use crate::error::AppError;
     use crate::pages::item::Access;
     use sqlx::SqlitePool;
@@ -155,8 +167,19 @@ mod ssr {
             sqlx::query_scalar!("SELECT name FROM users WHERE role = 'evaluator' ORDER BY name")
                 .fetch_all(pool)
                 .await?;
+        let flags = sqlx::query_as!(
+            FlagView,
+            r#"SELECT i.position, u.name AS evaluator, f.note, f.updated_at
+               FROM item_flags f JOIN items i ON i.id = f.item_id
+               JOIN users u ON u.id = f.evaluator_id
+               WHERE i.study_id = ? ORDER BY f.updated_at DESC, i.position"#,
+            id
+        )
+        .fetch_all(pool)
+        .await?;
         Ok(StudyView {
             id,
+            flags,
             name: row.name,
             source_format: row.source_format,
             items: row.items,
@@ -373,6 +396,33 @@ fn StudyScreen(
             }}
             <FormError message=Signal::derive(move || error_text(&assign.value().get()))/>
             <FormError message=Signal::derive(move || error_text(&unassign.value().get()))/>
+            <h2>"Flagged items"</h2>
+            {if study.flags.is_empty() {
+                view! { <p class="muted" id="no-flags">"No evaluator has flagged an item."</p> }.into_any()
+            } else {
+                view! {
+                    <table id="flags">
+                        <thead>
+                            <tr>
+                                <th scope="col">"Item"</th>
+                                <th scope="col">"Evaluator"</th>
+                                <th scope="col">"Note"</th>
+                                <th scope="col">"When"</th>
+                            </tr>
+                        </thead>
+                        <tbody>
+                            {study.flags.iter().map(|f| view! {
+                                <tr>
+                                    <td><a href=format!("/studies/{id}/adjudicate/{}", f.position)>{format!("item {}", f.position + 1)}</a></td>
+                                    <td>{f.evaluator.clone()}</td>
+                                    <td class="note">{if f.note.is_empty() { "(no note)".to_owned() } else { f.note.clone() }}</td>
+                                    <td>{crate::when::readable(&f.updated_at)}</td>
+                                </tr>
+                            }).collect_view()}
+                        </tbody>
+                    </table>
+                }.into_any()
+            }}
         </section>
     }
 }

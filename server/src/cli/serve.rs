@@ -25,6 +25,9 @@ pub struct ServeArgs {
     /// e.g. behind a TLS-terminating proxy).
     #[arg(long)]
     pub secure_cookies: bool,
+    /// Sign-in attempts an account may make at once before it must wait (one more every 12 s).
+    #[arg(long, default_value_t = app::throttle::ACCOUNT_BURST, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub sign_in_attempts: u32,
 }
 
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
@@ -52,8 +55,17 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
 
     let pool = db::connect(&args.database).await?;
     let writer = db::connect_writer(&args.database, &pool).await?;
-    let state =
-        AppState { secure_cookies: args.secure_cookies, writer, ..AppState::new(options, pool) };
+    let state = AppState {
+        secure_cookies: args.secure_cookies,
+        writer,
+        throttle: app::throttle::SignInThrottle::new(
+            args.sign_in_attempts,
+            app::throttle::ACCOUNT_REFILL,
+            app::throttle::ADDRESS_BURST,
+            app::throttle::ADDRESS_REFILL,
+        ),
+        ..AppState::new(options, pool)
+    };
     let accounts = sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&state.pool).await?;
     let listener = tokio::net::TcpListener::bind(args.addr)
         .await

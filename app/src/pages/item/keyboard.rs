@@ -8,13 +8,14 @@ use super::labeling::{Card, Context, LabelState};
 use crate::client;
 
 /// The shortcuts, as [`Help`] shows them.
-pub const SHORTCUTS: [(&str, &str); 9] = [
+pub const SHORTCUTS: [(&str, &str); 10] = [
     ("1 – 9", "select output (while picking a category: choose that category)"),
     ("c", "selected output is correct"),
     ("i", "selected output is incorrect, then 1 – 9 for the error category"),
     ("u", "cannot judge the selected output"),
     ("m", "write a comment on the selected output"),
     ("z", "undo the last change"),
+    ("f", "flag the item for the researcher, with a note (Enter saves)"),
     ("n or →", "next item"),
     ("p or ←", "previous item"),
     ("Esc", "stop picking a category / leave the comment box"),
@@ -114,6 +115,10 @@ pub fn install(keys: Shortcuts) {
             }
             "Escape" => {
                 keys.picking.set(false);
+                true
+            }
+            "f" => {
+                client::click("flag-toggle");
                 true
             }
             "n" | "ArrowRight" => go(&keys.ctx, keys.next.as_deref(), &navigate),

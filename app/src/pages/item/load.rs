@@ -272,6 +272,7 @@ pub async fn item(
         spent_ms,
         queue_ms,
         csrf: viewer.csrf.clone(),
+        flag: super::flag::viewer_flag(pool, queued.id, viewer.id).await?,
     })
 }
 

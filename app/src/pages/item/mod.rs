@@ -17,6 +17,7 @@ use labeling::LabelState;
 
 #[cfg(feature = "ssr")]
 mod access;
+mod flag;
 mod keyboard;
 mod labeling;
 #[cfg(feature = "ssr")]
@@ -88,6 +89,9 @@ pub struct ItemView {
     /// Time the viewer has already spent on the item.
     pub spent_ms: i64,
     pub csrf: String,
+    /// The viewer's flag for the researcher: `None`, or its note (possibly empty).
+    #[serde(default)]
+    pub flag: Option<String>,
 }
 
 #[server(endpoint = "item")]
@@ -214,6 +218,14 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                 {prev.clone().map(|href| view! { <a href=href rel="prev" on:click=leave>"← previous " <kbd>"p"</kbd></a> })}
                 {next.clone().map(|href| view! { <a href=href rel="next" on:click=leave>"next " <kbd>"n"</kbd> " →"</a> })}
             </nav>
+            {can_label.then(|| view! {
+                <flag::FlagBox
+                    study=item.study_id
+                    position=item.position
+                    csrf=item.csrf.clone()
+                    flag=item.flag.clone()
+                />
+            })}
             {can_label.then(|| view! {
                 <div class="progress">
                     <progress id="progress" max=length value=move || done.get()></progress>
