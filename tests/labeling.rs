@@ -665,3 +665,66 @@ async fn a_flag_with_a_note_reaches_the_researcher() {
     let page = bench.get(&format!("/studies/{study}"), Some(&rhea)).await;
     assert!(page.body.contains("No evaluator has flagged an item"));
 }
+
+/// Issue 20, 10: a study's guidelines reach its evaluators as sanitised HTML — the paper's by
+/// default, the researcher's own once written on the study page — and open by themselves until
+/// the evaluator has started on the study.
+#[tokio::test]
+async fn guidelines_reach_evaluators_sanitised_and_open_on_first_entry() {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let (eva, csrf) = bench.login("eva").await;
+    let item = |cookie: String| {
+        let bench = &bench;
+        async move {
+            let answer =
+                bench.post("/api/item", Some(&cookie), &format!("study={study}&position=0")).await;
+            serde_json::from_str::<serde_json::Value>(&answer.body).unwrap()
+        }
+    };
+    let first = item(eva.clone()).await;
+    assert_eq!(first["first_entry"], true);
+    let html = first["guidelines_html"].as_str().unwrap();
+    assert!(html.contains("<td>copied from empty database cell</td>"), "{html}");
+    let saved = bench
+        .post("/api/save_label", Some(&eva), &save_form(&csrf, study, 0, 1, "g-1", 1, "correct"))
+        .await;
+    assert_eq!(saved.status, StatusCode::OK, "{}", saved.body);
+    assert_eq!(item(eva.clone()).await["first_entry"], false, "started");
+
+    let (rhea, rhea_csrf) = bench.login("rhea").await;
+    let set = |csrf: &str, text: &str| {
+        let text: String = form_urlencoded::byte_serialize(text.as_bytes()).collect();
+        format!("csrf={csrf}&study={study}&instructions={text}")
+    };
+    let own =
+        "**Be strict** about prices.\n\n<script>alert(1)</script>\n\nSee [x](javascript:alert(1)).";
+    let answer = bench.post("/api/set_instructions", Some(&rhea), &set(&rhea_csrf, own)).await;
+    assert_eq!(answer.status, StatusCode::OK, "{}", answer.body);
+    let html = item(eva.clone()).await["guidelines_html"].as_str().unwrap().to_owned();
+    assert!(html.contains("<strong>Be strict</strong>"), "{html}");
+    assert!(
+        html.contains("&lt;script&gt;")
+            && !html.contains("<script")
+            && !html.contains("href=\"javascript"),
+        "{html}"
+    );
+    let page = bench.get(&format!("/studies/{study}"), Some(&rhea)).await;
+    assert!(
+        page.body.contains("This study&#x27;s own guidelines")
+            || page.body.contains("This study's own guidelines")
+    );
+
+    let refused = bench.post("/api/set_instructions", Some(&eva), &set(&csrf, "mine")).await;
+    assert_eq!(refused.status, StatusCode::FORBIDDEN);
+    let long = "x".repeat(20_001);
+    let answer = bench.post("/api/set_instructions", Some(&rhea), &set(&rhea_csrf, &long)).await;
+    assert_eq!(answer.status, StatusCode::BAD_REQUEST);
+    let control =
+        bench.post("/api/set_instructions", Some(&rhea), &set(&rhea_csrf, "a\u{7}b")).await;
+    assert_eq!(control.status, StatusCode::BAD_REQUEST);
+    let answer = bench.post("/api/set_instructions", Some(&rhea), &set(&rhea_csrf, "  ")).await;
+    assert_eq!(answer.status, StatusCode::OK);
+    let html = item(eva).await["guidelines_html"].as_str().unwrap().to_owned();
+    assert!(html.contains("copied from empty database cell"), "back to the paper's");
+}

@@ -113,6 +113,12 @@ const ROUTES: &[Row] = &[
         "csrf={csrf}&study={s}&evaluator=otto&role=second",
         [401, 403, 403, 200],
     ),
+    row(
+        "POST",
+        "/api/set_instructions",
+        "csrf={csrf}&study={s}&instructions=Be+kind",
+        [401, 403, 403, 200],
+    ),
     row("POST", "/api/unassign", "csrf={csrf}&study={s}&evaluator=otto", [401, 403, 403, 200]),
 ];
 

@@ -16,6 +16,8 @@ pub mod charts;
 pub mod client;
 pub mod error;
 #[cfg(feature = "ssr")]
+pub mod markdown;
+#[cfg(feature = "ssr")]
 pub mod notice;
 pub mod pages;
 #[cfg(feature = "ssr")]

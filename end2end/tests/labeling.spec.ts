@@ -46,8 +46,16 @@ function recordResponses(page: Page): string[] {
   return bodies;
 }
 
-async function hydratedItem(page: Page) {
+/** Waits for the item screen to be live; closes the guidelines if they opened by themselves
+ * (an evaluator's first entry) and says whether they had. */
+async function hydratedItem(page: Page): Promise<boolean> {
   await expect(page.locator("section.item")).toHaveAttribute("data-hydrated", "true");
+  const guidelines = page.locator("#guidelines");
+  if (!(await guidelines.isVisible())) return false;
+  await expect(page.locator("#guidelines-close")).toBeFocused();
+  await page.keyboard.press("Escape");
+  await expect(guidelines).toBeHidden();
+  return true;
 }
 
 /** The number of items the progress line counts as labelled. */
@@ -135,7 +143,17 @@ test("the primary evaluator labels with the keyboard, undoes and reloads without
   await signIn(page, "eva");
   await expect(page.locator("#assignments")).toContainText("0 of 12 items labelled");
   await page.click("#assignments a.continue");
-  await hydratedItem(page);
+  // Issue 20, 10: the guidelines open by themselves on the first entry (Esc closed them);
+  // `?` opens them again, and no other key acts while they are open.
+  expect(await hydratedItem(page)).toBe(true);
+  await page.keyboard.press("?");
+  await expect(page.locator("#guidelines")).toBeVisible();
+  await expect(page.locator("#guidelines")).toContainText("copied from empty database cell");
+  await page.screenshot({ path: "end2end/test-results/guidelines.png" });
+  await page.keyboard.press("c");
+  await expect(page.locator('button[data-label="correct"][aria-pressed="true"]')).toHaveCount(0);
+  await page.keyboard.press("?");
+  await expect(page.locator("#guidelines")).toBeHidden();
 
   // Output 1 correct, output 2 incorrect with the second category, output 3 cannot judge.
   await page.keyboard.press("c");

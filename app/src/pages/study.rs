@@ -38,6 +38,14 @@ pub struct StudyView {
     /// Items evaluators flagged for the researcher, newest first.
     #[serde(default)]
     pub flags: Vec<FlagView>,
+    /// The guidelines evaluators see (Markdown), whether they are the study's own (else the
+    /// paper's), and as the evaluators' screen renders them.
+    #[serde(default)]
+    pub instructions: String,
+    #[serde(default)]
+    pub custom_instructions: bool,
+    #[serde(default)]
+    pub instructions_html: String,
     pub csrf: String,
 }
 
@@ -68,6 +76,38 @@ pub async fn assign(
     let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
     crate::auth::ssr::check_csrf(&viewer, &csrf)?;
     ssr::assign(&state.pool, study, evaluator.trim(), &role).await
+}
+
+/// The longest guidelines a study may have (characters).
+pub const MAX_INSTRUCTIONS: usize = 20_000;
+
+/// Sets the study's guidelines (Markdown); empty text goes back to the paper's.
+#[server(endpoint = "set_instructions")]
+pub async fn set_instructions(
+    csrf: String,
+    study: i64,
+    instructions: String,
+) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
+    crate::auth::ssr::check_csrf(&viewer, &csrf)?;
+    if instructions.chars().count() > MAX_INSTRUCTIONS {
+        return Err(AppError::BadRequest(format!(
+            "guidelines may have at most {MAX_INSTRUCTIONS} characters"
+        )));
+    }
+    if instructions.chars().any(|c| c.is_control() && !matches!(c, '\n' | '\r' | '\t')) {
+        return Err(AppError::BadRequest("guidelines may not contain control characters".into()));
+    }
+    let text = instructions.trim();
+    let stored = (!text.is_empty()).then_some(text);
+    let changed = sqlx::query!("UPDATE studies SET instructions = ? WHERE id = ?", stored, study)
+        .execute(&state.pool)
+        .await?;
+    if changed.rows_affected() == 0 {
+        return Err(AppError::NotFound);
+    }
+    Ok(())
 }
 
 /// Takes an evaluator off a study: they no longer see or label it; their labels stay theirs
@@ -102,7 +142,7 @@ mod ssr {
 
     pub async fn study(pool: &SqlitePool, id: i64, csrf: String) -> Result<StudyView, AppError> {
         let row = sqlx::query!(
-            r#"SELECT name, source_format, overlap_fraction, error_categories,
+            r#"SELECT name, source_format, overlap_fraction, error_categories, instructions,
                       (SELECT COUNT(*) FROM items WHERE study_id = s.id) AS "items!: i64",
                       (SELECT COUNT(*) FROM items WHERE study_id = s.id AND overlap = 1) AS "overlap!: i64"
                FROM studies s WHERE id = ?"#,
@@ -177,9 +217,15 @@ mod ssr {
         )
         .fetch_all(pool)
         .await?;
+        let custom_instructions = row.instructions.is_some();
+        let instructions =
+            row.instructions.unwrap_or_else(|| learn::evalset::PAPER_GUIDELINES.to_owned());
         Ok(StudyView {
             id,
             flags,
+            instructions_html: crate::markdown::to_html(&instructions),
+            instructions,
+            custom_instructions,
             name: row.name,
             source_format: row.source_format,
             items: row.items,
@@ -266,8 +312,11 @@ pub fn StudyPage() -> impl IntoView {
     let id = move || params.read().get("study").and_then(|v| v.parse::<i64>().ok());
     let assign = ServerAction::<Assign>::new();
     let unassign = ServerAction::<Unassign>::new();
+    let instruct = ServerAction::<SetInstructions>::new();
     let study = Resource::new(
-        move || (id(), assign.version().get() + unassign.version().get()),
+        move || {
+            (id(), assign.version().get() + unassign.version().get() + instruct.version().get())
+        },
         |(id, _)| async move {
             match id {
                 Some(id) => get_study(id).await,
@@ -279,7 +328,7 @@ pub fn StudyPage() -> impl IntoView {
         <Suspense fallback=|| view! { <p class="muted">"Loading the study…"</p> }>
             {move || {
                 study.get().map(|s| match s {
-                    Ok(s) => view! { <StudyScreen study=s assign unassign/> }.into_any(),
+                    Ok(s) => view! { <StudyScreen study=s assign unassign instruct/> }.into_any(),
                     Err(error) => view! { <ErrorTemplate error/> }.into_any(),
                 })
             }}
@@ -292,9 +341,11 @@ fn StudyScreen(
     study: StudyView,
     assign: ServerAction<Assign>,
     unassign: ServerAction<Unassign>,
+    instruct: ServerAction<SetInstructions>,
 ) -> impl IntoView {
     let id = study.id;
     let csrf = study.csrf.clone();
+    let instructions_csrf = study.csrf.clone();
     let assignee_rows = study
         .assignees
         .clone()
@@ -396,6 +447,26 @@ fn StudyScreen(
             }}
             <FormError message=Signal::derive(move || error_text(&assign.value().get()))/>
             <FormError message=Signal::derive(move || error_text(&unassign.value().get()))/>
+            <h2>"Guidelines for evaluators"</h2>
+            <p class="muted" id="guidelines-source">
+                {if study.custom_instructions {
+                    "This study's own guidelines. Evaluators see them on their first item and on ? at any time."
+                } else {
+                    "The paper's guidelines (§5.3, Table 5). Evaluators see them on their first item and on ? at any time."
+                }}
+            </p>
+            <details id="guidelines-preview">
+                <summary>"As evaluators see them"</summary>
+                <div class="guidelines-text" inner_html=study.instructions_html.clone()></div>
+            </details>
+            <ActionForm action=instruct attr:id="instructions-form">
+                <input type="hidden" name="csrf" value=instructions_csrf/>
+                <input type="hidden" name="study" value=id/>
+                <label for="instructions">"Guidelines (Markdown; empty = the paper's)"</label>
+                <textarea id="instructions" name="instructions" rows="12" maxlength="20000">{study.instructions.clone()}</textarea>
+                <button type="submit">"Save guidelines"</button>
+            </ActionForm>
+            <FormError message=Signal::derive(move || error_text(&instruct.value().get()))/>
             <h2>"Flagged items"</h2>
             {if study.flags.is_empty() {
                 view! { <p class="muted" id="no-flags">"No evaluator has flagged an item."</p> }.into_any()

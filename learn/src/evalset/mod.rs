@@ -33,6 +33,11 @@ pub const PAPER_ERROR_CATEGORIES: [&str; 7] = [
     "other",
 ];
 
+/// The instructions a study gives its evaluators unless a researcher writes its own
+/// (Markdown): the paper's criterion for a correct action (§5.3) and its error categories with
+/// Table 5's examples, one per category of [`PAPER_ERROR_CATEGORIES`].
+pub const PAPER_GUIDELINES: &str = include_str!("guidelines.md");
+
 /// The paper's two subsets of Table 4 (§5.3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -181,5 +186,16 @@ pub(crate) fn customer_turn(
         spatial_formation,
         state_target,
         asr_noise: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_paper_guidelines_define_every_error_category() {
+        for category in super::PAPER_ERROR_CATEGORIES {
+            let row = format!("| {} |", category.replace('_', " "));
+            assert!(super::PAPER_GUIDELINES.contains(&row), "{category} has no row");
+        }
     }
 }

@@ -8,7 +8,7 @@ use super::labeling::{Card, Context, LabelState};
 use crate::client;
 
 /// The shortcuts, as [`Help`] shows them.
-pub const SHORTCUTS: [(&str, &str); 10] = [
+pub const SHORTCUTS: [(&str, &str); 11] = [
     ("1 – 9", "select output (while picking a category: choose that category)"),
     ("c", "selected output is correct"),
     ("i", "selected output is incorrect, then 1 – 9 for the error category"),
@@ -18,7 +18,8 @@ pub const SHORTCUTS: [(&str, &str); 10] = [
     ("f", "flag the item for the researcher, with a note (Enter saves)"),
     ("n or →", "next item"),
     ("p or ←", "previous item"),
-    ("Esc", "stop picking a category / leave the comment box"),
+    ("?", "show or hide the guidelines"),
+    ("Esc", "stop picking a category / leave the comment box / close the guidelines"),
 ];
 
 /// What the key handler acts on.
@@ -31,6 +32,8 @@ pub struct Shortcuts {
     pub undo: StoredValue<Vec<(usize, LabelState)>>,
     pub previous: Option<String>,
     pub next: Option<String>,
+    /// Whether the guidelines overlay is open: it takes `?` and Esc, and no other key acts.
+    pub guidelines: RwSignal<bool>,
 }
 
 /// Listens for keys on the window while the item screen is shown.
@@ -41,6 +44,13 @@ pub fn install(keys: Shortcuts) {
             return;
         }
         let key = event.key();
+        if keys.guidelines.get_untracked() {
+            if key == "Escape" || key == "?" {
+                keys.guidelines.set(false);
+                event.prevent_default();
+            }
+            return;
+        }
         if client::typing_in_field(&event) {
             if key == "Escape" {
                 client::focus("item-keys");
@@ -119,6 +129,10 @@ pub fn install(keys: Shortcuts) {
             }
             "f" => {
                 client::click("flag-toggle");
+                true
+            }
+            "?" => {
+                keys.guidelines.set(true);
                 true
             }
             "n" | "ArrowRight" => go(&keys.ctx, keys.next.as_deref(), &navigate),

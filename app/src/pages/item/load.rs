@@ -226,6 +226,24 @@ pub async fn item(
     )
     .fetch_one(pool)
     .await?;
+    // The guidelines open by themselves until the evaluator has started on the study.
+    let started = sqlx::query_scalar!(
+        r#"SELECT (SELECT COUNT(*) FROM item_visits v JOIN items i ON i.id = v.item_id
+                   WHERE i.study_id = ?1 AND v.evaluator_id = ?2)
+                + (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1 AND l.evaluator_id = ?2)
+                AS "n!: i64""#,
+        study,
+        viewer.id
+    )
+    .fetch_one(pool)
+    .await?;
+    let instructions = sqlx::query_scalar!("SELECT instructions FROM studies WHERE id = ?", study)
+        .fetch_one(pool)
+        .await?;
+    let guidelines_html = crate::markdown::to_html(
+        instructions.as_deref().unwrap_or(learn::evalset::PAPER_GUIDELINES),
+    );
     let context: Vec<ContextTurn> = stored(&row.context_json, "stored context")?;
     let database: Database = stored(&row.database_json, "stored database")?;
     let truth: Truth = stored(&row.truth_json, "stored truth")?;
@@ -273,6 +291,8 @@ pub async fn item(
         queue_ms,
         csrf: viewer.csrf.clone(),
         flag: super::flag::viewer_flag(pool, queued.id, viewer.id).await?,
+        guidelines_html,
+        first_entry: access.labels() && started == 0,
     })
 }
 

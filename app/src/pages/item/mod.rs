@@ -18,6 +18,7 @@ use labeling::LabelState;
 #[cfg(feature = "ssr")]
 mod access;
 mod flag;
+mod guidelines;
 mod keyboard;
 mod labeling;
 #[cfg(feature = "ssr")]
@@ -92,6 +93,12 @@ pub struct ItemView {
     /// The viewer's flag for the researcher: `None`, or its note (possibly empty).
     #[serde(default)]
     pub flag: Option<String>,
+    /// The study's guidelines as sanitised HTML (`crate::markdown`).
+    #[serde(default)]
+    pub guidelines_html: String,
+    /// Whether the evaluator has not started on the study yet: the guidelines open by themselves.
+    #[serde(default)]
+    pub first_entry: bool,
 }
 
 #[server(endpoint = "item")]
@@ -154,6 +161,7 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
         .collect();
     let selected = RwSignal::new(1_usize);
     let picking = RwSignal::new(false);
+    let guidelines_open = RwSignal::new(item.first_entry);
     let undo = StoredValue::new(Vec::<(usize, LabelState)>::new());
     let was_complete =
         !cards.is_empty() && cards.iter().all(|c| c.state.get_untracked().complete());
@@ -176,6 +184,7 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
             undo,
             previous: prev.clone(),
             next: next.clone(),
+            guidelines: guidelines_open,
         });
         // Keyboard focus follows the selected output, so the focus ring and the output the
         // keys act on are one (focus moving into a card selects it: `OutputCard`'s focusin).
@@ -218,6 +227,11 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                 {prev.clone().map(|href| view! { <a href=href rel="prev" on:click=leave>"← previous " <kbd>"p"</kbd></a> })}
                 {next.clone().map(|href| view! { <a href=href rel="next" on:click=leave>"next " <kbd>"n"</kbd> " →"</a> })}
             </nav>
+            <guidelines::Guidelines
+                html=item.guidelines_html.clone()
+                open=guidelines_open
+                return_to=Signal::derive(move || format!("output-{}", selected.get()))
+            />
             {can_label.then(|| view! {
                 <flag::FlagBox
                     study=item.study_id
