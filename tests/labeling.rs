@@ -728,3 +728,57 @@ async fn guidelines_reach_evaluators_sanitised_and_open_on_first_entry() {
     let html = item(eva).await["guidelines_html"].as_str().unwrap().to_owned();
     assert!(html.contains("copied from empty database cell"), "back to the paper's");
 }
+
+/// Issue 20, 8: the evaluator's item list says which items are done, partly labelled or not
+/// started and which they flagged, filters by state, and the item screen knows the next item
+/// not done (wrapping round); a second evaluator's list is their overlap subset.
+#[tokio::test]
+async fn the_item_list_shows_each_items_state_and_the_next_one_not_done() {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let (eva, csrf) = bench.login("eva").await;
+    for display in 1..=3 {
+        let form = save_form(&csrf, study, 0, display, &format!("q-{display}"), 1, "correct");
+        assert_eq!(bench.post("/api/save_label", Some(&eva), &form).await.status, StatusCode::OK);
+    }
+    let form = save_form(&csrf, study, 1, 1, "q-partial", 1, "correct");
+    assert_eq!(bench.post("/api/save_label", Some(&eva), &form).await.status, StatusCode::OK);
+    let flag = format!("csrf={csrf}&study={study}&position=2&flagged=true&note=");
+    assert_eq!(bench.post("/api/flag_item", Some(&eva), &flag).await.status, StatusCode::OK);
+
+    let list = bench.post("/api/queue", Some(&eva), &format!("study={study}")).await;
+    assert_eq!(list.status, StatusCode::OK, "{}", list.body);
+    let list: serde_json::Value = serde_json::from_str(&list.body).unwrap();
+    let items = list["items"].as_array().unwrap();
+    assert_eq!(items.len(), 40);
+    let state = |k: usize| (items[k]["state"].as_str().unwrap(), items[k]["flagged"].as_bool());
+    assert_eq!(
+        [state(0), state(1), state(2)],
+        [("done", Some(false)), ("partial", Some(false)), ("empty", Some(true))]
+    );
+    let page = bench.get(&format!("/studies/{study}/queue?show=partial"), Some(&eva)).await;
+    assert_eq!(page.status, StatusCode::OK);
+    assert!(
+        page.body.contains(r#"data-position="1""#) && !page.body.contains(r#"data-position="0""#)
+    );
+    assert!(page.body.contains("Partly labelled (1)") && page.body.contains("Not done (39)"));
+
+    let next_open = |position: i64| {
+        let (bench, eva) = (&bench, eva.clone());
+        async move {
+            let form = format!("study={study}&position={position}");
+            let item = bench.post("/api/item", Some(&eva), &form).await;
+            serde_json::from_str::<serde_json::Value>(&item.body).unwrap()["next_open"].clone()
+        }
+    };
+    assert_eq!(next_open(0).await, 1);
+    assert_eq!(next_open(1).await, 2, "itself does not count");
+    assert_eq!(next_open(39).await, 1, "wraps round, skipping the done item 0");
+
+    let (sam, _) = bench.login("sam").await;
+    let list = bench.post("/api/queue", Some(&sam), &format!("study={study}")).await;
+    let list: serde_json::Value = serde_json::from_str(&list.body).unwrap();
+    let positions: Vec<i64> =
+        list["items"].as_array().unwrap().iter().map(|i| i["position"].as_i64().unwrap()).collect();
+    assert_eq!(positions, bench.overlap_positions().await);
+}

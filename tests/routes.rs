@@ -53,6 +53,7 @@ const ROUTES: &[Row] = &[
     row("GET", "/studies/{s}/results", "", [401, 403, 403, 200]),
     row("GET", "/studies/{s}/items/0", "", [401, 200, 403, 200]),
     row("GET", "/studies/{s}/adjudicate/0", "", [401, 403, 403, 200]),
+    row("GET", "/studies/{s}/queue", "", [401, 200, 403, 403]),
     row("GET", "/healthz", "", [200, 200, 200, 200]),
     // Exports (researchers only).
     row("GET", "/studies/{s}/export/labels.csv", "", [401, 403, 403, 200]),
@@ -90,6 +91,7 @@ const ROUTES: &[Row] = &[
         [401, 200, 403, 403],
     ),
     row("POST", "/api/results", "study={s}", [401, 403, 403, 200]),
+    row("POST", "/api/queue", "study={s}", [401, 200, 403, 403]),
     row("POST", "/api/adjudication", "study={s}&position=0", [401, 403, 403, 200]),
     row(
         "POST",

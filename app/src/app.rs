@@ -12,7 +12,7 @@ use crate::auth::{Logout, current_viewer};
 use crate::error::{AppError, ErrorTemplate};
 use crate::pages::adjudicate::AdjudicatePage;
 use crate::pages::home::HomePage;
-use crate::pages::item::ItemPage;
+use crate::pages::item::{ItemPage, QueuePage};
 use crate::pages::login::{LoginPage, SetupPage};
 use crate::pages::people::PeoplePage;
 use crate::pages::results::ResultsPage;
@@ -66,6 +66,7 @@ pub fn App() -> impl IntoView {
                     <Route path=path!("/studies/:study") view=StudyPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/:study/results") view=ResultsPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/:study/adjudicate/:position") view=AdjudicatePage ssr=SsrMode::Async/>
+                    <Route path=path!("/studies/:study/queue") view=QueuePage ssr=SsrMode::Async/>
                     <Route
                         path=path!("/studies/:study/items/:position")
                         view=ItemPage

@@ -52,7 +52,7 @@ async function hydratedItem(page: Page): Promise<boolean> {
   await expect(page.locator("section.item")).toHaveAttribute("data-hydrated", "true");
   const guidelines = page.locator("#guidelines");
   if (!(await guidelines.isVisible())) return false;
-  await expect(page.locator("#guidelines-close")).toBeFocused();
+  await expect(page.locator("#guidelines-sheet")).toBeFocused();
   await page.keyboard.press("Escape");
   await expect(guidelines).toBeHidden();
   return true;
@@ -149,6 +149,7 @@ test("the primary evaluator labels with the keyboard, undoes and reloads without
   await page.keyboard.press("?");
   await expect(page.locator("#guidelines")).toBeVisible();
   await expect(page.locator("#guidelines")).toContainText("copied from empty database cell");
+  await expect(page.locator("#guidelines-title")).toBeInViewport();
   await page.screenshot({ path: "end2end/test-results/guidelines.png" });
   await page.keyboard.press("c");
   await expect(page.locator('button[data-label="correct"][aria-pressed="true"]')).toHaveCount(0);
@@ -519,6 +520,16 @@ test("an evaluator flags an item with the keyboard and the researcher finds it o
   await expect(page).not.toHaveURL(new RegExp(`${item}$`));
   await page.goto(item);
   await expect(page.locator("#flag")).toHaveAttribute("data-flagged", "true");
+  // Issue 20, 8: `l` opens the item list with each item's state; it filters by state.
+  await hydratedItem(page);
+  await page.keyboard.press("l");
+  await expect(page).toHaveURL(/\/queue$/);
+  await expect(page.locator("#queue-items li")).toHaveCount(3);
+  await page.click('a[data-filter="flagged"]');
+  await expect(page.locator("#queue-items li")).toHaveCount(1);
+  await expect(page.locator("#queue-items li")).toContainText("flagged");
+  await page.click("#queue-items li a");
+  await expect(page).toHaveURL(new RegExp(`${item}$`));
   await signOut(page);
   await signIn(page, "rhea");
   await page.goto(studyUrl);

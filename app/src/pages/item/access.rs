@@ -201,6 +201,34 @@ pub async fn done_items(
     .await?)
 }
 
+/// The next item of the viewer's queue after `position` that is not done, wrapping round to
+/// the start; `None` when every other item is done.
+pub async fn next_open(
+    pool: &SqlitePool,
+    study: i64,
+    access: Access,
+    viewer: i64,
+    position: i64,
+) -> Result<Option<i64>, AppError> {
+    let overlap_only = access.overlap_only();
+    let open = sqlx::query_scalar!(
+        r#"SELECT i.position AS "p!: i64" FROM items i
+           WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1) AND i.position <> ?4
+             AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
+               > (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+                  WHERE o.item_id = i.id AND l.evaluator_id = ?3
+                    AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
+           ORDER BY i.position <= ?4, i.position LIMIT 1"#,
+        study,
+        overlap_only,
+        viewer,
+        position
+    )
+    .fetch_optional(pool)
+    .await?;
+    Ok(open)
+}
+
 /// The first item of the viewer's queue that still lacks a label (where "continue" resumes),
 /// or the first item when all are done; `None` for an empty queue.
 pub async fn resume_position(

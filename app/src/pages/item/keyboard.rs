@@ -8,7 +8,7 @@ use super::labeling::{Card, Context, LabelState};
 use crate::client;
 
 /// The shortcuts, as [`Help`] shows them.
-pub const SHORTCUTS: [(&str, &str); 11] = [
+pub const SHORTCUTS: [(&str, &str); 13] = [
     ("1 – 9", "select output (while picking a category: choose that category)"),
     ("c", "selected output is correct"),
     ("i", "selected output is incorrect, then 1 – 9 for the error category"),
@@ -18,6 +18,8 @@ pub const SHORTCUTS: [(&str, &str); 11] = [
     ("f", "flag the item for the researcher, with a note (Enter saves)"),
     ("n or →", "next item"),
     ("p or ←", "previous item"),
+    ("N", "next item not done (Shift + n)"),
+    ("l", "the list of all your items"),
     ("?", "show or hide the guidelines"),
     ("Esc", "stop picking a category / leave the comment box / close the guidelines"),
 ];
@@ -34,6 +36,9 @@ pub struct Shortcuts {
     pub next: Option<String>,
     /// Whether the guidelines overlay is open: it takes `?` and Esc, and no other key acts.
     pub guidelines: RwSignal<bool>,
+    pub next_open: Option<String>,
+    /// The viewer's item list.
+    pub queue: String,
 }
 
 /// Listens for keys on the window while the item screen is shown.
@@ -137,6 +142,8 @@ pub fn install(keys: Shortcuts) {
             }
             "n" | "ArrowRight" => go(&keys.ctx, keys.next.as_deref(), &navigate),
             "p" | "ArrowLeft" => go(&keys.ctx, keys.previous.as_deref(), &navigate),
+            "N" => go(&keys.ctx, keys.next_open.as_deref(), &navigate),
+            "l" => go(&keys.ctx, Some(&keys.queue), &navigate),
             _ => false,
         };
         if handled {

@@ -293,6 +293,11 @@ pub async fn item(
         flag: super::flag::viewer_flag(pool, queued.id, viewer.id).await?,
         guidelines_html,
         first_entry: access.labels() && started == 0,
+        next_open: if access.labels() {
+            access::next_open(pool, study, access, viewer.id, position).await?
+        } else {
+            None
+        },
     })
 }
 

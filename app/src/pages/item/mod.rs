@@ -23,6 +23,7 @@ mod keyboard;
 mod labeling;
 #[cfg(feature = "ssr")]
 mod load;
+mod queue;
 #[cfg(feature = "ssr")]
 mod store;
 
@@ -30,6 +31,7 @@ mod store;
 pub use access::{Access, access as study_access, done_items, resume_position};
 #[cfg(feature = "ssr")]
 pub use load::{item as load_item, normalise_utterance};
+pub use queue::QueuePage;
 #[cfg(feature = "ssr")]
 pub use store::{MAX_COMMENT, categories};
 
@@ -99,6 +101,9 @@ pub struct ItemView {
     /// Whether the evaluator has not started on the study yet: the guidelines open by themselves.
     #[serde(default)]
     pub first_entry: bool,
+    /// The next item of the viewer's queue that is not done (after this one, wrapping round).
+    #[serde(default)]
+    pub next_open: Option<i64>,
 }
 
 #[server(endpoint = "item")]
@@ -140,6 +145,8 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
     let base = format!("/studies/{}/items", item.study_id);
     let prev = item.previous.map(|p| format!("{base}/{p}"));
     let next = item.next.map(|p| format!("{base}/{p}"));
+    let next_open = item.next_open.map(|p| format!("{base}/{p}"));
+    let queue_list = format!("/studies/{}/queue", item.study_id);
     let ctx = labeling::Context {
         study: item.study_id,
         position: item.position,
@@ -185,6 +192,8 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
             previous: prev.clone(),
             next: next.clone(),
             guidelines: guidelines_open,
+            next_open: next_open.clone(),
+            queue: queue_list,
         });
         // Keyboard focus follows the selected output, so the focus ring and the output the
         // keys act on are one (focus moving into a card selects it: `OutputCard`'s focusin).
@@ -226,6 +235,10 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                 </span>
                 {prev.clone().map(|href| view! { <a href=href rel="prev" on:click=leave>"← previous " <kbd>"p"</kbd></a> })}
                 {next.clone().map(|href| view! { <a href=href rel="next" on:click=leave>"next " <kbd>"n"</kbd> " →"</a> })}
+                {can_label.then(|| view! {
+                    <a href=format!("/studies/{}/queue", item.study_id) id="queue-link" on:click=leave>"all items " <kbd>"l"</kbd></a>
+                })}
+                {next_open.clone().map(|href| view! { <a href=href id="next-open" on:click=leave>"next not done " <kbd>"N"</kbd></a> })}
             </nav>
             <guidelines::Guidelines
                 html=item.guidelines_html.clone()
