@@ -26,6 +26,7 @@ mod hardening;
 mod import;
 mod judge;
 mod labeling;
+mod labeling_aids;
 mod matching;
 mod nets;
 mod reproduce;

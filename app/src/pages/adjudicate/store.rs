@@ -1,0 +1,209 @@
+//! The adjudication view's storage (server only): reading an item with every output's system,
+//! the evaluators' labels and the item's flags, and storing a researcher's decision.
+
+use std::collections::BTreeMap;
+
+use sqlx::SqlitePool;
+
+use super::{AdjudicationView, RatingView, UnitView};
+use crate::auth::Viewer;
+use crate::error::AppError;
+use crate::pages::item::normalise_utterance;
+
+pub struct Decision {
+    pub label: String,
+    pub category: Option<String>,
+    pub comment: String,
+}
+
+pub async fn view(
+    pool: &SqlitePool,
+    viewer: &Viewer,
+    study: i64,
+    position: i64,
+) -> Result<AdjudicationView, AppError> {
+    let item = crate::pages::item::load_item(pool, viewer, study, position).await?;
+    let item_id = sqlx::query_scalar!(
+        r#"SELECT id AS "id!: i64" FROM items WHERE study_id = ? AND position = ?"#,
+        study,
+        position
+    )
+    .fetch_one(pool)
+    .await?;
+    let outputs = sqlx::query!(
+        r#"SELECT o.id AS "id!: i64", o.system, o.utterance, o.location, o.spatial_formation,
+                  o.state_target, o.judge_label, o.judge_category,
+                  a.label AS "decision?: String", a.error_category AS decided_category,
+                  a.comment AS "decided_comment?: String"
+           FROM outputs o LEFT JOIN adjudications a ON a.output_id = o.id
+           WHERE o.item_id = ?"#,
+        item_id
+    )
+    .fetch_all(pool)
+    .await?;
+    let ratings = sqlx::query!(
+        r#"SELECT l.output_id, u.name, COALESCE(s.role, '') AS "role!: String", l.label,
+                  l.error_category, l.comment
+           FROM labels l JOIN outputs o ON o.id = l.output_id
+           JOIN users u ON u.id = l.evaluator_id
+           LEFT JOIN assignments s ON s.user_id = u.id AND s.study_id = ?
+           WHERE o.item_id = ?
+           ORDER BY s.role IS NULL, s.role, u.name"#,
+        study,
+        item_id
+    )
+    .fetch_all(pool)
+    .await?;
+    let mut by_output: BTreeMap<i64, Vec<RatingView>> = BTreeMap::new();
+    for r in ratings {
+        by_output.entry(r.output_id).or_default().push(RatingView {
+            evaluator: r.name,
+            role: r.role,
+            label: r.label,
+            category: r.error_category,
+            comment: r.comment,
+        });
+    }
+    let systems = learn::stats::analysis::order_systems(outputs.iter().map(|o| o.system.as_str()));
+    let mut units: Vec<UnitView> = outputs
+        .into_iter()
+        .map(|o| UnitView {
+            judge: o.judge_label.map(|l| match o.judge_category {
+                Some(c) => format!("{l} ({})", c.replace('_', " ")),
+                None => l,
+            }),
+            ratings: by_output.remove(&o.id).unwrap_or_default(),
+            decision: o
+                .decision
+                .map(|l| (l, o.decided_category, o.decided_comment.unwrap_or_default())),
+            utterance: normalise_utterance(&o.utterance),
+            stance: format!("{} · {} · {}", o.location, o.spatial_formation, o.state_target)
+                .replace('_', " ")
+                .to_lowercase(),
+            system: o.system,
+        })
+        .collect();
+    units.sort_by_key(|u| systems.iter().position(|s| s == &u.system));
+    let disagreeing = disagreeing_positions(pool, study).await?;
+    let overlap = sqlx::query_scalar!(
+        r#"SELECT overlap AS "overlap!: i64" FROM items WHERE id = ?"#,
+        item_id
+    )
+    .fetch_one(pool)
+    .await?;
+    let flags = sqlx::query!(
+        "SELECT u.name, f.note FROM item_flags f JOIN users u ON u.id = f.evaluator_id
+         WHERE f.item_id = ? ORDER BY u.name",
+        item_id
+    )
+    .fetch_all(pool)
+    .await?
+    .into_iter()
+    .map(|f| (f.name, f.note))
+    .collect();
+    Ok(AdjudicationView {
+        flags,
+        study_id: study,
+        study: item.study,
+        position,
+        interaction_id: item.interaction_id,
+        turn: item.turn,
+        subset: item.subset,
+        overlap: overlap == 1,
+        transcript: item.transcript,
+        columns: item.columns,
+        database: item.database,
+        asked: item.asked,
+        truth: item.truth,
+        units,
+        categories: item.categories,
+        next_disagreement: disagreeing.iter().copied().find(|&p| p > position),
+        previous_disagreement: disagreeing.iter().copied().rev().find(|&p| p < position),
+        csrf: viewer.csrf.clone(),
+    })
+}
+
+/// Positions of the items with a unit two evaluators labelled differently.
+async fn disagreeing_positions(pool: &SqlitePool, study: i64) -> Result<Vec<i64>, AppError> {
+    Ok(sqlx::query_scalar!(
+        r#"SELECT DISTINCT i.position AS "position!: i64"
+           FROM items i JOIN outputs o ON o.item_id = i.id JOIN labels l ON l.output_id = o.id
+           WHERE i.study_id = ?
+           GROUP BY o.id HAVING COUNT(DISTINCT l.label) > 1
+           ORDER BY i.position"#,
+        study
+    )
+    .fetch_all(pool)
+    .await?)
+}
+
+pub async fn decide(
+    pool: &SqlitePool,
+    researcher: i64,
+    study: i64,
+    position: i64,
+    system: &str,
+    decision: Decision,
+) -> Result<(), AppError> {
+    let output = sqlx::query_scalar!(
+        r#"SELECT o.id AS "id!: i64" FROM outputs o JOIN items i ON i.id = o.item_id
+           WHERE i.study_id = ? AND i.position = ? AND o.system = ?"#,
+        study,
+        position,
+        system
+    )
+    .fetch_optional(pool)
+    .await?
+    .ok_or(AppError::NotFound)?;
+    if decision.label == "clear" {
+        sqlx::query!("DELETE FROM adjudications WHERE output_id = ?", output).execute(pool).await?;
+        return Ok(());
+    }
+    if !matches!(decision.label.as_str(), "correct" | "incorrect" | "cannot_judge") {
+        return Err(AppError::BadRequest(format!(
+            "unknown decision {:?} (correct, incorrect, cannot_judge or clear)",
+            decision.label
+        )));
+    }
+    let categories = crate::pages::item::categories(pool, study).await?;
+    match (&decision.label[..], &decision.category) {
+        ("incorrect", None) => {
+            return Err(AppError::BadRequest(
+                "an incorrect decision needs its error category".into(),
+            ));
+        }
+        ("incorrect", Some(c)) if !categories.contains(c) => {
+            return Err(AppError::BadRequest(format!(
+                "{c:?} is not an error category of this study"
+            )));
+        }
+        (label, Some(_)) if label != "incorrect" => {
+            return Err(AppError::BadRequest(
+                "an error category goes only with an incorrect decision".into(),
+            ));
+        }
+        _ => {}
+    }
+    if decision.comment.chars().count() > crate::pages::item::MAX_COMMENT {
+        return Err(AppError::BadRequest(format!(
+            "a comment may have at most {} characters",
+            crate::pages::item::MAX_COMMENT
+        )));
+    }
+    sqlx::query!(
+        "INSERT INTO adjudications (output_id, researcher_id, label, error_category, comment)
+         VALUES (?, ?, ?, ?, ?)
+         ON CONFLICT (output_id) DO UPDATE SET researcher_id = excluded.researcher_id,
+           label = excluded.label, error_category = excluded.error_category,
+           comment = excluded.comment,
+           updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
+        output,
+        researcher,
+        decision.label,
+        decision.category,
+        decision.comment
+    )
+    .execute(pool)
+    .await?;
+    Ok(())
+}
