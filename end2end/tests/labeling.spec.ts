@@ -496,6 +496,10 @@ test("a researcher adjudicates a disagreement, which the results then offer as a
   await unit.locator('input[name=label][value=correct]').check();
   await unit.locator("button[type=submit]").click();
   await expect(unit.locator("p.decided")).toHaveText("Adjudicated: correct");
+  // On a phone the view stacks without sideways scrolling.
+  await page.setViewportSize({ width: 390, height: 844 });
+  expect(await page.evaluate(() => document.documentElement.scrollWidth)).toBeLessThanOrEqual(390);
+  await page.setViewportSize({ width: 1280, height: 720 });
   // The results show the decision and offer "adjudicated" as an evaluator; the agreement
   // stays between the two evaluators.
   await page.goto(`${studyUrl}/results`);
@@ -525,6 +529,9 @@ test("an evaluator flags an item with the keyboard and the researcher finds it o
   await page.keyboard.press("l");
   await expect(page).toHaveURL(/\/queue$/);
   await expect(page.locator("#queue-items li")).toHaveCount(3);
+  await page.setViewportSize({ width: 390, height: 844 });
+  expect(await page.evaluate(() => document.documentElement.scrollWidth)).toBeLessThanOrEqual(390);
+  await page.setViewportSize({ width: 1280, height: 720 });
   await page.click('a[data-filter="flagged"]');
   await expect(page.locator("#queue-items li")).toHaveCount(1);
   await expect(page.locator("#queue-items li")).toContainText("flagged");
@@ -537,4 +544,19 @@ test("an evaluator flags an item with the keyboard and the researcher finds it o
   await expect(page.locator("#flags")).toContainText("the price in the database looks wrong");
   await page.click("#flags a");
   await expect(page.locator("#item-flags")).toContainText("Flagged by sam");
+});
+
+test("a labels every output not yet labelled correct, and z takes them back one by one", async ({ page }) => {
+  await signIn(page, "eva");
+  await page.goto(`${studyUrl}/items/11`);
+  await hydratedItem(page);
+  const correct = page.locator('button[data-label="correct"][aria-pressed="true"]');
+  const before = await correct.count();
+  const unlabelled = 3 - (await page.locator('button[aria-pressed="true"]').count());
+  expect(unlabelled, "the last item is still open here").toBeGreaterThan(0);
+  await page.keyboard.press("a");
+  await expect(correct).toHaveCount(before + unlabelled);
+  await expect(page.locator('button[aria-pressed="true"]')).toHaveCount(3);
+  await page.keyboard.press("z");
+  await expect(correct).toHaveCount(before + unlabelled - 1);
 });

@@ -8,11 +8,12 @@ use super::labeling::{Card, Context, LabelState};
 use crate::client;
 
 /// The shortcuts, as [`Help`] shows them.
-pub const SHORTCUTS: [(&str, &str); 13] = [
+pub const SHORTCUTS: [(&str, &str); 14] = [
     ("1 – 9", "select output (while picking a category: choose that category)"),
     ("c", "selected output is correct"),
     ("i", "selected output is incorrect, then 1 – 9 for the error category"),
     ("u", "cannot judge the selected output"),
+    ("a", "every output not yet labelled is correct"),
     ("m", "write a comment on the selected output"),
     ("z", "undo the last change"),
     ("f", "flag the item for the researcher, with a note (Enter saves)"),
@@ -103,6 +104,17 @@ pub fn install(keys: Shortcuts) {
                 label("cannot_judge");
                 keys.picking.set(false);
                 advance();
+                true
+            }
+            "a" => {
+                // One undo step per output, so `z` takes them back one at a time.
+                for (k, card) in keys.cards.iter().enumerate() {
+                    if card.state.get_untracked().label.is_none() {
+                        let before = card.change(keys.ctx, |s| s.label = Some("correct".into()));
+                        keys.undo.update_value(|u| u.push((k + 1, before)));
+                    }
+                }
+                keys.picking.set(false);
                 true
             }
             "i" => {
