@@ -129,6 +129,16 @@ async fn exported_labels_round_trip_and_match_the_page() {
     }
     let kappa = &page["agreement"][0];
     assert_eq!(kappa["pair"], "eva – sam");
+    // Issue 21, 12: the methods paragraph carries the page's people, subset and κ.
+    let methods = text("methods");
+    let overlap = bench.overlap_positions().await.len();
+    for part in [
+        "eva labelled every item.".to_owned(),
+        format!("sam labelled the overlap subset of {overlap} items"),
+        format!("was Cohen's {}", kappa["kappa"].as_str().unwrap()),
+    ] {
+        assert!(methods.contains(&part), "{part:?} not in {methods}");
+    }
     assert!(!page["disagreements"].as_array().unwrap().is_empty());
 }
 

@@ -172,6 +172,39 @@ pub fn label_set(labels: &[StoredLabel]) -> Result<LabelSet, AppError> {
     LabelSet::from_labels(labels).map_err(|e| AppError::internal("stored labels", e))
 }
 
+/// The study's size, overlap subset and assignments, for the methods paragraph.
+pub async fn study_facts(
+    pool: &SqlitePool,
+    study: i64,
+) -> Result<super::methods::StudyFacts, AppError> {
+    let row = sqlx::query!(
+        r#"SELECT overlap_fraction,
+                  (SELECT COUNT(*) FROM items WHERE study_id = s.id) AS "items!: i64",
+                  (SELECT COUNT(*) FROM items WHERE study_id = s.id AND overlap = 1)
+                    AS "overlap!: i64"
+           FROM studies s WHERE s.id = ?"#,
+        study
+    )
+    .fetch_one(pool)
+    .await?;
+    let assignments = sqlx::query!(
+        "SELECT u.name, a.role FROM assignments a JOIN users u ON u.id = a.user_id
+         WHERE a.study_id = ? ORDER BY a.role, u.name",
+        study
+    )
+    .fetch_all(pool)
+    .await?
+    .into_iter()
+    .map(|r| (r.name, r.role))
+    .collect();
+    Ok(super::methods::StudyFacts {
+        items: row.items as u64,
+        overlap: row.overlap as u64,
+        overlap_fraction: row.overlap_fraction,
+        assignments,
+    })
+}
+
 /// The study's assigned primary evaluator, if it has one.
 pub async fn primary_evaluator(pool: &SqlitePool, study: i64) -> Result<Option<String>, AppError> {
     Ok(sqlx::query_scalar!(

@@ -19,6 +19,8 @@ mod copy;
 #[cfg(feature = "ssr")]
 pub mod data;
 #[cfg(feature = "ssr")]
+mod methods;
+#[cfg(feature = "ssr")]
 mod model;
 mod tables;
 
@@ -280,7 +282,7 @@ fn Results(results: ResultsView) -> impl IntoView {
             </table>
             <ul class="cochran">{results.cochran.iter().map(|c| view! { <li>{c.clone()}</li> }).collect_view()}</ul>
             <details class="as-text" id="as-text">
-                <summary>"Table 4 and the tests as Markdown or LaTeX"</summary>
+                <summary>"Table 4 and the tests as Markdown or LaTeX, and a methods paragraph"</summary>
                 {results.as_text.iter().map(|t| {
                     let text = t.text.clone();
                     view! {

@@ -89,6 +89,11 @@ pub async fn results(
         text_copy("table4-latex", "Table 4, LaTeX (booktabs)", super::copy::table4_latex(&rates)),
         text_copy("tests-markdown", "Tests, Markdown", super::copy::tests_markdown(&tests)),
         text_copy("tests-latex", "Tests, LaTeX (booktabs)", super::copy::tests_latex(&tests)),
+        text_copy(
+            "methods",
+            "Methods paragraph",
+            super::methods::paragraph(&report, &data::study_facts(pool, study).await?),
+        ),
     ];
     Ok(ResultsView {
         study_id: study,
