@@ -381,3 +381,48 @@ async fn adjudicated_labels_are_their_own_evaluator_and_never_a_rater() {
     assert_eq!(account.status, StatusCode::BAD_REQUEST);
     assert!(account.body.contains("reserved"), "{}", account.body);
 }
+
+/// Issue 21, 7: an archived study leaves its evaluators' lists and takes no labels until it
+/// is brought back; deleting needs the study's name typed, and a study with labels only goes
+/// once labels.csv was exported after its last label change.
+#[tokio::test]
+async fn archiving_pauses_a_study_and_deleting_needs_its_name_and_an_export() {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let (eva, csrf) = bench.login("eva").await;
+    let (rhea, rhea_csrf) = bench.login("rhea").await;
+    let save =
+        |client: &str, revision: i64| save_form(&csrf, study, 0, 1, client, revision, "correct");
+    assert_eq!(bench.post("/api/save_label", Some(&eva), &save("a-1", 1)).await.status, 200);
+
+    let archive = |on: bool| format!("csrf={rhea_csrf}&study={study}&archived={on}");
+    assert_eq!(bench.post("/api/archive_study", Some(&rhea), &archive(true)).await.status, 200);
+    let mine = bench.post("/api/assignments", Some(&eva), "").await;
+    assert!(!mine.body.contains("fixture"), "{}", mine.body);
+    let refused = bench.post("/api/save_label", Some(&eva), &save("a-2", 2)).await;
+    assert_eq!(refused.status, StatusCode::BAD_REQUEST);
+    assert!(refused.body.contains("archived"), "{}", refused.body);
+    assert_eq!(bench.post("/api/archive_study", Some(&rhea), &archive(false)).await.status, 200);
+    assert!(bench.post("/api/assignments", Some(&eva), "").await.body.contains("fixture"));
+    assert_eq!(bench.post("/api/save_label", Some(&eva), &save("a-3", 3)).await.status, 200);
+
+    let delete = |confirm: &str| format!("csrf={rhea_csrf}&study={study}&confirm={confirm}");
+    let wrong = bench.post("/api/delete_study", Some(&rhea), &delete("fixtures")).await;
+    assert_eq!(wrong.status, StatusCode::BAD_REQUEST);
+    assert!(wrong.body.contains("type the study's name"), "{}", wrong.body);
+    let unexported = bench.post("/api/delete_study", Some(&rhea), &delete("fixture")).await;
+    assert_eq!(unexported.status, StatusCode::BAD_REQUEST);
+    assert!(unexported.body.contains("download labels.csv first"), "{}", unexported.body);
+    let export = bench.get(&format!("/studies/{study}/export/labels.csv"), Some(&rhea)).await;
+    assert_eq!(export.status, StatusCode::OK);
+    let evaluator = bench.post("/api/delete_study", Some(&eva), &delete("fixture")).await;
+    assert_eq!(evaluator.status, StatusCode::FORBIDDEN);
+    let deleted = bench.post("/api/delete_study", Some(&rhea), &delete("fixture")).await;
+    assert!(deleted.status.is_success() || deleted.status.is_redirection(), "{}", deleted.body);
+    let left: i64 = sqlx::query_scalar("SELECT (SELECT COUNT(*) FROM studies) + (SELECT COUNT(*) FROM items) + (SELECT COUNT(*) FROM labels) + (SELECT COUNT(*) FROM transcripts)")
+        .fetch_one(&bench.pool)
+        .await
+        .unwrap();
+    assert_eq!(left, 0, "everything of the study is gone");
+    assert_eq!(bench.get(&format!("/studies/{study}"), Some(&rhea)).await.status, 404);
+}

@@ -121,6 +121,8 @@ const ROUTES: &[Row] = &[
         "csrf={csrf}&study={s}&instructions=Be+kind",
         [401, 403, 403, 200],
     ),
+    row("POST", "/api/archive_study", "csrf={csrf}&study={s}&archived=false", [401, 403, 403, 200]),
+    row("POST", "/api/delete_study", "csrf={csrf}&study={s}&confirm=no", [401, 403, 403, 400]),
     row("POST", "/api/unassign", "csrf={csrf}&study={s}&evaluator=otto", [401, 403, 403, 200]),
 ];
 

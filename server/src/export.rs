@@ -142,6 +142,18 @@ pub async fn labels_csv(
         })
         .collect();
     let header_row = LABEL_COLUMNS.iter().map(|c| (*c).to_owned()).collect();
+    // Deleting a study with labels needs an export made after its last label change.
+    if let Err(error) = sqlx::query!(
+        "UPDATE studies SET labels_exported_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+         WHERE id = ?",
+        study
+    )
+    .execute(&state.pool)
+    .await
+    {
+        tracing::error!(%error, "recording the labels export");
+        return refuse(StatusCode::INTERNAL_SERVER_ERROR, "the export failed; see the server log");
+    }
     csv_response(file_name(&name, "labels.csv"), header_row, rows)
 }
 

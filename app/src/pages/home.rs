@@ -93,7 +93,7 @@ mod ssr {
                       (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id
                          AND (a.role = 'primary' OR i.overlap = 1)) AS "assigned!: i64"
                FROM assignments a JOIN studies s ON s.id = a.study_id
-               WHERE a.user_id = ? ORDER BY s.id"#,
+               WHERE a.user_id = ? AND s.archived_at IS NULL ORDER BY s.id"#,
             user
         )
         .fetch_all(pool)

@@ -292,6 +292,7 @@ pub async fn labeling_target(
 ) -> Result<LabelingTarget, AppError> {
     let row = sqlx::query!(
         r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
+                  s.archived_at IS NOT NULL AS "archived!: bool",
                   i.id AS "item?: i64", i.overlap AS "overlap?: i64",
                   (SELECT group_concat(o.id) FROM outputs o WHERE o.item_id = i.id)
                     AS "outputs?: String"
@@ -311,6 +312,9 @@ pub async fn labeling_target(
         Some("second") => Access::Second,
         _ => return Err(AppError::Forbidden),
     };
+    if row.archived {
+        return Err(AppError::BadRequest("this study is archived and takes no more labels".into()));
+    }
     let id = match (row.item, row.overlap) {
         (Some(id), Some(overlap)) if access != Access::Second || overlap == 1 => id,
         _ => return Err(AppError::NotFound),

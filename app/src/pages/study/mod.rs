@@ -46,6 +46,8 @@ pub struct StudyView {
     pub custom_instructions: bool,
     #[serde(default)]
     pub instructions_html: String,
+    #[serde(default)]
+    pub archived: bool,
     pub csrf: String,
 }
 
@@ -110,6 +112,28 @@ pub async fn set_instructions(
     Ok(())
 }
 
+/// Archives a study (off its evaluators' lists, no more labels) or, with `archived = false`,
+/// brings it back.
+#[server(endpoint = "archive_study")]
+pub async fn archive_study(csrf: String, study: i64, archived: bool) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
+    crate::auth::ssr::check_csrf(&viewer, &csrf)?;
+    store::archive(&state.pool, study, archived).await
+}
+
+/// Deletes a study and everything in it, once its name is typed as `confirm`; a study with
+/// labels only when labels.csv was exported after the last label changed.
+#[server(endpoint = "delete_study")]
+pub async fn delete_study(csrf: String, study: i64, confirm: String) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
+    crate::auth::ssr::check_csrf(&viewer, &csrf)?;
+    store::delete(&state.pool, study, confirm.trim()).await?;
+    leptos_axum::redirect("/");
+    Ok(())
+}
+
 /// Takes an evaluator off a study: they no longer see or label it; their labels stay theirs
 /// (in the results and exports under their name).
 #[server(endpoint = "unassign")]
@@ -143,9 +167,14 @@ pub fn StudyPage() -> impl IntoView {
     let assign = ServerAction::<Assign>::new();
     let unassign = ServerAction::<Unassign>::new();
     let instruct = ServerAction::<SetInstructions>::new();
+    let archive = ServerAction::<ArchiveStudy>::new();
     let study = Resource::new(
         move || {
-            (id(), assign.version().get() + unassign.version().get() + instruct.version().get())
+            let changes = assign.version().get()
+                + unassign.version().get()
+                + instruct.version().get()
+                + archive.version().get();
+            (id(), changes)
         },
         |(id, _)| async move {
             match id {
@@ -158,7 +187,7 @@ pub fn StudyPage() -> impl IntoView {
         <Suspense fallback=|| view! { <p class="muted">"Loading the study…"</p> }>
             {move || {
                 study.get().map(|s| match s {
-                    Ok(s) => view! { <StudyScreen study=s assign unassign instruct/> }.into_any(),
+                    Ok(s) => view! { <StudyScreen study=s assign unassign instruct archive/> }.into_any(),
                     Err(error) => view! { <ErrorTemplate error/> }.into_any(),
                 })
             }}
@@ -172,7 +201,12 @@ fn StudyScreen(
     assign: ServerAction<Assign>,
     unassign: ServerAction<Unassign>,
     instruct: ServerAction<SetInstructions>,
+    archive: ServerAction<ArchiveStudy>,
 ) -> impl IntoView {
+    let remove = ServerAction::<DeleteStudy>::new();
+    let archived = study.archived;
+    let manage_csrf = (study.csrf.clone(), study.csrf.clone());
+    let study_name = study.name.clone();
     let id = study.id;
     let csrf = study.csrf.clone();
     let instructions_csrf = study.csrf.clone();
@@ -297,6 +331,28 @@ fn StudyScreen(
                 <button type="submit">"Save guidelines"</button>
             </ActionForm>
             <FormError message=Signal::derive(move || error_text(&instruct.value().get()))/>
+            <h2>"Archive or delete"</h2>
+            {archived.then(|| view! {
+                <p class="notice" id="archived-notice">"Archived: evaluators no longer see this study and it takes no more labels."</p>
+            })}
+            <ActionForm action=archive attr:id="archive-form">
+                <input type="hidden" name="csrf" value=manage_csrf.0/>
+                <input type="hidden" name="study" value=id/>
+                <input type="hidden" name="archived" value=(!archived).to_string()/>
+                <button type="submit" class="quiet">{if archived { "Bring back from the archive" } else { "Archive this study" }}</button>
+            </ActionForm>
+            <ActionForm action=remove attr:id="delete-form">
+                <input type="hidden" name="csrf" value=manage_csrf.1/>
+                <input type="hidden" name="study" value=id/>
+                <label>
+                    {format!("To delete the study and all its labels, type its name ({study_name}) ")}
+                    <input type="text" name="confirm" autocomplete="off"/>
+                </label>
+                <button type="submit" class="danger">"Delete the study"</button>
+            </ActionForm>
+            <p class="muted">"A study with labels can be deleted once its labels.csv has been exported after the last label changed."</p>
+            <FormError message=Signal::derive(move || error_text(&archive.value().get()))/>
+            <FormError message=Signal::derive(move || error_text(&remove.value().get()))/>
             <h2>"Flagged items"</h2>
             {if study.flags.is_empty() {
                 view! { <p class="muted" id="no-flags">"No evaluator has flagged an item."</p> }.into_any()

@@ -9,6 +9,7 @@ use sqlx::SqlitePool;
 pub async fn study(pool: &SqlitePool, id: i64, csrf: String) -> Result<StudyView, AppError> {
     let row = sqlx::query!(
         r#"SELECT name, source_format, overlap_fraction, error_categories, instructions,
+                  archived_at IS NOT NULL AS "archived!: bool",
                   (SELECT COUNT(*) FROM items WHERE study_id = s.id) AS "items!: i64",
                   (SELECT COUNT(*) FROM items WHERE study_id = s.id AND overlap = 1) AS "overlap!: i64"
            FROM studies s WHERE id = ?"#,
@@ -84,6 +85,7 @@ pub async fn study(pool: &SqlitePool, id: i64, csrf: String) -> Result<StudyView
         id,
         flags,
         instructions_html: crate::markdown::to_html(&instructions),
+        archived: row.archived,
         instructions,
         custom_instructions,
         name: row.name,
@@ -157,5 +159,55 @@ pub async fn unassign(pool: &SqlitePool, study: i64, name: &str) -> Result<(), A
     if removed.rows_affected() == 0 {
         return Err(AppError::BadRequest(format!("{name:?} is not assigned to this study")));
     }
+    Ok(())
+}
+
+pub async fn archive(pool: &SqlitePool, study: i64, archived: bool) -> Result<(), AppError> {
+    let changed = sqlx::query!(
+        "UPDATE studies SET archived_at = CASE WHEN ?2
+           THEN COALESCE(archived_at, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')) END WHERE id = ?1",
+        study,
+        archived
+    )
+    .execute(pool)
+    .await?;
+    if changed.rows_affected() == 0 {
+        return Err(AppError::NotFound);
+    }
+    Ok(())
+}
+
+/// Deletes the study (items, outputs, labels, flags, adjudications go with it) if `confirm` is
+/// its name and every label and decision is in an export made after it last changed.
+pub async fn delete(pool: &SqlitePool, study: i64, confirm: &str) -> Result<(), AppError> {
+    let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
+    let row = sqlx::query!(
+        r#"SELECT s.name, s.labels_exported_at,
+                  (SELECT MAX(l.updated_at) FROM labels l JOIN outputs o ON o.id = l.output_id
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id) AS "labelled: String",
+                  (SELECT MAX(a.updated_at) FROM adjudications a JOIN outputs o ON o.id = a.output_id
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id) AS "decided: String"
+           FROM studies s WHERE s.id = ?"#,
+        study
+    )
+    .fetch_optional(&mut *tx)
+    .await?
+    .ok_or(AppError::NotFound)?;
+    if confirm != row.name {
+        return Err(AppError::BadRequest(format!(
+            "type the study's name, {:?}, to delete it",
+            row.name
+        )));
+    }
+    let last_change = row.labelled.max(row.decided);
+    if let Some(changed) = last_change
+        && row.labels_exported_at.as_deref().is_none_or(|exported| exported < changed.as_str())
+    {
+        return Err(AppError::BadRequest(
+            "the study has labels that are in no export yet: download labels.csv first".into(),
+        ));
+    }
+    sqlx::query!("DELETE FROM studies WHERE id = ?", study).execute(&mut *tx).await?;
+    tx.commit().await?;
     Ok(())
 }
