@@ -426,3 +426,27 @@ async fn archiving_pauses_a_study_and_deleting_needs_its_name_and_an_export() {
     assert_eq!(left, 0, "everything of the study is gone");
     assert_eq!(bench.get(&format!("/studies/{study}"), Some(&rhea)).await.status, 404);
 }
+
+/// Issue 21, 8: a researcher's home page leads with the studies and their progress — items
+/// done per evaluator, κ so far, the last label — with the database status folded below.
+#[tokio::test]
+async fn the_researchers_home_leads_with_progress() {
+    let (bench, rhea) = labelled().await;
+    let home = bench.get("/", Some(&rhea)).await;
+    assert_eq!(home.status, StatusCode::OK);
+    let body = &home.body;
+    let overlap = bench.overlap_positions().await;
+    // (labelled() has sam label his whole overlap queue.)
+    let sam_done = overlap.len();
+    for part in [
+        "eva (primary) 10 / 40".to_owned(),
+        format!("sam (second) {sam_done} / {}", overlap.len()),
+        "κ = ".to_owned(),
+        "Database status".to_owned(),
+    ] {
+        assert!(body.contains(&part), "{part:?} not on the home page");
+    }
+    let studies = body.find(r#"id="studies""#).unwrap();
+    let status = body.find(r#"id="database-status""#).unwrap();
+    assert!(studies < status, "the studies come first");
+}

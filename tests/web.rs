@@ -33,7 +33,7 @@ async fn home_page_shows_anonymous_visitors_no_database_counts() {
         test_app().await.oneshot(Request::get("/").body(Body::empty()).unwrap()).await.unwrap();
     assert_eq!(response.status(), StatusCode::OK);
     let html = body_text(response).await;
-    assert!(html.contains("Workbench status"), "{html}");
+    assert!(html.contains("<h1>Shopkeeper workbench</h1>"), "{html}");
     assert!(!html.contains(r#"data-table="labels""#), "row counts reached a visitor: {html}");
     assert!(!html.contains(&newest_migration().to_string()), "{html}");
     assert!(html.contains("/pkg/shopkeeper.js"), "hydration script missing: {html}");

@@ -6,7 +6,7 @@ import { test, expect } from "@playwright/test";
 test("home page hydrates and shows anonymous visitors no database counts", async ({ page }) => {
   await page.goto("/");
   // Server-rendered content is there before any script runs.
-  await expect(page.locator("h1")).toHaveText("Workbench status");
+  await expect(page.locator("h1")).toHaveText("Shopkeeper workbench");
   // Hydration: an effect (browser-only) flips this attribute.
   await expect(page.locator("section.status")).toHaveAttribute("data-hydrated", "true");
   await expect(page.locator("#schema-version")).toHaveCount(0);

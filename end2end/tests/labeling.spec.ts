@@ -78,6 +78,8 @@ test("a researcher sets up the workbench, imports a study and assigns evaluators
   // The status panel is the researcher's: a real server-function round trip to SQLite.
   await page.goto("/");
   await expect(page.locator("section.status")).toHaveAttribute("data-hydrated", "true");
+  // Issue 21, 8: the studies come first; the database status is folded below them.
+  await page.locator("#database-status summary").click();
   await expect(page.locator("#schema-version")).not.toBeEmpty();
   const before = await page.locator("#checked-at").textContent();
   const statusAnswer = page.waitForResponse(
@@ -539,9 +541,13 @@ test("an evaluator flags an item with the keyboard and the researcher finds it o
   await expect(page).toHaveURL(new RegExp(`${item}$`));
   await signOut(page);
   await signIn(page, "rhea");
+  await page.goto("/");
+  await expect(page.locator("#studies")).toContainText("eva (primary)");
+  await page.screenshot({ path: "end2end/test-results/home.png", fullPage: true });
   await page.goto(studyUrl);
   await expect(page.locator("#flags tbody tr")).toHaveCount(1);
   await expect(page.locator("#flags")).toContainText("the price in the database looks wrong");
+  await page.screenshot({ path: "end2end/test-results/study.png", fullPage: true });
   await page.click("#flags a");
   await expect(page.locator("#item-flags")).toContainText("Flagged by sam");
 });

@@ -1,4 +1,6 @@
-//! The home page: what this workbench holds, read live from the database.
+//! The home page: a researcher's studies with their progress (items done per evaluator, κ so
+//! far, last label), an evaluator's assignments, and — for researchers, folded — the database
+//! status read live.
 //!
 //! Its status panel is also the end-to-end proof of the stack: the first
 //! render comes from the server, the Refresh button works only once the page
@@ -37,6 +39,13 @@ pub struct StudySummary {
     pub items: i64,
     pub systems: i64,
     pub created_at: String,
+    /// Each assigned evaluator's items done of their queue, e.g. "eva (primary) 34 / 458".
+    pub progress: Vec<String>,
+    /// Cohen's κ of the first evaluator pair so far (APA), when defined.
+    pub kappa: Option<String>,
+    /// The newest label change.
+    pub last_activity: Option<String>,
+    pub archived: bool,
 }
 
 /// A study assigned to the signed-in evaluator, with where to continue.
@@ -113,17 +122,60 @@ mod ssr {
         Ok(list)
     }
 
+    /// Every study with its progress per evaluator, κ so far and last activity; archived
+    /// studies last.
     pub async fn studies(pool: &SqlitePool) -> Result<Vec<StudySummary>, AppError> {
-        let studies = sqlx::query_as!(
-            StudySummary,
+        use crate::pages::results::data;
+        let rows = sqlx::query!(
             r#"SELECT s.id AS "id!: i64", s.name, s.source_format, s.created_at,
+                      s.archived_at IS NOT NULL AS "archived!: bool",
                       (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id) AS "items!: i64",
+                      (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id AND i.overlap = 1)
+                        AS "overlap!: i64",
                       (SELECT COUNT(DISTINCT o.system) FROM outputs o
-                         JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id) AS "systems!: i64"
-               FROM studies s ORDER BY s.id"#
+                         JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id) AS "systems!: i64",
+                      (SELECT MAX(l.updated_at) FROM labels l JOIN outputs o ON o.id = l.output_id
+                         JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id)
+                        AS "last_activity: String"
+               FROM studies s ORDER BY s.archived_at IS NOT NULL, s.id"#
         )
         .fetch_all(pool)
         .await?;
+        let mut studies = Vec::with_capacity(rows.len());
+        for row in rows {
+            let people = sqlx::query!(
+                r#"SELECT u.id AS "id!: i64", u.name, a.role FROM assignments a
+                   JOIN users u ON u.id = a.user_id WHERE a.study_id = ? ORDER BY a.role, u.name"#,
+                row.id
+            )
+            .fetch_all(pool)
+            .await?;
+            let mut progress = Vec::with_capacity(people.len());
+            for p in people {
+                let (access, queue) = if p.role == "primary" {
+                    (Access::Primary, row.items)
+                } else {
+                    (Access::Second, row.overlap)
+                };
+                let done = done_items(pool, row.id, access, p.id).await?;
+                progress.push(format!("{} ({}) {done} / {queue}", p.name, p.role));
+            }
+            let labels = data::stored_labels(pool, row.id).await?;
+            let kappa = data::report(&labels, None)?
+                .and_then(|r| r.agreement.first().and_then(|a| a.apa.clone()));
+            studies.push(StudySummary {
+                id: row.id,
+                name: row.name,
+                source_format: row.source_format,
+                items: row.items,
+                systems: row.systems,
+                created_at: row.created_at,
+                progress,
+                kappa,
+                last_activity: row.last_activity,
+                archived: row.archived,
+            });
+        }
         Ok(studies)
     }
 
@@ -174,11 +226,12 @@ pub fn HomePage() -> impl IntoView {
 
     view! {
         <section class="panel status" data-hydrated=move || hydrated.get().to_string()>
-            <h1>"Workbench status"</h1>
+            <h1>"Shopkeeper workbench"</h1>
             <p class="lede">
                 "Human evaluation of the shopkeeper action predictors of Doering, Brščić & Kanda (THRI 2021)."
             </p>
-            <Suspense fallback=|| view! { <p class="muted">"Reading the database…"</p> }>
+            <StudyList/>
+            <Suspense fallback=|| ()>
                 <ErrorBoundary fallback=|errors| {
                     view! {
                         <p class="error" role="alert">
@@ -196,6 +249,8 @@ pub fn HomePage() -> impl IntoView {
                                     .map(|s| {
                                         s.map(|s| {
                                             view! {
+                                              <details id="database-status">
+                                                <summary>"Database status"</summary>
                                                 <StatusTable status=s/>
                                                 <p class="actions">
                                                     <button
@@ -209,6 +264,7 @@ pub fn HomePage() -> impl IntoView {
                                                         {move || format!("refreshed {} times", refreshes.get())}
                                                     </span>
                                                 </p>
+                                              </details>
                                             }
                                         })
                                     })
@@ -216,7 +272,6 @@ pub fn HomePage() -> impl IntoView {
                     }}
                 </ErrorBoundary>
             </Suspense>
-            <StudyList/>
         </section>
     }
 }
@@ -308,10 +363,11 @@ fn ResearcherStudies() -> impl IntoView {
                                     <thead>
                                         <tr>
                                             <th scope="col">"Study"</th>
-                                            <th scope="col">"Source"</th>
                                             <th scope="col" class="num">"Items"</th>
-                                            <th scope="col" class="num">"Systems"</th>
-                                            <th scope="col">"Created"</th>
+                                            <th scope="col">"Items done per evaluator"</th>
+                                            <th scope="col">"κ so far"</th>
+                                            <th scope="col">"Last label"</th>
+                                            <th scope="col">"Source · systems · created"</th>
                                         </tr>
                                     </thead>
                                     <tbody>
@@ -319,14 +375,27 @@ fn ResearcherStudies() -> impl IntoView {
                                             .into_iter()
                                             .map(|s| {
                                                 view! {
-                                                    <tr>
+                                                    <tr class:archived=s.archived>
                                                         <td>
                                                             <a href=format!("/studies/{}", s.id)>{s.name}</a>
+                                                            {s.archived.then(|| view! { <span class="muted">" (archived)"</span> })}
+                                                            " · "
+                                                            <a href=format!("/studies/{}/results", s.id)>"results"</a>
                                                         </td>
-                                                        <td>{s.source_format}</td>
                                                         <td class="num">{s.items}</td>
-                                                        <td class="num">{s.systems}</td>
-                                                        <td><time datetime=s.created_at.clone()>{crate::when::readable(&s.created_at)}</time></td>
+                                                        <td class="progress-list">
+                                                            {if s.progress.is_empty() {
+                                                                view! { <span class="muted">"nobody assigned"</span> }.into_any()
+                                                            } else {
+                                                                s.progress.iter().map(|p| view! { <span>{p.clone()}</span> }).collect_view().into_any()
+                                                            }}
+                                                        </td>
+                                                        <td>{s.kappa.clone().unwrap_or_else(|| "–".into())}</td>
+                                                        <td>{s.last_activity.as_deref().map(crate::when::readable).unwrap_or_else(|| "–".into())}</td>
+                                                        <td class="muted">
+                                                            {format!("{} · {} systems · ", s.source_format, s.systems)}
+                                                            <time datetime=s.created_at.clone()>{crate::when::readable(&s.created_at)}</time>
+                                                        </td>
                                                     </tr>
                                                 }
                                             })
