@@ -23,13 +23,15 @@ pub async fn view(
     position: i64,
 ) -> Result<AdjudicationView, AppError> {
     let item = crate::pages::item::load_item(pool, viewer, study, position).await?;
-    let item_id = sqlx::query_scalar!(
-        r#"SELECT id AS "id!: i64" FROM items WHERE study_id = ? AND position = ?"#,
+    let stored = sqlx::query!(
+        r#"SELECT id AS "id!: i64", overlap AS "overlap!: i64" FROM items
+           WHERE study_id = ? AND position = ?"#,
         study,
         position
     )
     .fetch_one(pool)
     .await?;
+    let item_id = stored.id;
     let outputs = sqlx::query!(
         r#"SELECT o.id AS "id!: i64", o.system, o.utterance, o.location, o.spatial_formation,
                   o.state_target, o.judge_label, o.judge_category,
@@ -85,12 +87,6 @@ pub async fn view(
         .collect();
     units.sort_by_key(|u| systems.iter().position(|s| s == &u.system));
     let disagreeing = disagreeing_positions(pool, study).await?;
-    let overlap = sqlx::query_scalar!(
-        r#"SELECT overlap AS "overlap!: i64" FROM items WHERE id = ?"#,
-        item_id
-    )
-    .fetch_one(pool)
-    .await?;
     let flags = sqlx::query!(
         "SELECT u.name, f.note FROM item_flags f JOIN users u ON u.id = f.evaluator_id
          WHERE f.item_id = ? ORDER BY u.name",
@@ -109,7 +105,7 @@ pub async fn view(
         interaction_id: item.interaction_id,
         turn: item.turn,
         subset: item.subset,
-        overlap: overlap == 1,
+        overlap: stored.overlap == 1,
         transcript: item.transcript,
         columns: item.columns,
         database: item.database,
@@ -159,37 +155,17 @@ pub async fn decide(
         sqlx::query!("DELETE FROM adjudications WHERE output_id = ?", output).execute(pool).await?;
         return Ok(());
     }
-    if !matches!(decision.label.as_str(), "correct" | "incorrect" | "cannot_judge") {
-        return Err(AppError::BadRequest(format!(
-            "unknown decision {:?} (correct, incorrect, cannot_judge or clear)",
-            decision.label
-        )));
+    // A decision is a complete label: incorrect names its category.
+    if decision.label == "incorrect" && decision.category.is_none() {
+        return Err(AppError::BadRequest("an incorrect decision needs its error category".into()));
     }
     let categories = crate::pages::item::categories(pool, study).await?;
-    match (&decision.label[..], &decision.category) {
-        ("incorrect", None) => {
-            return Err(AppError::BadRequest(
-                "an incorrect decision needs its error category".into(),
-            ));
-        }
-        ("incorrect", Some(c)) if !categories.contains(c) => {
-            return Err(AppError::BadRequest(format!(
-                "{c:?} is not an error category of this study"
-            )));
-        }
-        (label, Some(_)) if label != "incorrect" => {
-            return Err(AppError::BadRequest(
-                "an error category goes only with an incorrect decision".into(),
-            ));
-        }
-        _ => {}
-    }
-    if decision.comment.chars().count() > crate::pages::item::MAX_COMMENT {
-        return Err(AppError::BadRequest(format!(
-            "a comment may have at most {} characters",
-            crate::pages::item::MAX_COMMENT
-        )));
-    }
+    crate::pages::item::check_verdict(
+        &decision.label,
+        decision.category.as_ref(),
+        &decision.comment,
+        &categories,
+    )?;
     sqlx::query!(
         "INSERT INTO adjudications (output_id, researcher_id, label, error_category, comment)
          VALUES (?, ?, ?, ?, ?)

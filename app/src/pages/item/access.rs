@@ -237,23 +237,11 @@ pub async fn resume_position(
     access: Access,
     viewer: i64,
 ) -> Result<Option<i64>, AppError> {
-    let overlap_only = access.overlap_only();
-    let open = sqlx::query_scalar!(
-        r#"SELECT MIN(i.position) AS "p: i64" FROM items i
-           WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1)
-             AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
-               > (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
-                  WHERE o.item_id = i.id AND l.evaluator_id = ?3
-                    AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))"#,
-        study,
-        overlap_only,
-        viewer
-    )
-    .fetch_one(pool)
-    .await?;
-    if open.is_some() {
-        return Ok(open);
+    // Positions start at 0, so "the next open item after -1" is the first open one.
+    if let Some(open) = next_open(pool, study, access, viewer, -1).await? {
+        return Ok(Some(open));
     }
+    let overlap_only = access.overlap_only();
     Ok(sqlx::query_scalar!(
         r#"SELECT MIN(position) AS "p: i64" FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)"#,
         study,

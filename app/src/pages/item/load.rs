@@ -151,7 +151,7 @@ pub async fn item(
                      FROM transcripts t, json_each(t.turns_json) j
                      WHERE t.id = i.transcript_id AND j.key < i.context_turns) END
                     AS "context_json!: String", i.database_json,
-                  i.truth_json, s.name AS study
+                  i.truth_json, s.name AS study, s.instructions
            FROM items i JOIN studies s ON s.id = i.study_id WHERE i.id = ?"#,
         queued.id
     )
@@ -238,11 +238,8 @@ pub async fn item(
     )
     .fetch_one(pool)
     .await?;
-    let instructions = sqlx::query_scalar!("SELECT instructions FROM studies WHERE id = ?", study)
-        .fetch_one(pool)
-        .await?;
     let guidelines_html = crate::markdown::to_html(
-        instructions.as_deref().unwrap_or(learn::evalset::PAPER_GUIDELINES),
+        row.instructions.as_deref().unwrap_or(learn::evalset::PAPER_GUIDELINES),
     );
     let context: Vec<ContextTurn> = stored(&row.context_json, "stored context")?;
     let database: Database = stored(&row.database_json, "stored database")?;

@@ -33,7 +33,7 @@ pub use access::{Access, access as study_access, done_items, resume_position};
 pub use load::{item as load_item, normalise_utterance};
 pub use queue::QueuePage;
 #[cfg(feature = "ssr")]
-pub use store::{MAX_COMMENT, categories};
+pub use store::{categories, check_verdict};
 
 /// A transcript line as shown.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -41,9 +41,6 @@ async fn labeler(
 }
 
 fn validate(change: &Change, categories: &[String]) -> Result<(), AppError> {
-    if !super::labeling::LABELS.iter().any(|(code, _, _)| *code == change.label) {
-        return Err(AppError::BadRequest(format!("unknown label {:?}", change.label)));
-    }
     if change.client_id.is_empty() || change.client_id.len() > 64 {
         return Err(AppError::BadRequest(
             "a label change needs a client id of 1–64 characters".into(),
@@ -52,13 +49,28 @@ fn validate(change: &Change, categories: &[String]) -> Result<(), AppError> {
     if change.revision < 1 {
         return Err(AppError::BadRequest(format!("revision {} is not positive", change.revision)));
     }
-    if change.comment.chars().count() > MAX_COMMENT {
+    check_verdict(&change.label, change.category.as_ref(), &change.comment, categories)
+}
+
+/// What every stored verdict must be — an evaluator's label or a researcher's decision: a
+/// known label, a comment of at most [`MAX_COMMENT`] characters, and an error category only
+/// with "incorrect", one of the study's.
+pub fn check_verdict(
+    label: &str,
+    category: Option<&String>,
+    comment: &str,
+    categories: &[String],
+) -> Result<(), AppError> {
+    if !super::labeling::LABELS.iter().any(|(code, _, _)| *code == label) {
+        return Err(AppError::BadRequest(format!("unknown label {label:?}")));
+    }
+    if comment.chars().count() > MAX_COMMENT {
         return Err(AppError::BadRequest(format!(
             "a comment may have at most {MAX_COMMENT} characters"
         )));
     }
-    match &change.category {
-        Some(_) if change.label != "incorrect" => {
+    match category {
+        Some(_) if label != "incorrect" => {
             Err(AppError::BadRequest("an error category goes only with an incorrect label".into()))
         }
         Some(category) if !categories.contains(category) => Err(AppError::BadRequest(format!(

@@ -89,7 +89,7 @@ pub fn paragraph(report: &Report, facts: &StudyFacts) -> String {
                 row.a,
                 row.b,
                 row.units,
-                format!("{band:?}").to_lowercase().replace("almostperfect", "almost perfect"),
+                band.name(),
             )),
             _ => out.push(format!(
                 "Agreement between {} and {} is not defined yet ({}).",
