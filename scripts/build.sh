@@ -44,11 +44,24 @@ if [ "$mode" = release ] && [ -x "$wasm_opt" ]; then
   mv "$tmp/shopkeeper.opt.wasm" "$tmp/shopkeeper.wasm"
 fi
 
+cp style/main.css "$tmp/shopkeeper.css"
+
+# Content-named assets (shopkeeper.<16 hex>.EXT) may be cached by browsers for a year; the
+# names go to hash.txt, which `shopkeeper serve` hands to Leptos. Each is also stored
+# gzip-compressed beside itself, which the server sends to browsers that accept it.
 mkdir -p "$pkg"
-cp "$tmp/shopkeeper.js" "$tmp/shopkeeper.wasm" "$pkg/"
+rm -f "$pkg"/shopkeeper.*
+hashes=""
+for ext in js wasm css; do
+  hash=$(sha256sum "$tmp/shopkeeper.$ext" | cut -c1-16)
+  cp "$tmp/shopkeeper.$ext" "$pkg/shopkeeper.$hash.$ext"
+  gzip -9 -k -n "$pkg/shopkeeper.$hash.$ext"
+  hashes+="$ext: $hash"$'\n'
+done
+printf '%s' "$hashes" > "$site/hash.txt"
 rm -f "$tmp"/*
-cp style/main.css "$pkg/shopkeeper.css"
 
 echo "[build] shopkeeper binary ($mode)"
 cargo build --quiet -p server --bin shopkeeper "${bin_flags[@]}"
-echo "[build] done: $pkg ($(du -h "$pkg/shopkeeper.wasm" | cut -f1) wasm)"
+wasm_file=$(ls "$pkg"/shopkeeper.*.wasm)
+echo "[build] done: $pkg ($(du -h "$wasm_file" | cut -f1) wasm, $(du -h "$wasm_file.gz" | cut -f1) gzipped)"

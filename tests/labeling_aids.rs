@@ -166,3 +166,114 @@ async fn the_item_list_shows_each_items_state_and_the_next_one_not_done() {
         list["items"].as_array().unwrap().iter().map(|i| i["position"].as_i64().unwrap()).collect();
     assert_eq!(positions, bench.overlap_positions().await);
 }
+
+/// Issue 20, 15: before the bundle has hydrated the page, the controls are disabled and the
+/// page says it is getting ready, so no press or keystroke is taken that cannot be saved.
+#[tokio::test]
+async fn the_item_page_says_it_is_getting_ready_until_it_is_live() {
+    let bench = Bench::new().await;
+    let (eva, _) = bench.login("eva").await;
+    let page = bench.get(&format!("/studies/{}/items/0", bench.study), Some(&eva)).await;
+    assert_eq!(page.status, StatusCode::OK);
+    let html = &page.body;
+    let ready = html.find(r#"id="getting-ready""#).expect("the getting-ready note");
+    let tag = &html[html[..ready].rfind('<').unwrap()..ready + html[ready..].find('>').unwrap()];
+    assert!(!tag.contains("hidden"), "shown while the page is not live: {tag}");
+    for control in [r#"data-label="correct""#, r#"type="radio""#, "<textarea"] {
+        let at = html.find(control).unwrap_or_else(|| panic!("{control} missing"));
+        let start = html[..at].rfind('<').unwrap();
+        let end = at + html[at..].find('>').unwrap();
+        assert!(html[start..end].contains("disabled"), "{control} is live before hydration");
+    }
+}
+
+/// Issue 20, 14 (WCAG 2.1.4): an evaluator switches the one-key shortcuts off or gives a
+/// command another key; a map with a clash or a reserved key is refused in one sentence and
+/// nothing is stored; the item screen carries the evaluator's own map; reset restores the
+/// defaults. One evaluator's map is not another's.
+#[tokio::test]
+async fn each_evaluator_remaps_or_switches_off_their_shortcuts() {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let (eva, csrf) = bench.login("eva").await;
+    let keys = |changes: &[(usize, &str)]| {
+        let mut keys: Vec<String> = app::pages::item::keymap::KeyMap::default().keys;
+        for (i, k) in changes {
+            keys[*i] = (*k).to_owned();
+        }
+        keys.iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let k: String = form_urlencoded::byte_serialize(k.as_bytes()).collect();
+                format!("&keys%5B{i}%5D={k}")
+            })
+            .collect::<String>()
+    };
+    let item_keys = |cookie: String| {
+        let bench = &bench;
+        async move {
+            let form = format!("study={study}&position=0");
+            let item = bench.post("/api/item", Some(&cookie), &form).await;
+            let item: serde_json::Value = serde_json::from_str(&item.body).unwrap();
+            item["keys"].clone()
+        }
+    };
+    assert_eq!(item_keys(eva.clone()).await["keys"][0], "c", "the defaults first");
+
+    let clash = bench
+        .post(
+            "/api/save_shortcuts",
+            Some(&eva),
+            &format!("csrf={csrf}&enabled=on{}", keys(&[(0, "i")])),
+        )
+        .await;
+    assert_eq!(clash.status, StatusCode::BAD_REQUEST);
+    assert!(clash.body.contains("“i” is given to both"), "{}", clash.body);
+    let reserved = bench
+        .post(
+            "/api/save_shortcuts",
+            Some(&eva),
+            &format!("csrf={csrf}&enabled=on{}", keys(&[(0, "2")])),
+        )
+        .await;
+    assert!(reserved.body.contains("keeps its own meaning"), "{}", reserved.body);
+    assert_eq!(item_keys(eva.clone()).await["keys"][0], "c", "nothing stored");
+
+    let saved = bench
+        .post(
+            "/api/save_shortcuts",
+            Some(&eva),
+            &format!("csrf={csrf}&enabled=on{}", keys(&[(0, "k"), (7, "alt+n")])),
+        )
+        .await;
+    assert_eq!(saved.status, StatusCode::OK, "{}", saved.body);
+    let map = item_keys(eva.clone()).await;
+    assert_eq!((map["enabled"].as_bool(), map["keys"][0].as_str()), (Some(true), Some("k")));
+    assert_eq!(map["keys"][7], "Alt+n");
+    let page = bench.get(&format!("/studies/{study}/items/0"), Some(&eva)).await;
+    assert!(page.body.contains("<kbd>k</kbd>"), "the screen lists the evaluator's keys");
+
+    let (sam, _) = bench.login("sam").await;
+    let theirs = bench.post("/api/shortcuts", Some(&sam), "").await;
+    assert!(theirs.body.contains(r#""keys":["c""#), "{}", theirs.body);
+
+    let off =
+        bench.post("/api/save_shortcuts", Some(&eva), &format!("csrf={csrf}{}", keys(&[]))).await;
+    assert_eq!(off.status, StatusCode::OK, "{}", off.body);
+    assert_eq!(item_keys(eva.clone()).await["enabled"], false);
+    let page = bench.get(&format!("/studies/{study}/items/0"), Some(&eva)).await;
+    assert!(page.body.contains("Shortcuts are off"), "{}", page.body);
+
+    let reset = bench
+        .post(
+            "/api/save_shortcuts",
+            Some(&eva),
+            &format!("csrf={csrf}&reset=1{}", keys(&[(0, "")])),
+        )
+        .await;
+    assert_eq!(reset.status, StatusCode::OK, "{}", reset.body);
+    assert_eq!(
+        item_keys(eva).await,
+        serde_json::json!({"enabled": true, "keys": ["c","i","u","a","m","z","f","n","p","N","l","?"]})
+    );
+}

@@ -48,6 +48,7 @@ const ROUTES: &[Row] = &[
     row("GET", "/login", "", [200, 200, 200, 200]),
     row("GET", "/setup", "", [200, 200, 200, 200]),
     row("GET", "/people", "", [401, 403, 403, 200]),
+    row("GET", "/settings", "", [401, 200, 200, 200]),
     row("GET", "/studies/new", "", [401, 403, 403, 200]),
     row("GET", "/studies/{s}", "", [401, 403, 403, 200]),
     row("GET", "/studies/{s}/results", "", [401, 403, 403, 200]),
@@ -100,6 +101,8 @@ const ROUTES: &[Row] = &[
         [401, 403, 403, 200],
     ),
     row("POST", "/api/people", "", [401, 403, 403, 200]),
+    row("POST", "/api/shortcuts", "", [401, 200, 200, 200]),
+    row("POST", "/api/save_shortcuts", "csrf={csrf}&reset=1&keys[0]=c", [401, 200, 200, 200]),
     row(
         "POST",
         "/api/create_account",

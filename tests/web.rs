@@ -93,8 +93,9 @@ async fn every_page_has_its_own_title() {
     let (rhea, _) = bench.login("rhea").await;
     let (eva, _) = bench.login("eva").await;
     let study = bench.study;
-    let cases: [(&str, Option<&str>, &str); 7] = [
+    let cases: [(&str, Option<&str>, &str); 8] = [
         ("/login", None, "Sign in · Shopkeeper workbench"),
+        ("/settings", Some(&eva), "Your settings · Shopkeeper workbench"),
         ("/", Some(&rhea), "Shopkeeper workbench"),
         ("/people", Some(&rhea), "People · Shopkeeper workbench"),
         ("/studies/new", Some(&rhea), "New study · Shopkeeper workbench"),
@@ -132,4 +133,68 @@ async fn setup_answers_already_set_up_once_an_account_exists() {
         fresh.oneshot(Request::get("/setup").body(Body::empty()).unwrap()).await.unwrap();
     let body = body_text(response).await;
     assert!(body.contains("id=\"setup-form\"") && !body.contains("already-set-up"), "{body}");
+}
+
+/// A site as `scripts/build.sh` writes it: content-named assets, each with a `.gz` copy, and
+/// `hash.txt` naming them.
+fn hashed_site() -> (tempfile::TempDir, app::assets::Hashes) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let pkg = dir.path().join("pkg");
+    std::fs::create_dir(&pkg).unwrap();
+    let hashes = app::assets::Hashes {
+        js: "0123456789abcdef".into(),
+        wasm: "1123456789abcdef".into(),
+        css: "2123456789abcdef".into(),
+    };
+    for (ext, hash) in [("js", &hashes.js), ("wasm", &hashes.wasm), ("css", &hashes.css)] {
+        let plain = format!("{ext} body ").repeat(200);
+        std::fs::write(pkg.join(format!("shopkeeper.{hash}.{ext}")), &plain).unwrap();
+        // ServeDir sends the `.gz` copy as it is: its bytes need not be real gzip here.
+        let gz = format!("gzip of {ext}");
+        std::fs::write(pkg.join(format!("shopkeeper.{hash}.{ext}.gz")), gz).unwrap();
+    }
+    std::fs::write(pkg.join("notes.txt"), "not content-named").unwrap();
+    let text = format!("js: {}\nwasm: {}\ncss: {}\n", hashes.js, hashes.wasm, hashes.css);
+    std::fs::write(dir.path().join("hash.txt"), text).unwrap();
+    (dir, hashes)
+}
+
+#[tokio::test]
+async fn content_named_assets_are_compressed_and_cached_for_good_and_the_pages_name_them() {
+    let (site, hashes) = hashed_site();
+    let pool = server::db::connect("sqlite::memory:").await.expect("in-memory database");
+    let options = leptos::config::LeptosOptions::builder()
+        .output_name("shopkeeper")
+        .site_root(site.path().display().to_string())
+        .hash_files(true)
+        .hash_file(site.path().join("hash.txt").display().to_string().into())
+        .build();
+    let app = server::web::app(app::state::AppState::new(options, pool));
+    let get = |path: String| {
+        Request::get(path).header("accept-encoding", "gzip, br").body(Body::empty()).unwrap()
+    };
+
+    let html = body_text(app.clone().oneshot(get("/".into())).await.unwrap()).await;
+    for name in [
+        format!("/pkg/shopkeeper.{}.js", hashes.js),
+        format!("/pkg/shopkeeper.{}.wasm", hashes.wasm),
+        format!("/pkg/shopkeeper.{}.css", hashes.css),
+    ] {
+        assert!(html.contains(&name), "the page does not name {name}: {html}");
+    }
+
+    let wasm = app.clone().oneshot(get(format!("/pkg/shopkeeper.{}.wasm", hashes.wasm))).await;
+    let wasm = wasm.unwrap();
+    assert_eq!(wasm.status(), StatusCode::OK);
+    assert_eq!(wasm.headers()["content-encoding"], "gzip");
+    assert_eq!(wasm.headers()["content-type"], "application/wasm");
+    assert_eq!(wasm.headers()["cache-control"], app::assets::IMMUTABLE);
+
+    let other = app.clone().oneshot(get("/pkg/notes.txt".into())).await.unwrap();
+    assert_eq!(other.status(), StatusCode::OK);
+    assert_eq!(other.headers()["cache-control"], app::assets::REVALIDATE);
+
+    let missing = app.oneshot(get("/pkg/shopkeeper.3123456789abcdef.js".into())).await.unwrap();
+    assert_eq!(missing.status(), StatusCode::NOT_FOUND);
+    assert!(missing.headers().get("cache-control").is_none(), "a 404 must not be cached");
 }

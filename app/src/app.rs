@@ -1,7 +1,7 @@
 //! The HTML shell and the router: which page answers which path.
 
 use leptos::prelude::*;
-use leptos_meta::{MetaTags, Stylesheet, Title, provide_meta_context};
+use leptos_meta::{MetaTags, Title, provide_meta_context};
 use leptos_router::{
     SsrMode, StaticSegment,
     components::{Route, Router, Routes},
@@ -16,6 +16,7 @@ use crate::pages::item::{ItemPage, QueuePage};
 use crate::pages::login::{LoginPage, SetupPage};
 use crate::pages::people::PeoplePage;
 use crate::pages::results::ResultsPage;
+use crate::pages::settings::SettingsPage;
 use crate::pages::study::StudyPage;
 use crate::pages::upload::UploadPage;
 
@@ -27,6 +28,7 @@ pub fn shell(options: LeptosOptions) -> impl IntoView {
             <head>
                 <meta charset="utf-8"/>
                 <meta name="viewport" content="width=device-width, initial-scale=1"/>
+                <link rel="stylesheet" id="leptos" href=crate::assets::stylesheet_href(&options)/>
                 <AutoReload options=options.clone()/>
                 <HydrationScripts options/>
                 <MetaTags/>
@@ -47,7 +49,6 @@ pub fn shell(options: LeptosOptions) -> impl IntoView {
 pub fn App() -> impl IntoView {
     provide_meta_context();
     view! {
-        <Stylesheet id="leptos" href="/pkg/shopkeeper.css"/>
         <Title text="Shopkeeper workbench"/>
         <Router>
             <header class="topbar">
@@ -62,6 +63,7 @@ pub fn App() -> impl IntoView {
                     <Route path=StaticSegment("login") view=LoginPage ssr=SsrMode::Async/>
                     <Route path=StaticSegment("setup") view=SetupPage ssr=SsrMode::Async/>
                     <Route path=StaticSegment("people") view=PeoplePage ssr=SsrMode::Async/>
+                    <Route path=StaticSegment("settings") view=SettingsPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/new") view=UploadPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/:study") view=StudyPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/:study/results") view=ResultsPage ssr=SsrMode::Async/>
@@ -91,6 +93,7 @@ fn SignedIn() -> impl IntoView {
                 viewer.get().map(|v| match v {
                     Ok(Some(v)) => view! {
                         <span class="who-am-i" id="who-am-i">{format!("{} ({})", v.name, v.role.code())}</span>
+                        <a href="/settings" class="settings-link">"Settings"</a>
                         <ActionForm action=logout attr:class="logout">
                             <input type="hidden" name="csrf" value=v.csrf/>
                             <button type="submit">"Sign out"</button>

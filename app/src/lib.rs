@@ -11,6 +11,7 @@
 #![recursion_limit = "256"]
 
 pub mod app;
+pub mod assets;
 pub mod auth;
 pub mod charts;
 pub mod client;

@@ -58,6 +58,20 @@ async function hydratedItem(page: Page): Promise<boolean> {
   return true;
 }
 
+/** The elements that reach past the viewport's right edge (for a failing width check). */
+async function wideElements(page: Page): Promise<string> {
+  return page.evaluate(() => {
+    const wide: string[] = [];
+    for (const e of Array.from(document.querySelectorAll("body *"))) {
+      const r = e.getBoundingClientRect();
+      if (r.right > window.innerWidth + 0.5 && r.width > 0) {
+        wide.push(`${e.tagName.toLowerCase()}${e.id ? "#" + e.id : ""}.${e.className} (${Math.round(r.right)})`);
+      }
+    }
+    return "too wide: " + wide.slice(0, 8).join(", ");
+  });
+}
+
 /** The number of items the progress line counts as labelled. */
 async function labelledItems(page: Page): Promise<number> {
   return Number((await page.locator("#progress-text").textContent())!.split(" ")[0]);
@@ -245,8 +259,8 @@ test("the item screen fits 1440×900 without scrolling, and a phone without side
   await page.setViewportSize({ width: 390, height: 844 });
   await page.reload();
   await hydratedItem(page);
-  expect(await page.evaluate(() => document.scrollingElement!.scrollWidth)).toBeLessThanOrEqual(390);
   await page.screenshot({ path: "end2end/test-results/item-390.png", fullPage: true });
+  expect(await page.evaluate(() => document.scrollingElement!.scrollWidth), await wideElements(page)).toBeLessThanOrEqual(390);
   await signOut(page);
 });
 

@@ -41,6 +41,7 @@ pub fn app(state: AppState) -> Router {
         .merge(pages)
         .layer(middleware::from_fn(same_origin_posts))
         .layer(middleware::from_fn(plain_refusals))
+        .layer(middleware::from_fn(asset_caching))
         .layer(security_header(header::X_FRAME_OPTIONS, "DENY"))
         .layer(security_header(header::X_CONTENT_TYPE_OPTIONS, "nosniff"))
         .layer(security_header(header::REFERRER_POLICY, "same-origin"))
@@ -72,6 +73,27 @@ async fn plain_refusals(request: Request, next: Next) -> Response {
     if response.status() == StatusCode::PAYLOAD_TOO_LARGE {
         return (StatusCode::PAYLOAD_TOO_LARGE, "the request is too large for this address")
             .into_response();
+    }
+    response
+}
+
+/// How long browsers keep the static files: a content-named asset (`app::assets`) for a year,
+/// anything else under `/pkg/` only with revalidation, so a rebuilt bundle is never stale.
+async fn asset_caching(request: Request, next: Next) -> Response {
+    let path = request.uri().path().to_owned();
+    let mut response = next.run(request).await;
+    let status = response.status();
+    let stored = status.is_success() || status == StatusCode::NOT_MODIFIED;
+    if path.starts_with("/pkg/")
+        && stored
+        && !response.headers().contains_key(header::CACHE_CONTROL)
+    {
+        let value = if app::assets::is_content_named(&path) {
+            app::assets::IMMUTABLE
+        } else {
+            app::assets::REVALIDATE
+        };
+        response.headers_mut().insert(header::CACHE_CONTROL, HeaderValue::from_static(value));
     }
     response
 }

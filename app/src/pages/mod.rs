@@ -6,5 +6,6 @@ pub mod item;
 pub mod login;
 pub mod people;
 pub mod results;
+pub mod settings;
 pub mod study;
 pub mod upload;

@@ -17,7 +17,7 @@ pub struct ServeArgs {
     /// Database URL (SQLite), created and migrated on first start.
     #[arg(long, env = "DATABASE_URL", default_value = db::DEFAULT_DATABASE_URL)]
     pub database: String,
-    /// Folder with the built site (`pkg/shopkeeper.js`, `.wasm`, `.css`);
+    /// Folder with the built site (`pkg/shopkeeper.*.js`, `.wasm`, `.css` and `hash.txt`);
     /// defaults to `target/site` beside the binary's build folder.
     #[arg(long, env = "LEPTOS_SITE_ROOT")]
     pub site_root: Option<PathBuf>,
@@ -33,6 +33,9 @@ pub struct ServeArgs {
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     tokio::runtime::Builder::new_multi_thread()
         .enable_all()
+        // Pages render as deeply nested Leptos views; a debug build (the browser tests') needs
+        // more than the default 2 MiB per worker for the largest of them.
+        .thread_stack_size(8 * 1024 * 1024)
         .build()
         .context("cannot start the async runtime")?
         .block_on(serve(args))
@@ -43,7 +46,23 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         .context("invalid LEPTOS_* settings")?
         .leptos_options;
     let site_root = args.site_root.unwrap_or_else(default_site_root);
-    let bundle = site_root.join(options.site_pkg_dir.as_ref()).join("shopkeeper.js");
+    // A build names its assets after their content and lists the names in `hash.txt`;
+    // Leptos joins `hash_file` to the binary's folder, so an absolute path points it here.
+    let hash_file = site_root.join("hash.txt");
+    let hashes = app::assets::Hashes::read(&hash_file).map_err(anyhow::Error::msg)?;
+    let script = match &hashes {
+        Some(h) => {
+            options.hash_files = true;
+            options.hash_file = std::path::absolute(&hash_file)
+                .with_context(|| format!("cannot resolve {}", hash_file.display()))?
+                .display()
+                .to_string()
+                .into();
+            format!("shopkeeper.{}.js", h.js)
+        }
+        None => "shopkeeper.js".to_owned(),
+    };
+    let bundle = site_root.join(options.site_pkg_dir.as_ref()).join(script);
     if !bundle.exists() {
         tracing::warn!(
             "the browser bundle {} is missing: pages render but do not hydrate; run scripts/build.sh",

@@ -373,8 +373,12 @@ pub fn OutputCard(
     picking: RwSignal<bool>,
     undo: StoredValue<Vec<(usize, LabelState)>>,
     can_label: bool,
+    /// Whether the page is live (hydrated): until then the controls are disabled, so nothing
+    /// is pressed or typed that the page cannot yet save.
+    ready: Signal<bool>,
 ) -> impl IntoView {
     let display = output.display;
+    let waiting = move || !ready.get();
     let is_selected = move || selected.get() == display;
     let set_label = move |code: &'static str| {
         let before = card.change(ctx, |s| s.label = Some(code.to_owned()));
@@ -419,6 +423,7 @@ pub fn OutputCard(
                                             type="button"
                                             class=format!("label {code}")
                                             data-label=code
+                                            disabled=waiting
                                             aria-pressed=move || {
                                                 (card.state.with(|s| s.label.as_deref() == Some(code)))
                                                     .to_string()
@@ -456,6 +461,7 @@ pub fn OutputCard(
                                         <label>
                                             <input
                                                 type="radio"
+                                                disabled=waiting
                                                 name=name
                                                 value=category.clone()
                                                 prop:checked=move || {
@@ -483,6 +489,7 @@ pub fn OutputCard(
                             id=comment_id
                             rows="2"
                             maxlength="2000"
+                            disabled=waiting
                             prop:value=move || card.state.with(|s| s.comment.clone())
                             on:input=move |ev| {
                                 let text = event_target_value(&ev);

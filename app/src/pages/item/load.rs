@@ -295,6 +295,7 @@ pub async fn item(
         } else {
             None
         },
+        keys: crate::pages::settings::stored(pool, viewer.id).await?,
     })
 }
 

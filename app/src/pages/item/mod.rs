@@ -20,9 +20,11 @@ mod access;
 mod flag;
 mod guidelines;
 mod keyboard;
+pub mod keymap;
 mod labeling;
 #[cfg(feature = "ssr")]
 mod load;
+mod prefetch;
 mod queue;
 #[cfg(feature = "ssr")]
 mod store;
@@ -104,6 +106,9 @@ pub struct ItemView {
     /// The next item of the viewer's queue that is not done (after this one, wrapping round).
     #[serde(default)]
     pub next_open: Option<i64>,
+    /// The viewer's own keyboard shortcuts.
+    #[serde(default)]
+    pub keys: keymap::KeyMap,
 }
 
 #[server(endpoint = "item")]
@@ -123,7 +128,10 @@ pub fn ItemPage() -> impl IntoView {
     };
     let item = Resource::new(key, |(study, position)| async move {
         match (study, position) {
-            (Some(study), Some(position)) => get_item(study, position).await,
+            (Some(study), Some(position)) => match prefetch::take(study, position) {
+                Some(view) => Ok(view),
+                None => get_item(study, position).await,
+            },
             _ => Err(AppError::NotFound),
         }
     });
@@ -194,6 +202,7 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
             guidelines: guidelines_open,
             next_open: next_open.clone(),
             queue: queue_list,
+            map: item.keys.clone(),
         });
         // Keyboard focus follows the selected output, so the focus ring and the output the
         // keys act on are one (focus moving into a card selects it: `OutputCard`'s focusin).
@@ -202,6 +211,28 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
             if hydrated.get() {
                 client::focus_unless_within(&format!("output-{display}"));
             }
+        });
+        // The next items are fetched ahead, again after every acknowledged change of this one
+        // (their "items done" and "next not done" depend on it): `prefetch` says why.
+        let (study_id, position) = (item.study_id, item.position);
+        let ahead: Vec<i64> = item.next.into_iter().chain(item.next_open).collect();
+        let watched = cards.clone();
+        Effect::new(move |_| {
+            if !hydrated.get() {
+                return;
+            }
+            prefetch::shown(study_id, position);
+            let settled = watched.iter().all(|c| {
+                c.status.with(|s| {
+                    matches!(
+                        s,
+                        labeling::SaveStatus::Idle
+                            | labeling::SaveStatus::Saved
+                            | labeling::SaveStatus::Conflict(_)
+                    )
+                })
+            });
+            prefetch::refresh(study_id, ahead.clone(), settled);
         });
         // Leaving with a comment still being typed or a save not yet acknowledged asks first.
         let watched = cards.clone();
@@ -258,6 +289,9 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                     <progress id="progress" max=length value=move || done.get()></progress>
                     <span id="progress-text">
                         {move || format!("{} of {} items labelled", done.get(), length)}
+                    </span>
+                    <span class="getting-ready" id="getting-ready" role="status" hidden=move || hydrated.get()>
+                        "Getting ready… the label buttons work in a moment."
                     </span>
                 </div>
             })}
@@ -319,12 +353,13 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                                         picking
                                         undo
                                         can_label
+                                        ready=hydrated.into()
                                     />
                                 }
                             })
                             .collect_view()}
                     </div>
-                    {can_label.then(keyboard::Help)}
+                    {can_label.then(|| view! { <keyboard::Help map=item.keys.clone()/> }.into_any())}
                 </div>
             </div>
         </section>
