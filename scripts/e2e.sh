@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # Runs the Playwright tests against a freshly started workbench on a free
-# loopback port with a throw-away database. Assumes scripts/build.sh --dev ran.
+# loopback port with a throw-away database. Assumes scripts/build.sh --dev ran
+# (SHOPKEEPER_PROFILE=release runs them on the release build of scripts/build.sh,
+# as the README's item-switch benchmark does).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 target="${CARGO_TARGET_DIR:-target}"
-bin="$target/debug/shopkeeper"
-[ -x "$bin" ] || { echo "e2e.sh: $bin is missing; run scripts/build.sh --dev" >&2; exit 1; }
+profile="${SHOPKEEPER_PROFILE:-debug}"
+bin="$target/$profile/shopkeeper"
+[ -x "$bin" ] || { echo "e2e.sh: $bin is missing; run scripts/build.sh$([ "$profile" = debug ] && echo " --dev")" >&2; exit 1; }
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 tmp=$(mktemp -d)
 # The serial tests sign the same evaluators in many times: a looser per-account throttle than

@@ -450,3 +450,42 @@ async fn the_researchers_home_leads_with_progress() {
     let status = body.find(r#"id="database-status""#).unwrap();
     assert!(studies < status, "the studies come first");
 }
+
+/// The ASR-noise table counts the items whose answered customer turn (the last of the context)
+/// was recognised with noise — read per item from the stored transcript, where two items of
+/// one interaction share turns: item 0 ends on a noisy turn, item 2 (the same interaction,
+/// later) on a clean one after it.
+#[tokio::test]
+async fn the_asr_table_reads_each_items_own_last_turn() {
+    let mut set = crate::labeling::evaluation_set();
+    let noisy =
+        learn::evalset::ContextTurn { asr_noise: Some(true), ..set.items[0].context[0].clone() };
+    let clean = learn::evalset::ContextTurn { asr_noise: Some(false), ..noisy.clone() };
+    let shopkeeper = learn::evalset::ContextTurn {
+        actor: learn::sim::action::Actor::Shopkeeper,
+        asr_noise: None,
+        utterance: "this one is 500 dollars".into(),
+        ..clean.clone()
+    };
+    set.items[0].context = vec![noisy.clone()];
+    set.items[2].interaction_id = set.items[0].interaction_id.clone();
+    set.items[2].database_id = set.items[0].database_id.clone();
+    set.items[2].turn = 4;
+    set.items[2].context = vec![noisy, shopkeeper, clean];
+    let bench = Bench::with(&set, "ours").await;
+    let transcripts: i64 =
+        sqlx::query_scalar("SELECT COUNT(*) FROM items WHERE transcript_id IS NOT NULL")
+            .fetch_one(&bench.pool)
+            .await
+            .unwrap();
+    assert!(transcripts >= 2, "the items are stored through shared transcripts");
+    label_correct(&bench, "eva", &[0, 2]).await;
+    let (rhea, _) = bench.login("rhea").await;
+    let page = bench.post("/api/results", Some(&rhea), &format!("study={}", bench.study)).await;
+    let page: serde_json::Value = serde_json::from_str(&page.body).unwrap();
+    let asr = page["asr"].as_array().unwrap();
+    assert_eq!(asr.len(), 3, "{asr:?}");
+    for row in asr {
+        assert_eq!((row["correct"].as_u64(), row["judged"].as_u64()), (Some(1), Some(1)), "{row}");
+    }
+}

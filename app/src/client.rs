@@ -13,6 +13,18 @@ pub fn now_ms() -> f64 {
     0.0
 }
 
+/// Runs `work` once the next frame is painted (a frame, then a task), so requests that can wait
+/// — the time on the item just left, the items fetched ahead — never delay the screen that the
+/// key press asked for. Nothing runs on the server.
+pub fn after_paint(work: impl FnOnce() + 'static) {
+    #[cfg(feature = "hydrate")]
+    leptos::prelude::request_animation_frame(move || {
+        leptos::prelude::set_timeout(work, std::time::Duration::ZERO)
+    });
+    #[cfg(not(feature = "hydrate"))]
+    drop(work);
+}
+
 /// A fresh random id (UUID v4) for one label change, so a retried submit is recognised.
 pub fn random_id() -> String {
     #[cfg(feature = "hydrate")]

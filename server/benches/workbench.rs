@@ -8,6 +8,12 @@
 //!
 //!     cargo bench -p server --bench workbench      (`-- EVALUATORS SECONDS`, default 20 20)
 //!
+//! `-- results [REQUESTS]` measures the researcher's side instead (issue 21, 9): the same
+//! 458-item study labelled in full by three evaluators (one primary, two second evaluators
+//! of an overlap subset that is every item: 4,122 labels), then the results page's data
+//! (`/api/results`, each evaluator in turn and the default), the server-rendered results page
+//! and the researcher's home page (κ so far), each REQUESTS times (default 40), one at a time.
+//!
 //! Client and server share this machine's cores, so the figures include the load generator's
 //! own cost; they are an upper bound on what a remote client would see.
 
@@ -156,6 +162,14 @@ async fn sign_in(client: &reqwest::Client, base: &str, name: &str) -> (String, S
 
 fn main() {
     let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    if std::env::args().any(|a| a == "results") {
+        let requests = args.first().copied().unwrap_or(40) as usize;
+        let runtime =
+            tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("runtime");
+        let report = runtime.block_on(results(requests));
+        println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
+        return;
+    }
     let evaluators = args.first().copied().unwrap_or(20) as usize;
     let seconds = args.get(1).copied().unwrap_or(20);
     let runtime =
@@ -321,5 +335,138 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
         stored: stored as usize,
         lost,
         conflicts,
+    }
+}
+
+#[derive(Serialize)]
+struct ResultsReport {
+    items: usize,
+    evaluators: usize,
+    labels: i64,
+    /// `/api/results` per evaluator selection (the default, then each evaluator), one at a time.
+    results_data: Percentiles,
+    results_data_by_selection: Vec<(String, Percentiles)>,
+    results_page: Percentiles,
+    researcher_home: Percentiles,
+}
+
+/// The researcher's side under a fully labelled study: see the module header.
+async fn results(requests: usize) -> ResultsReport {
+    let folder = tempfile::tempdir().expect("scratch folder");
+    let url = format!("sqlite://{}", folder.path().join("results.db").display());
+    let pool = server::db::connect(&url).await.expect("database");
+    let set = study();
+    let study = server::study::import_with(&pool, "results", "ours", 7, 1.0, &set)
+        .await
+        .expect("import")
+        .study_id;
+    let names = ["eva", "sam", "kim"];
+    let mut conn = pool.acquire().await.expect("connection");
+    app::auth::ssr::insert_user(&mut conn, "rhea", app::auth::Role::Researcher, PASSWORD)
+        .await
+        .expect("researcher");
+    for (i, name) in names.iter().enumerate() {
+        app::auth::ssr::insert_user(&mut conn, name, app::auth::Role::Evaluator, PASSWORD)
+            .await
+            .expect("account");
+        let role = if i == 0 { "primary" } else { "second" };
+        app::pages::study::assign_evaluator(&pool, study, name, role).await.expect("assignment");
+    }
+    drop(conn);
+    let options = leptos::config::LeptosOptions::builder().output_name("shopkeeper").build();
+    let writer = server::db::connect_writer(&url, &pool).await.expect("writer");
+    let app = server::web::app(app::state::AppState {
+        writer,
+        ..app::state::AppState::new(options, pool.clone())
+    });
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("port");
+    let base = format!("http://{}", listener.local_addr().expect("address"));
+    tokio::spawn(async move { axum::serve(listener, app).await.expect("server") });
+    let client = reqwest::Client::new();
+
+    // Every evaluator labels every output: mostly correct, some incorrect with a category,
+    // a few cannot-judge, and the evaluators disagree now and then.
+    let categories = learn::evalset::PAPER_ERROR_CATEGORIES;
+    for (e, name) in names.iter().enumerate() {
+        let (cookie, csrf) = sign_in(&client, &base, name).await;
+        for position in 0..set.items.len() {
+            for display in 1..=3_usize {
+                let draw = (position * 31 + display * 17 + e * (position % 5)) % 20;
+                let (label, category) = match draw {
+                    0..=12 => ("correct", ""),
+                    13..=18 => ("incorrect", categories[draw % categories.len()]),
+                    _ => ("cannot_judge", ""),
+                };
+                let mut form = vec![
+                    ("csrf", csrf.clone()),
+                    ("study", study.to_string()),
+                    ("position", position.to_string()),
+                    ("display", display.to_string()),
+                    ("client_id", format!("results-{e}-{position}-{display}")),
+                    ("revision", "1".to_owned()),
+                    ("label", label.to_owned()),
+                    ("comment", String::new()),
+                    ("duration_ms", "4200".to_owned()),
+                ];
+                if !category.is_empty() {
+                    form.push(("category", category.to_owned()));
+                }
+                let answer = client
+                    .post(format!("{base}/api/save_label"))
+                    .header("cookie", &cookie)
+                    .header("accept", "application/json")
+                    .form(&form)
+                    .send()
+                    .await
+                    .expect("label");
+                assert!(answer.status().is_success(), "label refused: {}", answer.status());
+            }
+        }
+    }
+    let labels: i64 =
+        sqlx::query_scalar("SELECT COUNT(*) FROM labels").fetch_one(&pool).await.expect("count");
+
+    let (cookie, _) = sign_in(&client, &base, "rhea").await;
+    let timed = |request: reqwest::RequestBuilder| async move {
+        let t = Instant::now();
+        let response = request.send().await.expect("request");
+        assert!(response.status().is_success(), "answered {}", response.status());
+        response.bytes().await.expect("body");
+        t.elapsed().as_secs_f64() * 1e3
+    };
+    let selections: Vec<String> =
+        std::iter::once(String::new()).chain(names.iter().map(|n| (*n).to_owned())).collect();
+    let mut by_selection: Vec<(String, Vec<f64>)> =
+        selections.iter().map(|s| (s.clone(), Vec::new())).collect();
+    let (mut page, mut home) = (Vec::new(), Vec::new());
+    for _ in 0..requests {
+        for (selection, samples) in &mut by_selection {
+            let form = [("study", study.to_string()), ("evaluator", selection.clone())];
+            let request = client
+                .post(format!("{base}/api/results"))
+                .header("cookie", &cookie)
+                .header("accept", "application/json")
+                .form(&form);
+            samples.push(timed(request).await);
+        }
+        let request =
+            client.get(format!("{base}/studies/{study}/results")).header("cookie", &cookie);
+        page.push(timed(request).await);
+        home.push(timed(client.get(format!("{base}/")).header("cookie", &cookie)).await);
+    }
+    let all: Vec<f64> = by_selection.iter().flat_map(|(_, s)| s.iter().copied()).collect();
+    ResultsReport {
+        items: set.items.len(),
+        evaluators: names.len(),
+        labels,
+        results_data: percentiles(all),
+        results_data_by_selection: by_selection
+            .into_iter()
+            .map(|(s, samples)| {
+                (if s.is_empty() { "default".to_owned() } else { s }, percentiles(samples))
+            })
+            .collect(),
+        results_page: percentiles(page),
+        researcher_home: percentiles(home),
     }
 }

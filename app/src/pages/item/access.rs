@@ -190,7 +190,7 @@ pub async fn done_items(
         r#"SELECT COUNT(*) AS "n!: i64" FROM items i
            WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1)
              AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
-               = (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+               = (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
                   WHERE o.item_id = i.id AND l.evaluator_id = ?3
                     AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))"#,
         study,
@@ -215,7 +215,7 @@ pub async fn next_open(
         r#"SELECT i.position AS "p!: i64" FROM items i
            WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1) AND i.position <> ?4
              AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
-               > (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+               > (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
                   WHERE o.item_id = i.id AND l.evaluator_id = ?3
                     AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
            ORDER BY i.position <= ?4, i.position LIMIT 1"#,

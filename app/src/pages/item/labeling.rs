@@ -158,8 +158,11 @@ impl Context {
     pub fn send_time(&self) {
         let (csrf, study, position, duration) =
             (self.csrf.get_value(), self.study, self.position, self.duration_ms());
-        leptos::task::spawn_local(async move {
-            let _ = record_time(csrf, study, position, duration).await;
+        // The time is taken now; sending it waits until the next item is on screen.
+        crate::client::after_paint(move || {
+            leptos::task::spawn_local(async move {
+                let _ = record_time(csrf, study, position, duration).await;
+            });
         });
     }
 }

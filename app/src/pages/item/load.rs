@@ -170,7 +170,7 @@ pub async fn item(
     let own_labels = sqlx::query!(
         r#"SELECT l.output_id, l.label, l.error_category, l.comment,
                   l.revision AS "revision!: i64"
-           FROM labels l JOIN outputs o ON o.id = l.output_id
+           FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
            WHERE o.item_id = ? AND l.evaluator_id = ?"#,
         queued.id,
         viewer.id

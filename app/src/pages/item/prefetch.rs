@@ -85,22 +85,32 @@ pub fn refresh(study: i64, targets: Vec<i64>, settled: bool) {
         if !settled {
             return;
         }
-        for position in targets {
-            if cache::CACHE.with_borrow(|c| c.shown.contains(&(study, position))) {
-                continue;
+        // After the screen is painted: the fetches must not delay the item now shown.
+        crate::client::after_paint(move || {
+            for position in targets {
+                fetch_ahead(study, position, generation);
             }
-            leptos::task::spawn_local(async move {
-                let started = crate::client::now_ms();
-                if let Ok(view) = super::get_item(study, position).await {
-                    cache::CACHE.with_borrow_mut(|c| {
-                        if c.generation == generation && !c.shown.contains(&(study, position)) {
-                            c.items.insert((study, position), (started, view));
-                        }
-                    });
-                }
-            });
-        }
+        });
     }
     #[cfg(not(feature = "hydrate"))]
     let _ = (study, targets, settled);
+}
+
+#[cfg(feature = "hydrate")]
+fn fetch_ahead(study: i64, position: i64, generation: u64) {
+    if cache::CACHE
+        .with_borrow(|c| c.shown.contains(&(study, position)) || c.generation != generation)
+    {
+        return;
+    }
+    leptos::task::spawn_local(async move {
+        let started = crate::client::now_ms();
+        if let Ok(view) = super::get_item(study, position).await {
+            cache::CACHE.with_borrow_mut(|c| {
+                if c.generation == generation && !c.shown.contains(&(study, position)) {
+                    c.items.insert((study, position), (started, view));
+                }
+            });
+        }
+    });
 }

@@ -41,11 +41,11 @@ pub async fn get_queue(study: i64) -> Result<QueueView, AppError> {
     let rows = sqlx::query!(
         r#"SELECT i.position, i.interaction_id, i.turn,
                   (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id) AS "outputs!: i64",
-                  (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+                  (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
                    WHERE o.item_id = i.id AND l.evaluator_id = ?3
                      AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
                     AS "complete!: i64",
-                  (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+                  (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
                    WHERE o.item_id = i.id AND l.evaluator_id = ?3) AS "labelled!: i64",
                   EXISTS (SELECT 1 FROM item_flags f WHERE f.item_id = i.id AND f.evaluator_id = ?3)
                     AS "flagged!: bool"

@@ -5,7 +5,6 @@
 
 use std::collections::BTreeMap;
 
-use learn::evalset::ContextTurn;
 use learn::stats::{self, Label, LabelSet, Subset, Verdict};
 use sqlx::SqlitePool;
 
@@ -64,13 +63,23 @@ pub async fn stored_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLa
 /// The researchers' adjudications of `study` as labels of [`stats::ADJUDICATED`].
 async fn adjudications(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
     let rows = sqlx::query!(
-        r#"SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
+        r#"WITH noise AS MATERIALIZED (
+             SELECT i.id, CASE WHEN i.transcript_id IS NULL
+                    THEN json_extract(i.context_json, '$[#-1].asr_noise')
+                    WHEN i.context_turns > 0
+                    THEN (SELECT json_extract(t.turns_json,
+                                 '$[' || (i.context_turns - 1) || '].asr_noise')
+                          FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
+             FROM items i WHERE i.study_id = ?1)
+           SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
                   i.fold, i.subset, o.system, o.judge_label,
-                  a.label, a.error_category, a.comment, a.created_at, a.updated_at
+                  a.label, a.error_category, a.comment, a.created_at, a.updated_at,
+                  n.asr_noise AS "asr_noise?: bool"
            FROM adjudications a
            JOIN outputs o ON o.id = a.output_id
            JOIN items i ON i.id = o.item_id
-           WHERE i.study_id = ?
+           JOIN noise n ON n.id = i.id
+           WHERE i.study_id = ?1
            ORDER BY i.position, o.system"#,
         study
     )
@@ -96,29 +105,34 @@ async fn adjudications(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>
             updated_at: r.updated_at,
             duration_ms: 0,
             judge_label: r.judge_label,
-            asr_noise: None,
+            asr_noise: r.asr_noise,
         })
         .collect())
 }
 
-/// The evaluators' own labels of `study`.
+/// The evaluators' own labels of `study`. Whether the answered customer turn is ASR-noisy is
+/// read once per item (the last turn of its context), not once per label.
 async fn rater_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
     let rows = sqlx::query!(
-        r#"SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
-                  i.fold, i.subset,
-                  CASE WHEN i.transcript_id IS NULL THEN i.context_json ELSE
-                    (SELECT json_group_array(json(j.value) ORDER BY j.key)
-                     FROM transcripts t, json_each(t.turns_json) j
-                     WHERE t.id = i.transcript_id AND j.key < i.context_turns) END
-                    AS "context_json!: String",
+        r#"WITH noise AS MATERIALIZED (
+             SELECT i.id, CASE WHEN i.transcript_id IS NULL
+                    THEN json_extract(i.context_json, '$[#-1].asr_noise')
+                    WHEN i.context_turns > 0
+                    THEN (SELECT json_extract(t.turns_json,
+                                 '$[' || (i.context_turns - 1) || '].asr_noise')
+                          FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
+             FROM items i WHERE i.study_id = ?1)
+           SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
+                  i.fold, i.subset, n.asr_noise AS "asr_noise?: bool",
                   o.system, o.judge_label,
                   l.display_position, u.name AS evaluator, l.label, l.error_category, l.comment,
                   l.created_at, l.updated_at, l.duration_ms
            FROM labels l
            JOIN outputs o ON o.id = l.output_id
            JOIN items i ON i.id = o.item_id
+           JOIN noise n ON n.id = i.id
            JOIN users u ON u.id = l.evaluator_id
-           WHERE i.study_id = ?
+           WHERE i.study_id = ?1
            ORDER BY i.position, o.system, u.name"#,
         study
     )
@@ -126,8 +140,6 @@ async fn rater_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>,
     .await?;
     rows.into_iter()
         .map(|r| {
-            let context: Vec<ContextTurn> = serde_json::from_str(&r.context_json)
-                .map_err(|e| AppError::internal("stored context", e))?;
             Ok(StoredLabel {
                 item_id: r.item_id,
                 position: r.position,
@@ -146,7 +158,7 @@ async fn rater_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>,
                 updated_at: r.updated_at,
                 duration_ms: r.duration_ms,
                 judge_label: r.judge_label,
-                asr_noise: context.last().and_then(|t| t.asr_noise),
+                asr_noise: r.asr_noise,
             })
         })
         .collect()
