@@ -489,3 +489,39 @@ async fn the_asr_table_reads_each_items_own_last_turn() {
         assert_eq!((row["correct"].as_u64(), row["judged"].as_u64()), (Some(1), Some(1)), "{row}");
     }
 }
+
+/// Issue 21, 9: the results page asks for a fingerprint of the study's labels and computes the
+/// numbers again only when it moved: it is the one the results were computed from, stays put
+/// while nothing changes, and moves with a new label and with a relabel (same count).
+#[tokio::test]
+async fn the_results_fingerprint_moves_with_every_label_change() {
+    let bench = Bench::new().await;
+    let (rhea, _) = bench.login("rhea").await;
+    let study = bench.study;
+    let version = || async {
+        let answer =
+            bench.post("/api/results_version", Some(&rhea), &format!("study={study}")).await;
+        assert_eq!(answer.status, StatusCode::OK, "{}", answer.body);
+        answer.body
+    };
+    let empty = version().await;
+    assert_eq!(empty, version().await);
+    label_correct(&bench, "eva", &[0]).await;
+    let one = version().await;
+    assert_ne!(one, empty);
+    let page = bench.post("/api/results", Some(&rhea), &format!("study={study}")).await;
+    let page: serde_json::Value = serde_json::from_str(&page.body).unwrap();
+    assert_eq!(
+        serde_json::Value::String(page["version"].as_str().unwrap().to_owned()).to_string(),
+        one
+    );
+    let (eva, csrf) = bench.login("eva").await;
+    tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+    let form = save_form(&csrf, study, 0, 1, "relabel", 2, "cannot_judge");
+    let saved = bench.post("/api/save_label", Some(&eva), &form).await;
+    assert_eq!(saved.status, StatusCode::OK, "{}", saved.body);
+    assert_ne!(version().await, one, "a relabel keeps the count but moves the fingerprint");
+    let (sam, _) = bench.login("sam").await;
+    let refused = bench.post("/api/results_version", Some(&sam), &format!("study={study}")).await;
+    assert_eq!(refused.status, StatusCode::FORBIDDEN);
+}

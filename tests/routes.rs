@@ -92,6 +92,7 @@ const ROUTES: &[Row] = &[
         [401, 200, 403, 403],
     ),
     row("POST", "/api/results", "study={s}", [401, 403, 403, 200]),
+    row("POST", "/api/results_version", "study={s}", [401, 403, 403, 200]),
     row("POST", "/api/queue", "study={s}", [401, 200, 403, 403]),
     row("POST", "/api/adjudication", "study={s}&position=0", [401, 403, 403, 200]),
     row(

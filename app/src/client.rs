@@ -25,6 +25,28 @@ pub fn after_paint(work: impl FnOnce() + 'static) {
     drop(work);
 }
 
+/// Whether the page is in a background tab (nothing to refresh for nobody).
+pub fn hidden() -> bool {
+    #[cfg(feature = "hydrate")]
+    {
+        if let Some(document) = web_sys::window().and_then(|w| w.document()) {
+            return document.hidden();
+        }
+    }
+    false
+}
+
+/// The local time of day as `14:05:09`, for "checked at" notes.
+pub fn clock_now() -> String {
+    #[cfg(feature = "hydrate")]
+    {
+        let now = web_sys::js_sys::Date::new_0();
+        format!("{:02}:{:02}:{:02}", now.get_hours(), now.get_minutes(), now.get_seconds())
+    }
+    #[cfg(not(feature = "hydrate"))]
+    String::new()
+}
+
 /// A fresh random id (UUID v4) for one label change, so a retried submit is recognised.
 pub fn random_id() -> String {
     #[cfg(feature = "hydrate")]

@@ -475,6 +475,36 @@ test("a researcher reads the results, which match the CLI on the exported labels
   expect(refused.status()).toBe(403);
 });
 
+test("the results follow new labels without a reload, and switching evaluator stays in the page", async ({ page, browser }) => {
+  await signIn(page, "rhea");
+  await page.goto(`${studyUrl}/results`);
+  await expect(page.locator("#table4 tbody tr")).toHaveCount(9);
+  const counts = page.locator("#evaluator-form span.muted");
+  const before = await counts.textContent();
+  await page.evaluate(() => { (window as unknown as { marker: number }).marker = 1; });
+
+  // The primary evaluator labels one more output elsewhere.
+  const context = await browser.newContext();
+  const eva = await context.newPage();
+  await signIn(eva, "eva");
+  await eva.goto(`${studyUrl}/items/9`);
+  await hydratedItem(eva);
+  await eva.keyboard.press("1");
+  await eva.keyboard.press("u");
+  await expect(output(eva, 1).locator("p.save")).toHaveAttribute("data-status", "saved");
+  await context.close();
+
+  await expect(counts).not.toHaveText(before!, { timeout: 20_000 });
+  await expect(page.locator("#live")).toContainText("checked");
+  // Switching evaluator: the page's own navigation, not a reload.
+  const current = await page.locator("#evaluator").inputValue();
+  const other = (await page.locator("#evaluator option").allTextContents()).find((e) => e !== current)!;
+  await page.selectOption("#evaluator", other);
+  await expect(page).toHaveURL(new RegExp(`evaluator=${other}`));
+  await expect(page.locator("#coverage")).toContainText(other);
+  expect(await page.evaluate(() => (window as unknown as { marker?: number }).marker)).toBe(1);
+});
+
 test("a researcher adjudicates a disagreement, which the results then offer as an evaluator", async ({ page }) => {
   expect(overlapPaths.length).toBeGreaterThan(0);
   const item = overlapPaths[0];

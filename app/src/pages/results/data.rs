@@ -110,6 +110,33 @@ async fn adjudications(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>
         .collect())
 }
 
+/// A fingerprint of everything the results are computed from — the count and newest change of
+/// the study's labels and of its adjudications — so a page can ask cheaply whether to compute
+/// them again. Read before the labels themselves: a change landing in between shows as a newer
+/// fingerprint on the next ask.
+pub async fn labels_version(pool: &SqlitePool, study: i64) -> Result<String, AppError> {
+    let row = sqlx::query!(
+        r#"SELECT (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1) AS "labels!: i64",
+                  (SELECT MAX(l.updated_at) FROM labels l JOIN outputs o ON o.id = l.output_id
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1) AS "labelled: String",
+                  (SELECT COUNT(*) FROM adjudications a JOIN outputs o ON o.id = a.output_id
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1) AS "decisions!: i64",
+                  (SELECT MAX(a.updated_at) FROM adjudications a JOIN outputs o ON o.id = a.output_id
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1) AS "decided: String""#,
+        study
+    )
+    .fetch_one(pool)
+    .await?;
+    Ok(format!(
+        "{}@{}/{}@{}",
+        row.labels,
+        row.labelled.unwrap_or_default(),
+        row.decisions,
+        row.decided.unwrap_or_default()
+    ))
+}
+
 /// The evaluators' own labels of `study`. Whether the answered customer turn is ASR-noisy is
 /// read once per item (the last turn of its context), not once per label.
 async fn rater_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {

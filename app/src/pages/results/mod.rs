@@ -140,7 +140,22 @@ pub struct ResultsView {
     pub as_text: Vec<TextCopy>,
     pub warnings: Vec<String>,
     pub methods: Vec<(String, String)>,
+    /// What the numbers were computed from (`data::labels_version`): the page asks for the
+    /// fingerprint now and then and computes again only when it changed.
+    #[serde(default)]
+    pub version: String,
 }
+
+/// The fingerprint of the study's labels and adjudications (see [`ResultsView::version`]).
+#[server(endpoint = "results_version")]
+pub async fn results_version(study: i64) -> Result<String, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
+    data::labels_version(&state.pool, study).await
+}
+
+/// How often an open results page asks whether anything changed.
+pub const LIVE_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
 
 #[server(endpoint = "results")]
 pub async fn get_results(study: i64, evaluator: Option<String>) -> Result<ResultsView, AppError> {
@@ -159,21 +174,66 @@ pub fn ResultsPage() -> impl IntoView {
             query.read().get("evaluator"),
         )
     };
-    let results = Resource::new(key, |(study, evaluator)| async move {
-        match study {
-            Some(study) => get_results(study, evaluator).await,
-            None => Err(AppError::NotFound),
+    // Live: `changes` moves when the study's labels changed since the shown numbers, and the
+    // numbers are computed again; the page stays as it is meanwhile (a transition).
+    let changes = RwSignal::new(0_u64);
+    let results = Resource::new(
+        move || (key(), changes.get()),
+        |((study, evaluator), _)| async move {
+            match study {
+                Some(study) => get_results(study, evaluator).await,
+                None => Err(AppError::NotFound),
+            }
+        },
+    );
+    let shown = StoredValue::new(String::new());
+    let live = RwSignal::new(true);
+    let checked = RwSignal::new(None::<String>);
+    Effect::new(move |_| {
+        if let Some(Ok(r)) = results.get() {
+            shown.set_value(r.version.clone());
         }
     });
+    Effect::new(move |_| {
+        let Ok(handle) = set_interval_with_handle(
+            move || {
+                let Some(study) = key().0 else { return };
+                if !live.get_untracked() || crate::client::hidden() {
+                    return;
+                }
+                leptos::task::spawn_local(async move {
+                    if let Ok(version) = results_version(study).await {
+                        checked.set(Some(crate::client::clock_now()));
+                        if !shown.get_value().is_empty() && version != shown.get_value() {
+                            shown.set_value(version);
+                            changes.update(|c| *c += 1);
+                        }
+                    }
+                });
+            },
+            LIVE_EVERY,
+        ) else {
+            return;
+        };
+        on_cleanup(move || handle.clear());
+    });
     view! {
-        <Suspense fallback=|| view! { <p class="muted">"Computing the results…"</p> }>
+        <p class="live muted" id="live" aria-live="polite">
+            <label>
+                <input type="checkbox" id="live-toggle" prop:checked=move || live.get()
+                    on:change=move |ev| live.set(event_target_checked(&ev))/>
+                " Live: the numbers follow the evaluators' labels"
+            </label>
+            {move || checked.get().map(|at| format!(" · checked {at}"))}
+        </p>
+        <Transition fallback=|| view! { <p class="muted">"Computing the results…"</p> }>
             {move || {
                 results.get().map(|r| match r {
                     Ok(r) => view! { <Results results=r/> }.into_any(),
                     Err(error) => view! { <ErrorTemplate error/> }.into_any(),
                 })
             }}
-        </Suspense>
+        </Transition>
     }
 }
 
@@ -203,6 +263,7 @@ fn Results(results: ResultsView) -> impl IntoView {
         .into_any();
     }
     let id = results.study_id;
+    let navigate = leptos_router::hooks::use_navigate();
     let exports = format!("/studies/{id}/export");
     let evaluator_query =
         results.evaluator.clone().map(|e| format!("?evaluator={e}")).unwrap_or_default();
@@ -234,7 +295,17 @@ fn Results(results: ResultsView) -> impl IntoView {
             <form method="get" class="actions" id="evaluator-form">
                 <label>
                     "Labels of "
-                    <select name="evaluator" id="evaluator">
+                    <select
+                        name="evaluator"
+                        id="evaluator"
+                        on:change=move |ev| {
+                            // In place, without reloading the page (the button is for no script).
+                            let evaluator: String =
+                                form_urlencoded::byte_serialize(event_target_value(&ev).as_bytes())
+                                    .collect();
+                            navigate(&format!("/studies/{id}/results?evaluator={evaluator}"), Default::default());
+                        }
+                    >
                         {results.evaluators.iter().map(|e| {
                             let selected = results.evaluator.as_deref() == Some(e.as_str());
                             view! { <option value=e.clone() selected=selected>{e.clone()}</option> }

@@ -20,6 +20,7 @@ pub async fn results(
         .fetch_optional(pool)
         .await?
         .ok_or(AppError::NotFound)?;
+    let version = data::labels_version(pool, study).await?;
     let labels = data::stored_labels(pool, study).await?;
     let mut evaluators: Vec<String> = labels.iter().map(|l| l.evaluator.clone()).collect();
     evaluators.sort();
@@ -56,6 +57,7 @@ pub async fn results(
              from their home page, and these results fill in as they do."
         );
         return Ok(ResultsView {
+            version,
             study_id: study,
             study: name,
             evaluator: None,
@@ -96,6 +98,7 @@ pub async fn results(
         ),
     ];
     Ok(ResultsView {
+        version,
         study_id: study,
         study: name,
         evaluator: Some(primary.clone()),
