@@ -277,3 +277,45 @@ async fn each_evaluator_remaps_or_switches_off_their_shortcuts() {
         serde_json::json!({"enabled": true, "keys": ["c","i","u","a","m","z","f","n","p","N","l","?"]})
     );
 }
+
+/// Issue 21, 7: a study is renamed (not onto another's name); its error categories are edited
+/// until the first label — the evaluators' screen offers the new ones — and refused after it.
+#[tokio::test]
+async fn a_study_is_renamed_and_its_categories_edited_until_labeling_starts() {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let (rhea, csrf) = bench.login("rhea").await;
+    let rename = |name: &str| format!("csrf={csrf}&study={study}&name={name}");
+    let answer = bench.post("/api/rename_study", Some(&rhea), &rename("pilot+2")).await;
+    assert_eq!(answer.status, StatusCode::OK, "{}", answer.body);
+    let page = bench.get(&format!("/studies/{study}"), Some(&rhea)).await;
+    assert!(page.body.contains("<h1>pilot 2</h1>"), "{}", page.body);
+    let empty = bench.post("/api/rename_study", Some(&rhea), &rename("+")).await;
+    assert_eq!(empty.status, StatusCode::BAD_REQUEST);
+
+    let categories = |text: &str| {
+        let text: String = form_urlencoded::byte_serialize(text.as_bytes()).collect();
+        format!("csrf={csrf}&study={study}&categories={text}")
+    };
+    let twice = bench.post("/api/set_categories", Some(&rhea), &categories("a\nA")).await;
+    assert!(twice.body.contains("listed twice"), "{}", twice.body);
+    let set = bench
+        .post("/api/set_categories", Some(&rhea), &categories("Wrong camera\nWrong value"))
+        .await;
+    assert_eq!(set.status, StatusCode::OK, "{}", set.body);
+    let (eva, eva_csrf) = bench.login("eva").await;
+    let item = bench.post("/api/item", Some(&eva), &format!("study={study}&position=0")).await;
+    let item: serde_json::Value = serde_json::from_str(&item.body).unwrap();
+    assert_eq!(item["categories"], serde_json::json!(["wrong_camera", "wrong_value"]));
+
+    let form = format!(
+        "{}&category=wrong_value",
+        save_form(&eva_csrf, study, 0, 1, "first", 1, "incorrect")
+    );
+    assert_eq!(bench.post("/api/save_label", Some(&eva), &form).await.status, StatusCode::OK);
+    let fixed = bench.post("/api/set_categories", Some(&rhea), &categories("other")).await;
+    assert_eq!(fixed.status, StatusCode::BAD_REQUEST);
+    assert!(fixed.body.contains("fixed once labeling has started"), "{}", fixed.body);
+    let page = bench.get(&format!("/studies/{study}"), Some(&rhea)).await;
+    assert!(page.body.contains("categories-fixed"), "{}", page.body);
+}

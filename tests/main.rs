@@ -29,6 +29,7 @@ mod labeling;
 mod labeling_aids;
 mod matching;
 mod nets;
+mod people;
 mod reproduce;
 mod results;
 mod routes;

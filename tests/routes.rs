@@ -102,6 +102,18 @@ const ROUTES: &[Row] = &[
         [401, 403, 403, 200],
     ),
     row("POST", "/api/people", "", [401, 403, 403, 200]),
+    row(
+        "POST",
+        "/api/set_account_active",
+        "csrf={csrf}&user=999&active=true",
+        [401, 403, 403, 404],
+    ),
+    row(
+        "POST",
+        "/api/reset_password",
+        "csrf={csrf}&user=999&password=12345678",
+        [401, 403, 403, 404],
+    ),
     row("POST", "/api/shortcuts", "", [401, 200, 200, 200]),
     row("POST", "/api/save_shortcuts", "csrf={csrf}&reset=1&keys[0]=c", [401, 200, 200, 200]),
     row(
@@ -127,6 +139,8 @@ const ROUTES: &[Row] = &[
     ),
     row("POST", "/api/archive_study", "csrf={csrf}&study={s}&archived=false", [401, 403, 403, 200]),
     row("POST", "/api/delete_study", "csrf={csrf}&study={s}&confirm=no", [401, 403, 403, 400]),
+    row("POST", "/api/rename_study", "csrf={csrf}&study={s}&name=fixture", [401, 403, 403, 200]),
+    row("POST", "/api/set_categories", "csrf={csrf}&study={s}&categories=a", [401, 403, 403, 400]),
     row("POST", "/api/unassign", "csrf={csrf}&study={s}&evaluator=otto", [401, 403, 403, 200]),
 ];
 

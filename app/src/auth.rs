@@ -182,6 +182,11 @@ pub mod ssr {
                 "the name {name:?} is reserved for a study's adjudicated labels"
             )));
         }
+        validate_password(password)
+    }
+
+    /// Checks a new password (at account creation and at a reset).
+    pub fn validate_password(password: &str) -> Result<(), AppError> {
         if password.chars().count() < MIN_PASSWORD {
             return Err(AppError::BadRequest(format!(
                 "a password needs at least {MIN_PASSWORD} characters"
@@ -220,7 +225,9 @@ pub mod ssr {
         password: &str,
     ) -> Result<i64, AppError> {
         let user = sqlx::query!(
-            r#"SELECT id AS "id!: i64", password_hash FROM users WHERE name = ?"#,
+            r#"SELECT id AS "id!: i64", password_hash,
+                      deactivated_at IS NOT NULL AS "deactivated!: bool"
+               FROM users WHERE name = ?"#,
             name
         )
         .fetch_optional(pool)
@@ -229,6 +236,12 @@ pub mod ssr {
         let hash = user.as_ref().and_then(|u| u.password_hash.as_deref());
         let verified = verify_password(password, hash.unwrap_or(dummy_hash()));
         match user {
+            // Said only to someone who knows the password: nothing to learn for anyone else.
+            Some(user) if verified && user.password_hash.is_some() && user.deactivated => {
+                Err(AppError::BadRequest(
+                    "this account is deactivated; a researcher can reactivate it".into(),
+                ))
+            }
             Some(user) if verified && user.password_hash.is_some() => Ok(user.id),
             _ => Err(AppError::BadRequest("unknown name or wrong password".into())),
         }
@@ -308,7 +321,8 @@ pub mod ssr {
         let row = sqlx::query!(
             r#"SELECT u.id AS "id!: i64", u.name, u.role, s.csrf_token
                FROM sessions s JOIN users u ON u.id = s.user_id
-               WHERE s.token_hash = ? AND s.expires_at > strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"#,
+               WHERE s.token_hash = ? AND s.expires_at > strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+                 AND u.deactivated_at IS NULL"#,
             hash
         )
         .fetch_optional(pool)

@@ -17,6 +17,7 @@ pub struct Person {
     pub studies: i64,
     pub labels: i64,
     pub created_at: String,
+    pub active: bool,
 }
 
 #[server(endpoint = "people")]
@@ -26,6 +27,7 @@ pub async fn list_people() -> Result<Vec<Person>, AppError> {
     Ok(sqlx::query_as!(
         Person,
         r#"SELECT u.id AS "id!: i64", u.name, u.role, u.created_at,
+                  u.deactivated_at IS NULL AS "active!: bool",
                   (SELECT COUNT(*) FROM assignments a WHERE a.user_id = u.id) AS "studies!: i64",
                   (SELECT COUNT(*) FROM labels l WHERE l.evaluator_id = u.id) AS "labels!: i64"
            FROM users u ORDER BY u.role DESC, u.name"#
@@ -34,13 +36,14 @@ pub async fn list_people() -> Result<Vec<Person>, AppError> {
     .await?)
 }
 
+/// Creates an account; answers the sentence the form shows ("Created evaluator eva …").
 #[server(endpoint = "create_account")]
 pub async fn create_account(
     csrf: String,
     name: String,
     password: String,
     role: String,
-) -> Result<(), AppError> {
+) -> Result<String, AppError> {
     let state = expect_context::<crate::state::AppState>();
     let viewer = crate::auth::ssr::require(Some(Role::Researcher)).await?;
     crate::auth::ssr::check_csrf(&viewer, &csrf)?;
@@ -48,7 +51,67 @@ pub async fn create_account(
         .ok_or_else(|| AppError::BadRequest(format!("unknown role {role:?}")))?;
     let mut conn = state.pool.acquire().await?;
     crate::auth::ssr::insert_user(&mut conn, &name, role, &password).await?;
+    Ok(format!(
+        "Created {} {}. Hand the password over in person; they can sign in now.",
+        role.code(),
+        name.trim()
+    ))
+}
+
+/// Deactivates an account — its sessions end at once, it cannot sign in, its labels and
+/// assignments stay — or reactivates it. A researcher cannot deactivate their own account.
+#[server(endpoint = "set_account_active")]
+pub async fn set_account_active(csrf: String, user: i64, active: bool) -> Result<(), AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(Role::Researcher)).await?;
+    crate::auth::ssr::check_csrf(&viewer, &csrf)?;
+    if user == viewer.id && !active {
+        return Err(AppError::BadRequest("you cannot deactivate your own account".into()));
+    }
+    let mut tx = state.pool.begin_with("BEGIN IMMEDIATE").await?;
+    let changed = sqlx::query!(
+        "UPDATE users SET deactivated_at = CASE WHEN ?1 THEN NULL
+             ELSE COALESCE(deactivated_at, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')) END
+         WHERE id = ?2",
+        active,
+        user
+    )
+    .execute(&mut *tx)
+    .await?;
+    if changed.rows_affected() == 0 {
+        return Err(AppError::NotFound);
+    }
+    if !active {
+        sqlx::query!("DELETE FROM sessions WHERE user_id = ?", user).execute(&mut *tx).await?;
+    }
+    tx.commit().await?;
     Ok(())
+}
+
+/// Sets a new password for an account (told to the person out of band) and ends its other
+/// sessions; a researcher resetting their own keeps the session they are using.
+#[server(endpoint = "reset_password")]
+pub async fn reset_password(csrf: String, user: i64, password: String) -> Result<String, AppError> {
+    let state = expect_context::<crate::state::AppState>();
+    let viewer = crate::auth::ssr::require(Some(Role::Researcher)).await?;
+    crate::auth::ssr::check_csrf(&viewer, &csrf)?;
+    crate::auth::ssr::validate_password(&password)?;
+    let hash = crate::auth::ssr::hash_password(&password)?;
+    let mut tx = state.pool.begin_with("BEGIN IMMEDIATE").await?;
+    let name = sqlx::query_scalar!(
+        "UPDATE users SET password_hash = ? WHERE id = ? RETURNING name",
+        hash,
+        user
+    )
+    .fetch_optional(&mut *tx)
+    .await?
+    .ok_or(AppError::NotFound)?;
+    let csrf_kept = if user == viewer.id { viewer.csrf.clone() } else { String::new() };
+    sqlx::query!("DELETE FROM sessions WHERE user_id = ? AND csrf_token <> ?", user, csrf_kept)
+        .execute(&mut *tx)
+        .await?;
+    tx.commit().await?;
+    Ok(format!("New password set for {name}; their other sign-ins have ended."))
 }
 
 #[component]
@@ -72,12 +135,29 @@ pub fn PeoplePage() -> impl IntoView {
 #[component]
 fn People(viewer: Viewer) -> impl IntoView {
     let create = ServerAction::<CreateAccount>::new();
-    let people = Resource::new(move || create.version().get(), |_| list_people());
+    let activate = ServerAction::<SetAccountActive>::new();
+    let reset = ServerAction::<ResetPassword>::new();
+    let people = Resource::new(
+        move || create.version().get() + activate.version().get() + reset.version().get(),
+        |_| list_people(),
+    );
+    // After a create goes through, the form is emptied (the confirmation names who was made).
+    let form = NodeRef::<leptos::html::Form>::new();
+    Effect::new(move |_| {
+        if let Some(Ok(_)) = create.value().get()
+            && let Some(form) = form.get()
+        {
+            form.reset();
+        }
+    });
+    let me = viewer.id;
+    let csrf = viewer.csrf.clone();
     view! {
         <section class="panel">
             <h1>"People"</h1>
             <Suspense fallback=|| ()>
                 {move || {
+                    let csrf = csrf.clone();
                     people.get().map(|list| match list {
                         Ok(list) => view! {
                             <table id="people">
@@ -88,17 +168,33 @@ fn People(viewer: Viewer) -> impl IntoView {
                                         <th scope="col" class="num">"Studies"</th>
                                         <th scope="col" class="num">"Labels"</th>
                                         <th scope="col">"Since"</th>
+                                        <th scope="col">"Account"</th>
                                     </tr>
                                 </thead>
                                 <tbody>
-                                    {list.into_iter().map(|p| view! {
-                                        <tr>
-                                            <td>{p.name}</td>
-                                            <td>{p.role}</td>
-                                            <td class="num">{p.studies}</td>
-                                            <td class="num">{p.labels}</td>
-                                            <td><time datetime=p.created_at.clone()>{crate::when::readable(&p.created_at)}</time></td>
-                                        </tr>
+                                    {list.into_iter().map(|p| {
+                                        let csrf = csrf.clone();
+                                        let person = p.name.clone();
+                                        view! {
+                                            <tr data-person=person class:inactive=!p.active>
+                                                <td>{p.name.clone()}</td>
+                                                <td>{p.role}</td>
+                                                <td class="num">{p.studies}</td>
+                                                <td class="num">{p.labels}</td>
+                                                <td><time datetime=p.created_at.clone()>{crate::when::readable(&p.created_at)}</time></td>
+                                                <td>
+                                                    <AccountControls
+                                                        id=p.id
+                                                        name=p.name
+                                                        active=p.active
+                                                        me=p.id == me
+                                                        csrf
+                                                        activate
+                                                        reset
+                                                    />
+                                                </td>
+                                            </tr>
+                                        }
                                     }).collect_view()}
                                 </tbody>
                             </table>
@@ -107,9 +203,14 @@ fn People(viewer: Viewer) -> impl IntoView {
                     })
                 }}
             </Suspense>
+            <FormError message=Signal::derive(move || error_text(&activate.value().get()))/>
+            <FormError message=Signal::derive(move || error_text(&reset.value().get()))/>
+            {move || reset.value().get().and_then(Result::ok).map(|m| view! {
+                <p class="notice" id="reset-done" role="status">{m}</p>
+            })}
             <h2>"New account"</h2>
-            <ActionForm action=create attr:id="new-account">
-                <input type="hidden" name="csrf" value=viewer.csrf/>
+            <ActionForm action=create node_ref=form attr:id="new-account">
+                <input type="hidden" name="csrf" value=viewer.csrf.clone()/>
                 <label>"Name" <input type="text" name="name" required maxlength="64"/></label>
                 <label>
                     "Password (at least 8 characters)"
@@ -124,7 +225,56 @@ fn People(viewer: Viewer) -> impl IntoView {
                 </label>
                 <button type="submit">"Create account"</button>
             </ActionForm>
+            {move || create.value().get().and_then(Result::ok).map(|m| view! {
+                <p class="notice" id="account-created" role="status">{m}</p>
+            })}
             <FormError message=Signal::derive(move || error_text(&create.value().get()))/>
         </section>
+    }
+}
+
+/// Deactivate / reactivate and a new password for one account.
+#[component]
+fn AccountControls(
+    id: i64,
+    name: String,
+    active: bool,
+    me: bool,
+    csrf: String,
+    activate: ServerAction<SetAccountActive>,
+    reset: ServerAction<ResetPassword>,
+) -> impl IntoView {
+    let (toggle_csrf, toggle_name) = (csrf.clone(), name.clone());
+    let toggle = (!me).then(move || {
+        let (csrf, name) = (toggle_csrf, toggle_name);
+        let label = if active { "Deactivate" } else { "Reactivate" };
+        view! {
+            <ActionForm action=activate attr:class="inline">
+                <input type="hidden" name="csrf" value=csrf.clone()/>
+                <input type="hidden" name="user" value=id/>
+                <input type="hidden" name="active" value=(!active).to_string()/>
+                <button type="submit" class="secondary" aria-label=format!("{label} {name}")>{label}</button>
+            </ActionForm>
+        }
+    });
+    view! {
+        <span class="status">{if active { "active" } else { "deactivated" }}</span>
+        {toggle}
+        <details class="reset">
+            <summary>"New password"</summary>
+            <ActionForm action=reset attr:class="inline">
+                <input type="hidden" name="csrf" value=csrf/>
+                <input type="hidden" name="user" value=id/>
+                <input
+                    type="password"
+                    name="password"
+                    required
+                    minlength="8"
+                    autocomplete="new-password"
+                    aria-label=format!("New password for {name}")
+                />
+                <button type="submit">"Set"</button>
+            </ActionForm>
+        </details>
     }
 }

@@ -48,6 +48,9 @@ pub struct StudyView {
     pub instructions_html: String,
     #[serde(default)]
     pub archived: bool,
+    /// Whether anyone has labelled or adjudicated (the categories are fixed from then on).
+    #[serde(default)]
+    pub labelled: bool,
     pub csrf: String,
 }
 
@@ -157,6 +160,7 @@ pub async fn assign_evaluator(
     store::assign(pool, study, name, role).await
 }
 
+mod settings;
 #[cfg(feature = "ssr")]
 mod store;
 
@@ -168,12 +172,16 @@ pub fn StudyPage() -> impl IntoView {
     let unassign = ServerAction::<Unassign>::new();
     let instruct = ServerAction::<SetInstructions>::new();
     let archive = ServerAction::<ArchiveStudy>::new();
+    let rename = ServerAction::<settings::RenameStudy>::new();
+    let recategorise = ServerAction::<settings::SetCategories>::new();
     let study = Resource::new(
         move || {
             let changes = assign.version().get()
                 + unassign.version().get()
                 + instruct.version().get()
-                + archive.version().get();
+                + archive.version().get()
+                + rename.version().get()
+                + recategorise.version().get();
             (id(), changes)
         },
         |(id, _)| async move {
@@ -187,7 +195,7 @@ pub fn StudyPage() -> impl IntoView {
         <Suspense fallback=|| view! { <p class="muted">"Loading the study…"</p> }>
             {move || {
                 study.get().map(|s| match s {
-                    Ok(s) => view! { <StudyScreen study=s assign unassign instruct archive/> }.into_any(),
+                    Ok(s) => view! { <StudyScreen study=s assign unassign instruct archive rename recategorise/> }.into_any(),
                     Err(error) => view! { <ErrorTemplate error/> }.into_any(),
                 })
             }}
@@ -202,6 +210,8 @@ fn StudyScreen(
     unassign: ServerAction<Unassign>,
     instruct: ServerAction<SetInstructions>,
     archive: ServerAction<ArchiveStudy>,
+    rename: ServerAction<settings::RenameStudy>,
+    recategorise: ServerAction<settings::SetCategories>,
 ) -> impl IntoView {
     let remove = ServerAction::<DeleteStudy>::new();
     let archived = study.archived;
@@ -210,6 +220,7 @@ fn StudyScreen(
     let id = study.id;
     let csrf = study.csrf.clone();
     let instructions_csrf = study.csrf.clone();
+    let settings_csrf = study.csrf.clone();
     let assignee_rows = study
         .assignees
         .clone()
@@ -311,6 +322,17 @@ fn StudyScreen(
             }}
             <FormError message=Signal::derive(move || error_text(&assign.value().get()))/>
             <FormError message=Signal::derive(move || error_text(&unassign.value().get()))/>
+            {view! {
+                <settings::StudySettings
+                    id
+                    name=study.name.clone()
+                    categories=study.categories.clone()
+                    labelled=study.labelled
+                    csrf=settings_csrf
+                    rename
+                    recategorise
+                />
+            }.into_any()}
             <h2>"Guidelines for evaluators"</h2>
             <p class="muted" id="guidelines-source">
                 {if study.custom_instructions {

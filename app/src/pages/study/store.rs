@@ -11,7 +11,12 @@ pub async fn study(pool: &SqlitePool, id: i64, csrf: String) -> Result<StudyView
         r#"SELECT name, source_format, overlap_fraction, error_categories, instructions,
                   archived_at IS NOT NULL AS "archived!: bool",
                   (SELECT COUNT(*) FROM items WHERE study_id = s.id) AS "items!: i64",
-                  (SELECT COUNT(*) FROM items WHERE study_id = s.id AND overlap = 1) AS "overlap!: i64"
+                  (SELECT COUNT(*) FROM items WHERE study_id = s.id AND overlap = 1) AS "overlap!: i64",
+                  EXISTS (SELECT 1 FROM labels l JOIN outputs o ON o.id = l.output_id
+                          JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id)
+                    OR EXISTS (SELECT 1 FROM adjudications a JOIN outputs o ON o.id = a.output_id
+                          JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id)
+                    AS "labelled!: bool"
            FROM studies s WHERE id = ?"#,
         id
     )
@@ -86,6 +91,7 @@ pub async fn study(pool: &SqlitePool, id: i64, csrf: String) -> Result<StudyView
         flags,
         instructions_html: crate::markdown::to_html(&instructions),
         archived: row.archived,
+        labelled: row.labelled,
         instructions,
         custom_instructions,
         name: row.name,
