@@ -11,7 +11,7 @@ use leptos_meta::Title;
 use leptos_router::hooks::{use_params_map, use_query_map};
 use serde::{Deserialize, Serialize};
 
-use crate::charts::{Bar, BarChart, Heatmap};
+use crate::charts::{Bar, BarChart, Downloads, Heatmap};
 use crate::error::{AppError, ErrorTemplate};
 
 #[cfg(feature = "ssr")]
@@ -326,7 +326,10 @@ fn Results(results: ResultsView) -> impl IntoView {
 
             <h2>"Table 4: correct actions"</h2>
             <RatesTable id="table4" rates=results.rates.clone()/>
-            <BarChart title="Share of correct actions with Wilson 95 % intervals".to_owned() bars/>
+            <figure class="chart-figure" id="chart-table4">
+                <BarChart title="Table 4: share of correct actions, Wilson 95 % intervals".to_owned() bars/>
+                <figcaption><Downloads figure="chart-table4".to_owned() file="table4".to_owned()/></figcaption>
+            </figure>
 
             <h2>"Tests"</h2>
             <table id="tests">
@@ -362,7 +365,9 @@ fn Results(results: ResultsView) -> impl IntoView {
                                 {t.title.clone()} " "
                                 <button type="button" class="quiet" on:click=move |_| crate::client::copy_text(&text)>"Copy"</button>
                             </figcaption>
-                            <textarea id=t.id.clone() readonly rows="6">{t.text.clone()}</textarea>
+                            // The text as content for the first render, and as the value so that
+                            // numbers recomputed in place (live, another evaluator) replace it.
+                            <textarea id=t.id.clone() readonly rows="6" prop:value=t.text.clone()>{t.text.clone()}</textarea>
                         </figure>
                     }
                 }).collect_view()}
@@ -433,7 +438,12 @@ fn Results(results: ResultsView) -> impl IntoView {
             {if results.errors.is_empty() {
                 view! { <p class="muted">"No incorrect label yet."</p> }.into_any()
             } else {
-                view! { <BarChart title="Share of each system's incorrect actions per error category".to_owned() bars=error_bars/> }.into_any()
+                view! {
+                    <figure class="chart-figure" id="chart-errors">
+                        <BarChart title="Share of each system's incorrect actions per error category".to_owned() bars=error_bars/>
+                        <figcaption><Downloads figure="chart-errors".to_owned() file="error-categories".to_owned()/></figcaption>
+                    </figure>
+                }.into_any()
             }}
             <table id="errors">
                 <thead><tr><th scope="col">"System"</th><th scope="col">"Category"</th><th scope="col" class="num">"Count"</th><th scope="col" class="num">"Share"</th></tr></thead>
@@ -449,7 +459,7 @@ fn Results(results: ResultsView) -> impl IntoView {
                 view! { <p class="muted">"No labelled output carries an automatic verdict."</p> }.into_any()
             } else {
                 results.judge.iter().map(|j| view! {
-                    <figure class="judge-confusion">
+                    <figure class="judge-confusion" id=format!("chart-judge-{}", j.system)>
                         <Heatmap
                             title=format!("{}: human label × judge verdict", j.system)
                             row_title="human".to_owned()
@@ -458,7 +468,10 @@ fn Results(results: ResultsView) -> impl IntoView {
                             columns=vec!["correct".to_owned(), "incorrect".to_owned()]
                             counts=j.counts.iter().map(|r| r.to_vec()).collect()
                         />
-                        <figcaption>{format!("{}: {}", j.system, j.kappa)}</figcaption>
+                        <figcaption>
+                            {format!("{}: {} ", j.system, j.kappa)}
+                            <Downloads figure=format!("chart-judge-{}", j.system) file=format!("judge-{}", j.system)/>
+                        </figcaption>
                     </figure>
                 }).collect_view().into_any()
             }}

@@ -7,7 +7,7 @@ use leptos::prelude::*;
 use leptos_meta::Title;
 
 use super::{ActionView, RateView, percent, subset_title};
-use crate::charts::Heatmap;
+use crate::charts::{Downloads, Heatmap};
 
 /// Rates per system and subset with Wilson 95 % intervals, under `id`.
 #[component]
@@ -65,15 +65,19 @@ pub fn ActionHeatmaps(actions: Vec<ActionView>) -> impl IntoView {
     view! {
         <div class="action-confusion">
             {actions.into_iter().map(|a| view! {
-                <figure>
+                <figure id=format!("chart-actions-{}", a.system)>
                     <Heatmap
-                        title=format!("{}: real action × act of its output", a.system)
+                        title=format!("{}: real action × act said", a.system)
                         row_title="real action".to_owned()
                         column_title=format!("{} said", a.system)
                         rows=a.actions
                         columns=a.acts
                         counts=a.counts
                     />
+                    <figcaption>
+                        <strong>{a.system.clone()}</strong> " "
+                        <Downloads figure=format!("chart-actions-{}", a.system) file=format!("actions-{}", a.system)/>
+                    </figcaption>
                 </figure>
             }).collect_view()}
         </div>

@@ -1,8 +1,24 @@
 //! Charts for the results pages, drawn as SVG by Leptos itself (no JavaScript charting library).
 //! Every mark carries its number as text and a `<title>` tooltip, so nothing depends on colour
-//! alone; the page shows the same numbers in a table beside each chart.
+//! alone; the page shows the same numbers in a table beside each chart. Each SVG carries its
+//! own style (so a downloaded file looks as on the page) and its text is laid out with the
+//! advance widths of the font it asks for (`widths.rs`), so no label is clipped.
 
 use leptos::prelude::*;
+
+mod download;
+mod widths;
+
+pub use download::Downloads;
+
+/// The charts' text size in pixels and the font whose widths lay it out.
+const FONT_PX: f64 = 12.0;
+/// Everything a chart needs to look as on the page when saved on its own.
+const STYLE: &str = "text { font: 12px 'DejaVu Sans', 'Bitstream Vera Sans', Verdana, sans-serif; fill: #1d2329; }
+.tick, .axis-title { fill: #5b6570; } line.grid { stroke: #d5dbe1; }
+g.bar rect { fill: #1f5fa8; fill-opacity: 0.75; } line.whisker { stroke: #1d2329; stroke-width: 1.5; }
+g.cell rect { fill: #1f5fa8; } text.count.dark { fill: #fff; font-weight: 600; }
+.chart-title { font-weight: 600; }";
 
 /// One horizontal bar: a share in 0–1, optionally with an interval.
 #[derive(Clone, Debug, PartialEq)]
@@ -18,12 +34,21 @@ pub struct Bar {
 const VALUE: f64 = 150.0;
 const PLOT: f64 = 320.0;
 const ROW: f64 = 24.0;
-/// Width of one character of the charts' 12 px text, generously.
-const CHAR: f64 = 7.2;
+/// The width of `text` in the charts' font: each printable ASCII character by its advance
+/// width, anything else as a full em (wider than any of them), bold as 10 % wider.
+pub fn measure(text: &str) -> f64 {
+    text.chars()
+        .map(|c| match c as u32 {
+            code @ 0x20..=0x7e => widths::ASCII[(code - 0x20) as usize],
+            _ => 1.0,
+        })
+        .sum::<f64>()
+        * FONT_PX
+}
 
-/// The width that `labels` need as text.
+/// The width that the widest of `labels` needs, with a margin.
 fn text_width<'a>(labels: impl IntoIterator<Item = &'a String>) -> f64 {
-    labels.into_iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64 * CHAR + 12.0
+    labels.into_iter().map(|l| measure(l)).fold(0.0, f64::max) + 12.0
 }
 
 /// Horizontal bars on a 0–100 % axis, with Wilson-interval whiskers where given.
@@ -31,20 +56,26 @@ fn text_width<'a>(labels: impl IntoIterator<Item = &'a String>) -> f64 {
 pub fn BarChart(title: String, bars: Vec<Bar>) -> impl IntoView {
     let aria = title.clone();
     let label = text_width(bars.iter().map(|b| &b.label)).max(80.0);
-    let width = label + PLOT + VALUE;
-    let x = move |value: f64| label + value.clamp(0.0, 1.0) * PLOT;
-    let height = ROW * bars.len() as f64 + 28.0;
+    let value = text_width(bars.iter().map(|b| &b.text)).max(VALUE);
+    let head = 24.0;
+    let width = (label + PLOT + value).max(measure(&title) * 1.1 + 8.0);
+    let x = move |v: f64| label + v.clamp(0.0, 1.0) * PLOT;
+    let height = head + ROW * bars.len() as f64 + 28.0;
     let axis_y = ROW * bars.len() as f64 + 4.0;
+    let value_x = label + PLOT + 8.0;
     view! {
         <svg
             class="chart bars"
             role="img"
             aria-label=aria
-            viewBox=format!("0 0 {width} {height}")
+            viewBox=format!("0 {} {width} {height}", -head)
             width=width
             height=height
+            xmlns="http://www.w3.org/2000/svg"
         >
-            <title>{title}</title>
+            <style>{STYLE}</style>
+            <title>{title.clone()}</title>
+            <text class="chart-title" x="4" y=-head + 16.0>{title}</text>
             {[0.0, 0.25, 0.5, 0.75, 1.0]
                 .into_iter()
                 .map(|tick| {
@@ -72,7 +103,7 @@ pub fn BarChart(title: String, bars: Vec<Bar>) -> impl IntoView {
                                 <line class="whisker" x1=x(low) x2=x(low) y1=y + 6.0 y2=y + ROW - 6.0></line>
                                 <line class="whisker" x1=x(high) x2=x(high) y1=y + 6.0 y2=y + ROW - 6.0></line>
                             })}
-                            <text class="value" x=width - VALUE + 8.0 y=y + 16.0>{bar.text}</text>
+                            <text class="value" x=value_x y=y + 16.0>{bar.text}</text>
                         </g>
                     }
                 })
@@ -93,10 +124,15 @@ pub fn Heatmap(
     counts: Vec<Vec<u64>>,
 ) -> impl IntoView {
     let aria = title.clone();
-    let cell = text_width(&columns).max(56.0);
-    let left = text_width(&rows).max(80.0);
-    let top = 54.0;
-    let width = left + cell * columns.len() as f64 + 8.0;
+    // Cells fit their counts; column labels are turned 45° so the grid stays narrow and three
+    // heatmaps fit side by side; the space above and to the right is what the turned labels need.
+    let widest_count = counts.iter().flatten().map(|n| measure(&n.to_string())).fold(0.0, f64::max);
+    let cell = (widest_count + 14.0).max(36.0);
+    let left = text_width(&rows).max(measure(&row_title) + 12.0).max(80.0);
+    let turned = text_width(&columns) * std::f64::consts::FRAC_1_SQRT_2;
+    let top = 40.0 + turned;
+    let grid = cell * columns.len() as f64;
+    let width = (left + grid + turned + 8.0).max(measure(&title) * 1.1 + 8.0);
     let height = top + cell * rows.len() as f64 + 8.0;
     let max = counts.iter().flatten().copied().max().unwrap_or(0).max(1) as f64;
     view! {
@@ -107,15 +143,21 @@ pub fn Heatmap(
             viewBox=format!("0 0 {width} {height}")
             width=width
             height=height
+            xmlns="http://www.w3.org/2000/svg"
         >
-            <title>{title}</title>
-            <text class="axis-title" x=left y="14">{column_title.clone()}</text>
-            <text class="axis-title" x="4" y=top - 6.0>{row_title.clone()}</text>
+            <style>{STYLE}</style>
+            <title>{title.clone()}</title>
+            <text class="chart-title" x="4" y="16">{title}</text>
+            <text class="axis-title" x=left y="34">{format!("{column_title} →")}</text>
+            <text class="axis-title" x="4" y=top - 6.0>{format!("{row_title} ↓")}</text>
             {columns
                 .iter()
                 .enumerate()
-                .map(|(j, c)| view! {
-                    <text class="tick" x=left + cell * (j as f64 + 0.5) y=top - 8.0 text-anchor="middle">{c.clone()}</text>
+                .map(|(j, c)| {
+                    let (cx, cy) = (left + cell * (j as f64 + 0.5), top - 6.0);
+                    view! {
+                        <text class="tick" x=cx y=cy transform=format!("rotate(-45 {cx} {cy})")>{c.clone()}</text>
+                    }
                 })
                 .collect_view()}
             {rows
