@@ -144,6 +144,7 @@ test("the researcher's whole path: import, people, assignment, labels, results, 
   expect(tops.length).toBe(3);
   expect(new Set(tops).size, `heatmap tops ${tops}`).toBe(1);
   await expect(page.locator(".action-confusion figcaption strong")).toHaveText(["baseline", "coreqa", "proposed"]);
+  await page.locator(".action-confusion").screenshot({ path: "end2end/test-results/heatmaps-1440.png" });
   const svgDownload = page.waitForEvent("download");
   await page.locator('#chart-table4 button[data-download="svg"]').click();
   const svgFile = await (await svgDownload).path();
