@@ -184,3 +184,27 @@ fn clusters_resemble_the_authors() {
         assert!(ari > floor, "{file}: adjusted Rand index {ari} with the authors' clusters");
     }
 }
+
+/// Issue 24: a problem whose distance matrices would not fit in the memory there is is refused
+/// in one sentence that says how much it needs, before anything large is allocated; with the
+/// memory it needs, the same problem clusters.
+#[test]
+fn clustering_refuses_what_would_not_fit_in_memory_and_says_how_much_it_needs() {
+    use learn::clustering::{ClusteringError, cluster_utterances_within, memory_needed};
+    let texts: Vec<String> =
+        (0..300).map(|i| format!("the camera costs {} dollars", i % 120)).collect();
+    let utterances: Vec<&str> = texts.iter().map(String::as_str).collect();
+    let config = ClusteringConfig::default();
+    // 300 utterances, 120 distinct: the full matrix plus the distinct one kept through linkage.
+    assert_eq!(memory_needed(300, 120), (300 * 299 / 2 + 120 * 119 / 2) * 4);
+    assert_eq!(memory_needed(300, 200), 300 * 299 / 2 * 4, "the distinct matrix is not kept");
+    let refused = cluster_utterances_within(&utterances, &config, &(), Some(1 << 16)).unwrap_err();
+    assert!(matches!(refused, ClusteringError::Memory { utterances: 300, .. }), "{refused:?}");
+    let text = refused.to_string();
+    assert!(text.starts_with("clustering 300 utterances (") && text.contains("GiB"), "{text}");
+    let needed = match refused {
+        ClusteringError::Memory { distinct, .. } => memory_needed(300, distinct),
+        _ => unreachable!(),
+    };
+    cluster_utterances_within(&utterances, &config, &(), Some(needed)).unwrap();
+}

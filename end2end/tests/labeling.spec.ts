@@ -95,7 +95,7 @@ test("a researcher sets up the workbench, imports a study and assigns evaluators
   // Issue 21, 8: the studies come first; the database status is folded below them.
   await page.locator("#database-status summary").click();
   await expect(page.locator("#schema-version")).not.toBeEmpty();
-  const before = await page.locator("#checked-at").textContent();
+  const before = await page.locator("#checked-at").getAttribute("datetime");
   const statusAnswer = page.waitForResponse(
     (r) => r.url().endsWith("/api/status") && r.request().method() === "POST",
   );
@@ -104,7 +104,7 @@ test("a researcher sets up the workbench, imports a study and assigns evaluators
   expect(status.schema_version).toBeGreaterThan(0);
   expect(status.tables.map((t: { table: string }) => t.table)).toContain("labels");
   await expect(page.locator("#refresh-count")).toHaveText("refreshed 1 times");
-  await expect(page.locator("#checked-at")).toHaveText(status.checked_at);
+  await expect(page.locator("#checked-at")).toHaveAttribute("datetime", status.checked_at);
   expect(status.checked_at).not.toBe(before);
 
   await page.goto("/studies/new");

@@ -86,9 +86,19 @@ test("30 items keyboard-only at 1440×900: no mouse, no scroll, every change sho
   // makes none for its item.
   let target = -1;
   const lateFetches = new Set<number>();
+  // When the last label save and each item's last fetch were answered: the next item is
+  // ready ahead once its fetch was answered after the last save of the current one.
+  let lastSave = 0;
+  const lastItem = new Map<number, number>();
   page.on("request", (request) => {
     const m = /position=(\d+)/.exec(request.postData() ?? "");
     if (request.url().endsWith("/api/item") && m && Number(m[1]) === target) lateFetches.add(target);
+  });
+  page.on("response", (response) => {
+    const url = response.url();
+    if (url.endsWith("/api/save_label")) lastSave = Date.now();
+    const m = /position=(\d+)/.exec(response.request().postData() ?? "");
+    if (url.endsWith("/api/item") && m) lastItem.set(Number(m[1]), Date.now());
   });
   const switches: number[] = [];
   for (let k = 0; k < 30; k++) {
@@ -106,9 +116,11 @@ test("30 items keyboard-only at 1440×900: no mouse, no scroll, every change sho
     await expect(pressed).toHaveCount(3);
     await expect(page.locator('p.save[data-status="saved"]')).toHaveCount(3);
     await expect(page.locator("#progress-text")).toHaveText(`${k + 1} of ${ITEMS} items labelled`);
-    // An evaluator reads before moving on; the time lets the next item arrive ahead.
-    await page.waitForTimeout(300);
     if (k === 29) break;
+    // An evaluator reads before moving on, longer than the next item takes to arrive ahead
+    // (on a loaded machine a debug server may take a while: wait for it, then press).
+    await page.waitForTimeout(100);
+    await expect.poll(() => (lastItem.get(k + 1) ?? 0) > lastSave, { timeout: 15_000 }).toBe(true);
     // Key to the next item painted and live: the keydown's own time stamp to the first frame
     // after the new item's screen is hydrated.
     const measured = page.evaluate((next) => new Promise<number>((resolve) => {

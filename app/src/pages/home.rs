@@ -421,7 +421,7 @@ fn StatusTable(status: Status) -> impl IntoView {
             <dt>"Migrations applied"</dt>
             <dd>{status.migrations}</dd>
             <dt>"Checked at"</dt>
-            <dd id="checked-at">{status.checked_at}</dd>
+            <dd><time id="checked-at" datetime=status.checked_at.clone()>{crate::when::readable(&status.checked_at)}</time></dd>
         </dl>
         <table class="counts">
             <thead>

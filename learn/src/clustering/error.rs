@@ -29,6 +29,13 @@ pub enum ClusteringError {
         "{utterances} utterances need a {bytes}-byte distance matrix, which cannot be allocated"
     )]
     TooMany { utterances: usize, bytes: u128 },
+    /// A problem whose distance matrices would not fit in the memory there is (checked before
+    /// any matrix is allocated).
+    #[error(
+        "clustering {utterances} utterances ({distinct} distinct) needs about {needed_gib:.1} GiB \
+         for its distance matrices, but only {available_gib:.1} GiB of memory is available"
+    )]
+    Memory { utterances: usize, distinct: usize, needed_gib: f64, available_gib: f64 },
     /// A file that cannot be read or written.
     #[error("cannot {action} {}: {message}", path.display())]
     File { action: &'static str, path: PathBuf, message: String },

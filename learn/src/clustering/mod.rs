@@ -187,11 +187,40 @@ impl Clustering {
     }
 }
 
-/// Clusters `utterances` (any text; empty ones are zero vectors) as the paper did.
+/// The peak bytes of the distance matrices for `n` utterances with `u` distinct vectors: the
+/// condensed f32 matrix over all utterances, plus the distinct one while it is kept through the
+/// linkage (see [`cluster_utterances`]); vectors, tree and labels are O(n) beside them.
+pub fn memory_needed(n: usize, u: usize) -> u64 {
+    let condensed = |m: usize| (m as u64) * (m.saturating_sub(1) as u64) / 2 * 4;
+    let kept = if u.saturating_mul(2) <= n { condensed(u) } else { 0 };
+    condensed(n) + kept
+}
+
+/// The memory this machine has available now (Linux `MemAvailable`), or `None` elsewhere.
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Clusters `utterances` (any text; empty ones are zero vectors) as the paper did, refusing
+/// before any distance matrix is allocated a problem that would not fit in the memory
+/// available now ([`available_memory`]).
 pub fn cluster_utterances(
     utterances: &[&str],
     config: &ClusteringConfig,
     progress: &dyn Progress,
+) -> Result<Clustering, ClusteringError> {
+    cluster_utterances_within(utterances, config, progress, available_memory())
+}
+
+/// [`cluster_utterances`] with the memory there is to use given (`None`: no check).
+pub fn cluster_utterances_within(
+    utterances: &[&str],
+    config: &ClusteringConfig,
+    progress: &dyn Progress,
+    memory: Option<u64>,
 ) -> Result<Clustering, ClusteringError> {
     let mut timings = StageTimings::default();
     let mut clock = Instant::now();
@@ -205,6 +234,18 @@ pub fn cluster_utterances(
     timings.vectors = lap();
     let n = vectors.len();
     let (u, features) = (vectors.distinct(), vectors.group_sizes);
+    let needed = memory_needed(n, u);
+    if let Some(available) = memory
+        && needed > available
+    {
+        const GIB: f64 = (1u64 << 30) as f64;
+        return Err(ClusteringError::Memory {
+            utterances: n,
+            distinct: u,
+            needed_gib: needed as f64 / GIB,
+            available_gib: available as f64 / GIB,
+        });
+    }
     let advance = |done: u64| progress.advance(done);
 
     let (labels, distances) = if n < 2 {
