@@ -18,6 +18,7 @@ use crate::error::{AppError, ErrorTemplate};
 mod copy;
 #[cfg(feature = "ssr")]
 pub mod data;
+mod live;
 #[cfg(feature = "ssr")]
 mod methods;
 #[cfg(feature = "ssr")]
@@ -146,17 +147,6 @@ pub struct ResultsView {
     pub version: String,
 }
 
-/// The fingerprint of the study's labels and adjudications (see [`ResultsView::version`]).
-#[server(endpoint = "results_version")]
-pub async fn results_version(study: i64) -> Result<String, AppError> {
-    let state = expect_context::<crate::state::AppState>();
-    crate::auth::ssr::require(Some(crate::auth::Role::Researcher)).await?;
-    data::labels_version(&state.pool, study).await
-}
-
-/// How often an open results page asks whether anything changed.
-pub const LIVE_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
-
 #[server(endpoint = "results")]
 pub async fn get_results(study: i64, evaluator: Option<String>) -> Result<ResultsView, AppError> {
     let state = expect_context::<crate::state::AppState>();
@@ -187,45 +177,14 @@ pub fn ResultsPage() -> impl IntoView {
         },
     );
     let shown = StoredValue::new(String::new());
-    let live = RwSignal::new(true);
-    let checked = RwSignal::new(None::<String>);
     Effect::new(move |_| {
         if let Some(Ok(r)) = results.get() {
             shown.set_value(r.version.clone());
         }
     });
-    Effect::new(move |_| {
-        let Ok(handle) = set_interval_with_handle(
-            move || {
-                let Some(study) = key().0 else { return };
-                if !live.get_untracked() || crate::client::hidden() {
-                    return;
-                }
-                leptos::task::spawn_local(async move {
-                    if let Ok(version) = results_version(study).await {
-                        checked.set(Some(crate::client::clock_now()));
-                        if !shown.get_value().is_empty() && version != shown.get_value() {
-                            shown.set_value(version);
-                            changes.update(|c| *c += 1);
-                        }
-                    }
-                });
-            },
-            LIVE_EVERY,
-        ) else {
-            return;
-        };
-        on_cleanup(move || handle.clear());
-    });
+    let live = live::watch(move || key().0, shown, changes);
     view! {
-        <p class="live muted" id="live" aria-live="polite">
-            <label>
-                <input type="checkbox" id="live-toggle" prop:checked=move || live.get()
-                    on:change=move |ev| live.set(event_target_checked(&ev))/>
-                " Live: the numbers follow the evaluators' labels"
-            </label>
-            {move || checked.get().map(|at| format!(" · checked {at}"))}
-        </p>
+        <live::LiveSwitch live/>
         <Transition fallback=|| view! { <p class="muted">"Computing the results…"</p> }>
             {move || {
                 results.get().map(|r| match r {
