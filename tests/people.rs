@@ -112,3 +112,43 @@ async fn creating_an_account_answers_who_was_made() {
     assert_eq!(answer.status, StatusCode::OK, "{}", answer.body);
     assert!(answer.body.contains("Created evaluator nora."), "{}", answer.body);
 }
+
+/// `shopkeeper user deactivate / reactivate` do what the People page does, by name; an
+/// unknown name is one line that names it.
+#[test]
+fn the_command_line_deactivates_and_reactivates_by_name() {
+    use clap::Parser;
+    use server::cli::{Cli, Command};
+    let folder = tempfile::tempdir().unwrap();
+    let url = format!("sqlite://{}", folder.path().join("people.db").display());
+    let run = |args: &[&str]| {
+        let database = ["--database", url.as_str()];
+        let argv = ["shopkeeper", "user"].iter().chain(args).chain(database.iter());
+        let Command::User(args) = Cli::try_parse_from(argv).unwrap().command else { panic!() };
+        server::cli::user::run(args).map_err(|e| format!("{e:#}"))
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let pool = runtime.block_on(server::db::connect(&url)).unwrap();
+    runtime.block_on(async {
+        let mut conn = pool.acquire().await.unwrap();
+        app::auth::ssr::insert_user(&mut conn, "eva", app::auth::Role::Evaluator, "password-1")
+            .await
+            .unwrap();
+    });
+    let active = || {
+        runtime
+            .block_on(
+                sqlx::query_scalar::<_, bool>(
+                    "SELECT deactivated_at IS NULL FROM users WHERE name = 'eva'",
+                )
+                .fetch_one(&pool),
+            )
+            .unwrap()
+    };
+    run(&["deactivate", "--name", "eva"]).unwrap();
+    assert!(!active());
+    run(&["reactivate", "--name", "eva"]).unwrap();
+    assert!(active());
+    let unknown = run(&["deactivate", "--name", "nobody"]).unwrap_err();
+    assert_eq!(unknown, "--name \"nobody\": no account with that name");
+}

@@ -195,6 +195,56 @@ pub mod ssr {
         Ok(())
     }
 
+    /// Deactivates an account (its sessions are deleted in the same transaction; its labels
+    /// and assignments stay) or reactivates it. `NotFound` for an unknown id.
+    pub async fn set_active(pool: &SqlitePool, user: i64, active: bool) -> Result<(), AppError> {
+        let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
+        let changed = sqlx::query!(
+            "UPDATE users SET deactivated_at = CASE WHEN ?1 THEN NULL
+                 ELSE COALESCE(deactivated_at, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')) END
+             WHERE id = ?2",
+            active,
+            user
+        )
+        .execute(&mut *tx)
+        .await?;
+        if changed.rows_affected() == 0 {
+            return Err(AppError::NotFound);
+        }
+        if !active {
+            sqlx::query!("DELETE FROM sessions WHERE user_id = ?", user).execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Sets a new password and ends the account's sessions but the one whose CSRF token is
+    /// `keep` (a researcher resetting their own); answers the account's name.
+    pub async fn set_password(
+        pool: &SqlitePool,
+        user: i64,
+        password: &str,
+        keep: Option<&str>,
+    ) -> Result<String, AppError> {
+        validate_password(password)?;
+        let hash = hash_password(password)?;
+        let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
+        let name = sqlx::query_scalar!(
+            "UPDATE users SET password_hash = ? WHERE id = ? RETURNING name",
+            hash,
+            user
+        )
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or(AppError::NotFound)?;
+        let keep = keep.unwrap_or_default();
+        sqlx::query!("DELETE FROM sessions WHERE user_id = ? AND csrf_token <> ?", user, keep)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(name)
+    }
+
     /// Inserts an account; a taken name is a one-line bad request.
     pub async fn insert_user(
         conn: &mut sqlx::SqliteConnection,

@@ -68,24 +68,7 @@ pub async fn set_account_active(csrf: String, user: i64, active: bool) -> Result
     if user == viewer.id && !active {
         return Err(AppError::BadRequest("you cannot deactivate your own account".into()));
     }
-    let mut tx = state.pool.begin_with("BEGIN IMMEDIATE").await?;
-    let changed = sqlx::query!(
-        "UPDATE users SET deactivated_at = CASE WHEN ?1 THEN NULL
-             ELSE COALESCE(deactivated_at, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')) END
-         WHERE id = ?2",
-        active,
-        user
-    )
-    .execute(&mut *tx)
-    .await?;
-    if changed.rows_affected() == 0 {
-        return Err(AppError::NotFound);
-    }
-    if !active {
-        sqlx::query!("DELETE FROM sessions WHERE user_id = ?", user).execute(&mut *tx).await?;
-    }
-    tx.commit().await?;
-    Ok(())
+    crate::auth::ssr::set_active(&state.pool, user, active).await
 }
 
 /// Sets a new password for an account (told to the person out of band) and ends its other
@@ -95,22 +78,8 @@ pub async fn reset_password(csrf: String, user: i64, password: String) -> Result
     let state = expect_context::<crate::state::AppState>();
     let viewer = crate::auth::ssr::require(Some(Role::Researcher)).await?;
     crate::auth::ssr::check_csrf(&viewer, &csrf)?;
-    crate::auth::ssr::validate_password(&password)?;
-    let hash = crate::auth::ssr::hash_password(&password)?;
-    let mut tx = state.pool.begin_with("BEGIN IMMEDIATE").await?;
-    let name = sqlx::query_scalar!(
-        "UPDATE users SET password_hash = ? WHERE id = ? RETURNING name",
-        hash,
-        user
-    )
-    .fetch_optional(&mut *tx)
-    .await?
-    .ok_or(AppError::NotFound)?;
-    let csrf_kept = if user == viewer.id { viewer.csrf.clone() } else { String::new() };
-    sqlx::query!("DELETE FROM sessions WHERE user_id = ? AND csrf_token <> ?", user, csrf_kept)
-        .execute(&mut *tx)
-        .await?;
-    tx.commit().await?;
+    let keep = (user == viewer.id).then_some(viewer.csrf.as_str());
+    let name = crate::auth::ssr::set_password(&state.pool, user, &password, keep).await?;
     Ok(format!("New password set for {name}; their other sign-ins have ended."))
 }
 

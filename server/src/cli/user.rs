@@ -41,8 +41,24 @@ pub enum UserCommand {
         #[arg(long, value_enum)]
         role: RoleArg,
     },
-    /// List the accounts.
+    /// List the accounts (name, role, created, active or deactivated).
     List,
+    /// Deactivate an account: its sessions end, it cannot sign in; its labels stay.
+    Deactivate {
+        #[arg(long)]
+        name: String,
+    },
+    /// Reactivate a deactivated account.
+    Reactivate {
+        #[arg(long)]
+        name: String,
+    },
+    /// Set a new password (read from standard input, prompted on a terminal); the account's
+    /// sessions end.
+    Password {
+        #[arg(long)]
+        name: String,
+    },
     /// Assign an evaluator to a study (by study id or name).
     Assign {
         #[arg(long)]
@@ -75,12 +91,38 @@ pub fn run(args: UserArgs) -> anyhow::Result<()> {
                 println!("added {} {:?} (id {id})", role.code(), name.trim());
             }
             UserCommand::List => {
-                let users = sqlx::query!("SELECT name, role, created_at FROM users ORDER BY name")
-                    .fetch_all(&pool)
-                    .await?;
+                let users = sqlx::query!(
+                    r#"SELECT name, role, created_at,
+                              deactivated_at IS NULL AS "active!: bool" FROM users ORDER BY name"#
+                )
+                .fetch_all(&pool)
+                .await?;
                 for user in users {
-                    println!("{}\t{}\t{}", user.name, user.role, user.created_at);
+                    let status = if user.active { "active" } else { "deactivated" };
+                    println!("{}\t{}\t{}\t{status}", user.name, user.role, user.created_at);
                 }
+            }
+            UserCommand::Deactivate { name } => {
+                let id = account(&pool, &name).await?;
+                app::auth::ssr::set_active(&pool, id, false)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("cannot deactivate {name:?}: {e}"))?;
+                println!("deactivated {name:?}: signed out everywhere, labels kept");
+            }
+            UserCommand::Reactivate { name } => {
+                let id = account(&pool, &name).await?;
+                app::auth::ssr::set_active(&pool, id, true)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("cannot reactivate {name:?}: {e}"))?;
+                println!("reactivated {name:?}");
+            }
+            UserCommand::Password { name } => {
+                let id = account(&pool, &name).await?;
+                let password = read_password()?;
+                app::auth::ssr::set_password(&pool, id, &password, None)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("cannot set the password of {name:?}: {e}"))?;
+                println!("new password set for {name:?}; its sessions have ended");
             }
             UserCommand::Assign { study, name, role } => {
                 let id = sqlx::query_scalar!(
@@ -103,6 +145,15 @@ pub fn run(args: UserArgs) -> anyhow::Result<()> {
         pool.close().await;
         anyhow::Ok(())
     })
+}
+
+/// The id of the account called `name`.
+async fn account(pool: &sqlx::SqlitePool, name: &str) -> anyhow::Result<i64> {
+    let name = name.trim();
+    sqlx::query_scalar!(r#"SELECT id AS "id!: i64" FROM users WHERE name = ?"#, name)
+        .fetch_optional(pool)
+        .await?
+        .with_context(|| format!("--name {name:?}: no account with that name"))
 }
 
 /// The password: prompted without echo on a terminal, else the first line of standard input.
