@@ -4,11 +4,11 @@
 // open researcher pages; a second evaluator sees only the overlap subset. Every HTML and JSON
 // response an evaluator receives is scanned for system names.
 import { test, expect, Page, Response } from "@playwright/test";
+import { PASSWORD, signIn, output } from "./support";
 import path from "path";
 import { execFileSync } from "child_process";
 
 const STUDY_FILE = path.join(__dirname, "../../fixtures/studies/e2e.json");
-const PASSWORD = "labeling-pass-1";
 const SYSTEMS = ["proposed", "baseline", "coreqa"];
 
 test.describe.configure({ mode: "serial" });
@@ -16,14 +16,6 @@ test.describe.configure({ mode: "serial" });
 let studyUrl = "";
 /** The items of the second evaluator's queue (the overlap subset), as paths. */
 let overlapPaths: string[] = [];
-
-async function signIn(page: Page, name: string) {
-  await page.goto("/login");
-  await page.fill("#login-form input[name=name]", name);
-  await page.fill("#login-form input[name=password]", PASSWORD);
-  await page.click("#login-form button[type=submit]");
-  await expect(page.locator("#who-am-i")).toContainText(name);
-}
 
 async function signOut(page: Page) {
   await page.click("form.logout button");
@@ -75,10 +67,6 @@ async function wideElements(page: Page): Promise<string> {
 /** The number of items the progress line counts as labelled. */
 async function labelledItems(page: Page): Promise<number> {
   return Number((await page.locator("#progress-text").textContent())!.split(" ")[0]);
-}
-
-function output(page: Page, display: number) {
-  return page.locator(`article.output[data-display="${display}"]`);
 }
 
 test("a researcher sets up the workbench, imports a study and assigns evaluators", async ({ page }) => {

@@ -6,25 +6,17 @@
 // evaluator and for the adjudicated labels. Then a deactivated evaluator is kept out.
 // Runs after labeling.spec.ts, whose first test created the researcher "rhea".
 import { test, expect, Page, APIRequestContext, Browser } from "@playwright/test";
+import { PASSWORD, signIn } from "./support";
 import path from "path";
 import fs from "fs";
 import { execFileSync } from "child_process";
 
 const STUDY_FILE = path.join(__dirname, "../../fixtures/studies/e2e.json");
-const PASSWORD = "labeling-pass-1";
 
 test.describe.configure({ mode: "serial" });
 
 let studyUrl = "";
 let studyId = 0;
-
-async function signIn(page: Page, name: string, password = PASSWORD) {
-  await page.goto("/login");
-  await page.fill("#login-form input[name=name]", name);
-  await page.fill("#login-form input[name=password]", password);
-  await page.click("#login-form button[type=submit]");
-  await expect(page.locator("#who-am-i")).toContainText(name);
-}
 
 /** Signs `name` in through the API in a fresh context; returns its request context and token. */
 async function apiSession(browser: Browser, name: string): Promise<[APIRequestContext, string, () => Promise<void>]> {

@@ -6,29 +6,17 @@
 // shortcuts (remapped, or off) are the ones the item screen obeys.
 // Runs after labeling.spec.ts, whose first test created the researcher "rhea".
 import { test, expect, Page } from "@playwright/test";
+import { PASSWORD, signIn, output } from "./support";
 import AxeBuilder from "@axe-core/playwright";
 import fs from "fs";
 import path from "path";
 
 const STUDY_FILE = path.join(__dirname, "../../fixtures/studies/e2e-40.json");
-const PASSWORD = "labeling-pass-1";
 const ITEMS = 40;
 
 test.describe.configure({ mode: "serial" });
 
 let studyUrl = "";
-
-async function signIn(page: Page, name: string) {
-  await page.goto("/login");
-  await page.fill("#login-form input[name=name]", name);
-  await page.fill("#login-form input[name=password]", PASSWORD);
-  await page.click("#login-form button[type=submit]");
-  await expect(page.locator("#who-am-i")).toContainText(name);
-}
-
-function output(page: Page, display: number) {
-  return page.locator(`article.output[data-display="${display}"]`);
-}
 
 async function live(page: Page, position: number) {
   await expect(page.locator(`section.item[data-position="${position}"]`)).toHaveAttribute("data-hydrated", "true");

@@ -117,6 +117,14 @@ pub enum SaveStatus {
     Failed(String),
 }
 
+impl SaveStatus {
+    /// Whether the server has answered the card's last change (stored it, or said what it
+    /// keeps instead): nothing is in flight or waiting to be retried.
+    pub fn acknowledged(&self) -> bool {
+        matches!(self, SaveStatus::Idle | SaveStatus::Saved | SaveStatus::Conflict(_))
+    }
+}
+
 /// The sentence a failed save shows: why, in words an evaluator can act on, and when it is
 /// tried again (`None`: it is not, since retrying cannot help).
 pub fn failure_sentence(error: &AppError, retry_in: Option<Duration>) -> String {
@@ -358,10 +366,7 @@ impl Card {
     }
 
     pub fn complete(&self) -> bool {
-        let acknowledged = self
-            .status
-            .with(|s| matches!(s, SaveStatus::Idle | SaveStatus::Saved | SaveStatus::Conflict(_)));
-        acknowledged && self.state.with(LabelState::complete)
+        self.status.with(SaveStatus::acknowledged) && self.state.with(LabelState::complete)
     }
 }
 

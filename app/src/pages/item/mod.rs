@@ -224,16 +224,7 @@ fn ItemScreen(item: ItemView) -> impl IntoView {
                 return;
             }
             prefetch::shown(study_id, position);
-            let settled = watched.iter().all(|c| {
-                c.status.with(|s| {
-                    matches!(
-                        s,
-                        labeling::SaveStatus::Idle
-                            | labeling::SaveStatus::Saved
-                            | labeling::SaveStatus::Conflict(_)
-                    )
-                })
-            });
+            let settled = watched.iter().all(|c| c.status.with(labeling::SaveStatus::acknowledged));
             prefetch::refresh(study_id, ahead.clone(), settled);
         });
         // Leaving with a comment still being typed or a save not yet acknowledged asks first.
