@@ -33,6 +33,7 @@ mod people;
 mod reproduce;
 mod results;
 mod routes;
+mod shop;
 mod simulate;
 mod stats;
 mod web;

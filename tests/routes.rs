@@ -49,6 +49,7 @@ const ROUTES: &[Row] = &[
     row("GET", "/setup", "", [200, 200, 200, 200]),
     row("GET", "/people", "", [401, 403, 403, 200]),
     row("GET", "/settings", "", [401, 200, 200, 200]),
+    row("GET", "/shop", "", [401, 200, 200, 200]),
     row("GET", "/studies/new", "", [401, 403, 403, 200]),
     row("GET", "/studies/{s}", "", [401, 403, 403, 200]),
     row("GET", "/studies/{s}/results", "", [401, 403, 403, 200]),
@@ -115,6 +116,14 @@ const ROUTES: &[Row] = &[
         [401, 403, 403, 404],
     ),
     row("POST", "/api/shortcuts", "", [401, 200, 200, 200]),
+    // The live shop (no models in this bench: it says how to make them). Its other server
+    // functions take JSON bodies; a form body is refused before anything else.
+    row("POST", "/api/open_shop", "", [401, 200, 200, 200]),
+    row("POST", "/api/shop_turn", "", [400, 400, 400, 400]),
+    row("POST", "/api/shop_edit", "", [400, 400, 400, 400]),
+    row("POST", "/api/shop_replay", "", [400, 400, 400, 400]),
+    row("POST", "/api/shop_export", "", [400, 400, 400, 400]),
+    row("POST", "/api/shop_study", "", [400, 400, 400, 400]),
     row("POST", "/api/save_shortcuts", "csrf={csrf}&reset=1&keys[0]=c", [401, 200, 200, 200]),
     row(
         "POST",

@@ -17,6 +17,7 @@ use crate::pages::login::{LoginPage, SetupPage};
 use crate::pages::people::PeoplePage;
 use crate::pages::results::ResultsPage;
 use crate::pages::settings::SettingsPage;
+use crate::pages::shop::ShopPage;
 use crate::pages::study::StudyPage;
 use crate::pages::upload::UploadPage;
 
@@ -64,6 +65,7 @@ pub fn App() -> impl IntoView {
                     <Route path=StaticSegment("setup") view=SetupPage ssr=SsrMode::Async/>
                     <Route path=StaticSegment("people") view=PeoplePage ssr=SsrMode::Async/>
                     <Route path=StaticSegment("settings") view=SettingsPage ssr=SsrMode::Async/>
+                    <Route path=StaticSegment("shop") view=ShopPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/new") view=UploadPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/:study") view=StudyPage ssr=SsrMode::Async/>
                     <Route path=path!("/studies/:study/results") view=ResultsPage ssr=SsrMode::Async/>
@@ -93,6 +95,7 @@ fn SignedIn() -> impl IntoView {
                 viewer.get().map(|v| match v {
                     Ok(Some(v)) => view! {
                         <span class="who-am-i" id="who-am-i">{format!("{} ({})", v.name, v.role.code())}</span>
+                        <a href="/shop" class="shop-link">"Live shop"</a>
                         <a href="/settings" class="settings-link">"Settings"</a>
                         <ActionForm action=logout attr:class="logout">
                             <input type="hidden" name="csrf" value=v.csrf/>

@@ -146,3 +146,23 @@ pub fn takes_text(kind: &str) -> bool {
         "radio" | "checkbox" | "button" | "submit" | "reset" | "image" | "range" | "color" | "file"
     )
 }
+
+/// Saves `text` as a file named `name` (the browser's download), e.g. an exported transcript.
+pub fn save_text(name: &str, mime: &str, text: &str) {
+    #[cfg(feature = "hydrate")]
+    {
+        use wasm_bindgen::JsCast;
+        let encoded: String = web_sys::js_sys::encode_uri_component(text).into();
+        let link = web_sys::window()
+            .and_then(|w| w.document())
+            .and_then(|d| d.create_element("a").ok())
+            .and_then(|e| e.dyn_into::<web_sys::HtmlAnchorElement>().ok());
+        if let Some(link) = link {
+            link.set_href(&format!("data:{mime};charset=utf-8,{encoded}"));
+            link.set_download(name);
+            link.click();
+        }
+    }
+    #[cfg(not(feature = "hydrate"))]
+    let _ = (name, mime, text);
+}

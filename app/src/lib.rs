@@ -17,6 +17,8 @@ pub mod charts;
 pub mod client;
 pub mod error;
 #[cfg(feature = "ssr")]
+pub mod import;
+#[cfg(feature = "ssr")]
 pub mod markdown;
 #[cfg(feature = "ssr")]
 pub mod notice;

@@ -23,6 +23,9 @@ pub struct AppState {
     /// The key that signs messages carried in redirects (`crate::notice`), random per start.
     #[from_ref(skip)]
     pub notice_key: std::sync::Arc<[u8; 32]>,
+    /// The live shop's trained systems (`shopkeeper serve --models`), loaded once and shared.
+    #[from_ref(skip)]
+    pub shop: Option<std::sync::Arc<learn::converse::Shopkeepers>>,
 }
 
 impl AppState {
@@ -36,6 +39,7 @@ impl AppState {
             secure_cookies: false,
             throttle: crate::throttle::SignInThrottle::default(),
             notice_key: std::sync::Arc::new(random_key()),
+            shop: None,
         }
     }
 }

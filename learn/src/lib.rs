@@ -10,6 +10,7 @@
 //! (§4.3, §5.1–5.2), `judge` and `stats` (§5.3–5.4).
 
 pub mod clustering;
+pub mod converse;
 pub mod evalset;
 pub mod judge;
 pub mod matching;

@@ -7,5 +7,6 @@ pub mod login;
 pub mod people;
 pub mod results;
 pub mod settings;
+pub mod shop;
 pub mod study;
 pub mod upload;

@@ -36,6 +36,9 @@ impl Choice {
     }
 }
 
+/// A customer utterance as recognised: the transcript, what the recogniser did, what was meant.
+pub type Speech = (String, Option<crate::sim::asr::AsrKind>, Option<String>);
+
 /// The state of an interaction being simulated.
 pub struct Episode<'a, R> {
     pub db: &'a Database,
@@ -66,7 +69,7 @@ impl<'a, R: RngCore> Episode<'a, R> {
         let mut previous: Option<(CustomerAction, ShopkeeperAction)> = None;
         loop {
             let choice = self.decide(previous);
-            let customer = self.customer_step(choice);
+            let customer = self.customer_step(choice, None);
             let shopkeeper = self.shopkeeper_step(choice);
             previous = Some((customer.action, shopkeeper.action));
             turns.push(Turn { index: turns.len(), customer, shopkeeper });
@@ -75,6 +78,31 @@ impl<'a, R: RngCore> Episode<'a, R> {
             }
         }
         Interaction { id, database: self.db.id.clone(), turns }
+    }
+
+    /// The simulator's shopkeeper answering a customer action chosen from outside (the live
+    /// shop's person, `learn::converse`), with the memory, if-then rules and voicing of a
+    /// simulated turn: `walk_to` is a walk's destination (a camera or the service counter),
+    /// `topic` the attribute a question asks about, `heard`/`asr`/`said` the speech as the
+    /// systems received it. Turn `index` of the interaction.
+    pub fn respond(
+        &mut self,
+        index: usize,
+        action: CustomerAction,
+        walk_to: Option<Location>,
+        topic: Option<Attribute>,
+        speech: Speech,
+    ) -> Turn {
+        let camera = walk_to.and_then(Location::as_camera);
+        let choice = Choice { action, camera, topic };
+        let mut customer = self.customer_step(choice, Some(speech));
+        if action == CustomerAction::WalksToCamera && camera.is_none() {
+            // A walk to the service counter: no camera of conversation there.
+            self.memory.customer = walk_to.unwrap_or(Location::ServiceCounter);
+            customer.location = self.memory.customer;
+        }
+        let shopkeeper = self.shopkeeper_step(choice);
+        Turn { index, customer, shopkeeper }
     }
 
     fn weighted<const N: usize>(&mut self, weights: [f64; N]) -> Option<usize> {
@@ -200,7 +228,9 @@ impl<'a, R: RngCore> Episode<'a, R> {
         }
     }
 
-    fn customer_step(&mut self, choice: Choice) -> Step<CustomerAction> {
+    /// `speech`: what was heard (the recogniser's transcript and kind, and what was meant), or
+    /// `None` to draw it from the utterance bank and the ASR model.
+    fn customer_step(&mut self, choice: Choice, speech: Option<Speech>) -> Step<CustomerAction> {
         use CustomerAction as C;
         let mut attributes = Vec::new();
         let mut has_information = None;
@@ -223,7 +253,10 @@ impl<'a, R: RngCore> Episode<'a, R> {
             }
             C::ExaminesCamera | C::Greets | C::SilentOrBackchannel | C::ThankYou => {}
         }
-        let (utterance, asr, intended) = self.customer_speech(choice);
+        let (utterance, asr, intended) = match speech {
+            Some(speech) => speech,
+            None => self.customer_speech(choice),
+        };
         Step {
             action: choice.action,
             location: self.memory.customer,

@@ -15,6 +15,7 @@ pub mod loss;
 pub mod optim;
 pub mod pipeline;
 pub mod predict;
+pub mod predictions;
 pub mod prepare;
 pub mod run;
 pub mod weights;
@@ -28,7 +29,9 @@ pub use folds::{Fold, FoldError};
 pub use loss::{Hits, Loss, LossTerms};
 pub use optim::ClippedAdam;
 pub use pipeline::{Event, FoldRequest, Shape, find_runs, predict_fold, train_fold};
-pub use predict::{Prediction, predict, read_predictions, write_predictions};
+pub use predict::{
+    Indices, Prediction, predict, predict_last, read_predictions, write_predictions,
+};
 pub use prepare::{Prepared, Vocabularies, prepare};
 pub use run::{Run, RunConfig};
 pub use weights::ClassWeights;

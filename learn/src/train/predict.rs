@@ -1,10 +1,8 @@
-//! Predicting with a trained run (§4.3.3) and the predictions file (`fixtures/README.md`,
-//! "Predictions"): one row per (interaction, shopkeeper turn, system). The proposed system's
+//! Predicting with a trained run (§4.3.3): one [`Prediction`] per (interaction, shopkeeper
+//! turn, system), written by `predictions.rs`. The proposed system's
 //! utterance is filled from the database given here, at prediction time — whatever the
 //! database was during training. COREQA says what it generates word by word, retrieving
 //! from the facts of that same database (`predict_coreqa`).
-
-use std::path::Path;
 
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
@@ -14,11 +12,11 @@ use super::error::TrainError;
 use super::run::Run;
 use crate::nets::coreqa::facts::cell_of;
 use crate::nets::coreqa::{CoreqaBatch, DatabaseFacts, Source};
+pub use crate::nets::decode::Indices;
 use crate::nets::decode::decode;
 use crate::nets::input::Sequence;
 use crate::nets::{Coreqa, InputBatch, Network, System, fill_symbols};
 use crate::shop::{Attribute, Cell, Database};
-use crate::sim::action::{camera_code, parse_camera_code};
 use crate::sim::{Interaction, Location, SpatialFormation, StateTarget};
 
 /// One predicted shopkeeper action.
@@ -59,7 +57,7 @@ pub fn predict(
     device: &Device,
 ) -> Result<Vec<Prediction>, TrainError> {
     if let Network::Coreqa(net) = &run.network {
-        return predict_coreqa(run, net, interactions, databases, device);
+        return predict_coreqa(run, net, interactions, databases, device, false);
     }
     let mut out = Vec::new();
     let input_dim = run.config.net.input_dim;
@@ -82,10 +80,39 @@ pub fn predict(
     Ok(out)
 }
 
+/// Predicts only the last turn of `interaction` (the shopkeeper's next action in a live
+/// conversation, whose earlier turns are history), with the proposed network's database
+/// addressing — why it answered. `None` when the interaction has no turn.
+pub fn predict_last(
+    run: &Run,
+    interaction: &Interaction,
+    database: &Database,
+    device: &Device,
+) -> Result<Option<(Prediction, Option<Indices>)>, TrainError> {
+    let databases = std::slice::from_ref(database);
+    let chunk = [interaction];
+    if let Network::Coreqa(net) = &run.network {
+        let mut out = predict_coreqa(run, net, &chunk, databases, device, true)?;
+        return Ok(out.pop().map(|p| (p, None)));
+    }
+    let inputs = chunk_inputs(run, &chunk, databases)?;
+    if inputs.kept.is_empty() {
+        return Ok(None);
+    }
+    let (batch, rows) = inputs.batch(run.config.net.input_dim, run.config.net.window, device)?;
+    let decoded = decode(&run.network.forward(&batch)?)?;
+    let (Some(&row), Some(turn)) = (rows[0].last(), interaction.turns.last()) else {
+        return Ok(None);
+    };
+    let d = &decoded[row];
+    Ok(Some((prediction(run, interaction, turn.index, d, database), d.indices.clone())))
+}
+
 /// Interactions per COREQA decoding batch (its per-row candidate tensors are the widest).
 const COREQA_BATCH: usize = 8;
 
-/// COREQA's predictions: greedy decoding with the facts of each interaction's database as
+/// COREQA's predictions (of every turn, or with `last_only` of each interaction's last):
+/// greedy decoding with the facts of each interaction's database as
 /// given now. The row's `utterance` is the generated words, detokenised; `speech_class` is 0,
 /// `speech_cluster` and `template` are empty; `camera` and `attributes` name the cells its
 /// retrieved words came from (the first one's camera), `has_information` is empty.
@@ -95,7 +122,10 @@ fn predict_coreqa(
     interactions: &[&Interaction],
     databases: &[Database],
     device: &Device,
+    last_only: bool,
 ) -> Result<Vec<Prediction>, TrainError> {
+    // Which of an interaction's turns are decoded: every one, or the last.
+    let first = |turns: usize| if last_only { turns.saturating_sub(1) } else { 0 };
     let words = run.vocabularies.words.as_ref().ok_or_else(|| TrainError::Incompatible {
         path: run.dir.join("vocabularies.json"),
         message: "a coreqa run needs its output vocabulary (\"words\")".to_owned(),
@@ -123,7 +153,8 @@ fn predict_coreqa(
                     ids.len() - 1
                 }
             };
-            for &row in &rows_of[b] {
+            let mine = &rows_of[b];
+            for &row in &mine[first(mine.len())..] {
                 rows.push(row);
                 row_database.push(slot);
             }
@@ -140,7 +171,8 @@ fn predict_coreqa(
         let mut g = generated.iter();
         for (b, &k) in kept.iter().enumerate() {
             let interaction = chunk[k];
-            for (t, turn) in interaction.turns.iter().enumerate() {
+            let skip = first(interaction.turns.len());
+            for (t, turn) in interaction.turns.iter().enumerate().skip(skip) {
                 let row = rows_of[b][t];
                 let said = g.next().expect("one generation per decoded row");
                 let cells: Vec<Cell> = said
@@ -289,126 +321,4 @@ fn prediction(
     }
 }
 
-/// The columns of a predictions file.
-pub const COLUMNS: [&str; 16] = [
-    "interaction_id",
-    "database_id",
-    "turn",
-    "system",
-    "fold",
-    "speech_class",
-    "speech_cluster",
-    "utterance",
-    "template",
-    "location",
-    "spatial_formation",
-    "state_target",
-    "camera",
-    "attributes",
-    "has_information",
-    "copied_empty",
-];
-
-fn cell_code(cell: &Cell) -> String {
-    format!("{}:{}", camera_code(cell.camera), cell.attribute)
-}
-
-/// Writes predictions as CSV.
-pub fn write_predictions(path: &Path, predictions: &[Prediction]) -> Result<(), TrainError> {
-    let fail = |e: csv::Error| TrainError::Write {
-        path: path.to_owned(),
-        source: std::io::Error::other(e.to_string()),
-    };
-    let mut writer = csv::WriterBuilder::new()
-        .terminator(csv::Terminator::Any(b'\n'))
-        .from_path(path)
-        .map_err(fail)?;
-    writer.write_record(COLUMNS).map_err(fail)?;
-    for p in predictions {
-        let join = |items: Vec<String>| items.join(";");
-        writer
-            .write_record([
-                p.interaction_id.to_string(),
-                p.database_id.clone(),
-                p.turn.to_string(),
-                p.system.to_string(),
-                p.fold.to_string(),
-                p.speech_class.to_string(),
-                p.speech_cluster.map(|c| c.to_string()).unwrap_or_default(),
-                p.utterance.clone(),
-                p.template.clone(),
-                p.location.to_string(),
-                p.spatial_formation.to_string(),
-                p.state_target.to_string(),
-                p.camera.map(camera_code).unwrap_or_default(),
-                join(p.attributes.iter().map(|a| a.column().to_owned()).collect()),
-                p.has_information.map(|h| format!("{h:.6}")).unwrap_or_default(),
-                join(p.copied_empty.iter().map(cell_code).collect()),
-            ])
-            .map_err(fail)?;
-    }
-    writer.flush().map_err(|source| TrainError::Write { path: path.to_owned(), source })
-}
-
-/// Reads a predictions file written by [`write_predictions`].
-pub fn read_predictions(path: &Path) -> Result<Vec<Prediction>, TrainError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| TrainError::Read { path: path.to_owned(), source })?;
-    let mut reader = csv::ReaderBuilder::new().from_reader(text.as_bytes());
-    let format =
-        |line: u64, message: String| TrainError::Format { path: path.to_owned(), line, message };
-    let header = reader.headers().map_err(|e| format(1, e.to_string()))?.clone();
-    if header.iter().ne(COLUMNS) {
-        return Err(format(1, format!("expected the header {}", COLUMNS.join(","))));
-    }
-    let mut out = Vec::new();
-    for (k, record) in reader.records().enumerate() {
-        let line = k as u64 + 2;
-        let r = record.map_err(|e| format(line, e.to_string()))?;
-        let get = |i: usize| r.get(i).unwrap_or("");
-        let bad = |i: usize, what: &str| {
-            format(line, format!("column {}: {what} {:?}", COLUMNS[i], get(i)))
-        };
-        let num = |i: usize| get(i).parse::<usize>().map_err(|_| bad(i, "not a number:"));
-        let opt = |i: usize| -> Result<Option<usize>, TrainError> {
-            if get(i).is_empty() { Ok(None) } else { num(i).map(Some) }
-        };
-        let attribute = |i: usize, a: &str| {
-            Attribute::from_column(a).ok_or_else(|| bad(i, "unknown attribute in"))
-        };
-        let cell = |s: &str| -> Result<Cell, TrainError> {
-            let (camera, attribute_name) =
-                s.split_once(':').ok_or_else(|| bad(15, "bad cell in"))?;
-            Ok(Cell {
-                camera: parse_camera_code(camera).ok_or_else(|| bad(15, "bad camera in"))?,
-                attribute: attribute(15, attribute_name)?,
-            })
-        };
-        let list = |i: usize| get(i).split(';').filter(|s| !s.is_empty()).collect::<Vec<_>>();
-        out.push(Prediction {
-            interaction_id: num(0)?,
-            database_id: get(1).to_owned(),
-            turn: num(2)?,
-            system: get(3).parse().map_err(|e: String| format(line, e))?,
-            fold: num(4)?,
-            speech_class: num(5)? as u32,
-            speech_cluster: opt(6)?,
-            utterance: get(7).to_owned(),
-            template: get(8).to_owned(),
-            location: get(9).parse().map_err(|_| bad(9, "unknown location"))?,
-            spatial_formation: get(10).parse().map_err(|_| bad(10, "unknown formation"))?,
-            state_target: get(11).parse().map_err(|_| bad(11, "unknown target"))?,
-            camera: match get(12) {
-                "" => None,
-                code => Some(parse_camera_code(code).ok_or_else(|| bad(12, "unknown camera"))?),
-            },
-            attributes: list(13).into_iter().map(|a| attribute(13, a)).collect::<Result<_, _>>()?,
-            has_information: match get(14) {
-                "" => None,
-                h => Some(h.parse().map_err(|_| bad(14, "not a number:"))?),
-            },
-            copied_empty: list(15).into_iter().map(cell).collect::<Result<_, _>>()?,
-        });
-    }
-    Ok(out)
-}
+pub use super::predictions::{COLUMNS, read_predictions, write_predictions};

@@ -28,6 +28,46 @@ pub struct ServeArgs {
     /// Sign-in attempts an account may make at once before it must wait (one more every 12 s).
     #[arg(long, default_value_t = app::throttle::ACCOUNT_BURST, value_parser = clap::value_parser!(u32).range(1..=10_000))]
     pub sign_in_attempts: u32,
+    /// The live shop's trained systems (`/shop`): a fold folder of `shopkeeper reproduce`
+    /// holding proposed/, baseline/ and coreqa/ run folders (e.g. `data/full/folds/fold-3`
+    /// of a full reproduction), or one run folder. Default: the newest fold of
+    /// `data/reproduce` (what `scripts/run.sh` trains), if there is one; without models the
+    /// page says how to make them.
+    #[arg(long, value_name = "DIR")]
+    pub models: Option<PathBuf>,
+}
+
+/// Where `scripts/run.sh`'s `reproduce --quick` writes its runs.
+pub const DEFAULT_MODELS_ROOT: &str = "data/reproduce";
+
+/// The live shop's models: `--models`, else the newest fold of [`DEFAULT_MODELS_ROOT`]; an
+/// unreadable `--models` folder is an error, a missing default only a notice.
+pub fn load_models(
+    models: Option<&Path>,
+) -> anyhow::Result<Option<std::sync::Arc<learn::converse::Shopkeepers>>> {
+    let device = learn::nets::default_device();
+    let dir = match models {
+        Some(dir) => dir.to_owned(),
+        None => match learn::converse::Shopkeepers::newest(Path::new(DEFAULT_MODELS_ROOT)) {
+            Some(dir) => dir,
+            None => {
+                println!(
+                    "live shop: no trained models in {DEFAULT_MODELS_ROOT} (the page says how to make them; --models DIR)"
+                );
+                return Ok(None);
+            }
+        },
+    };
+    let shop = learn::converse::Shopkeepers::load(&dir, &device).with_context(|| {
+        format!("--models {}: cannot load the live shop's models", dir.display())
+    })?;
+    println!(
+        "live shop: {} of fold {} from {}",
+        shop.systems().join(", "),
+        shop.fold,
+        dir.display()
+    );
+    Ok(Some(std::sync::Arc::new(shop)))
 }
 
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
@@ -72,6 +112,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     options.site_root = site_root.display().to_string().into();
     options.site_addr = args.addr;
 
+    let shop = load_models(args.models.as_deref())?;
     let pool = db::connect(&args.database).await?;
     let writer = db::connect_writer(&args.database, &pool).await?;
     let state = AppState {
@@ -83,6 +124,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
             app::throttle::ADDRESS_BURST,
             app::throttle::ADDRESS_REFILL,
         ),
+        shop,
         ..AppState::new(options, pool)
     };
     let accounts = sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&state.pool).await?;
