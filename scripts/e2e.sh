@@ -12,10 +12,26 @@ bin="$target/$profile/shopkeeper"
 [ -x "$bin" ] || { echo "e2e.sh: $bin is missing; run scripts/build.sh$([ "$profile" = debug ] && echo " --dev")" >&2; exit 1; }
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 tmp=$(mktemp -d)
+# The live shop's models (issue 22): small ones trained for this run, about three minutes on
+# two cores; seeded, so every run trains the same (SHOPKEEPER_SHOP_MODELS=DIR serves a fold
+# folder of your own instead). Ten epochs do not yet answer a price question with the price;
+# thirty at the quick learning rate do (the shop test asks one).
+models="${SHOPKEEPER_SHOP_MODELS:-}"
+if [ -z "$models" ]; then
+  models="$tmp/models"
+  echo "[e2e] training the live shop's models"
+  "$bin" simulate --out "$tmp/sim" --interactions-per-db 100 >/dev/null
+  for system in proposed baseline coreqa; do
+    epochs=30; [ "$system" = coreqa ] && epochs=10
+    "$bin" train --data "$tmp/sim" --system "$system" --fold 0 --quick --epochs "$epochs" \
+      --out "$models/$system" >"$tmp/train-$system.log" 2>&1 \
+      || { cat "$tmp/train-$system.log" >&2; exit 1; }
+  done
+fi
 # The serial tests sign the same evaluators in many times: a looser per-account throttle than
 # the default 5 (the throttle itself is tested in tests/hardening.rs).
 "$bin" serve --addr "127.0.0.1:$port" --database "sqlite://$tmp/e2e.db" --site-root "$target/site" \
-  --sign-in-attempts 100 \
+  --sign-in-attempts 100 --models "$models" \
   >"$tmp/server.log" 2>&1 &
 server=$!
 cleanup() { kill "$server" 2>/dev/null || true; wait "$server" 2>/dev/null || true; rm -rf "$tmp"; }

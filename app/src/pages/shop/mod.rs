@@ -106,6 +106,9 @@ fn Shop(viewer: Viewer, info: ShopInfo) -> impl IntoView {
         busy: RwSignal::new(false),
     };
     let info = StoredValue::new(info);
+    // Until the page is live a click would submit the form natively: controls wait for it.
+    let hydrated = RwSignal::new(false);
+    Effect::new(move |_| hydrated.set(true));
     let action = RwSignal::new("C_ENTERS".to_owned());
     let walk_to = RwSignal::new("CAMERA_1".to_owned());
     let topic = RwSignal::new(String::new());
@@ -293,7 +296,7 @@ fn Shop(viewer: Viewer, info: ShopInfo) -> impl IntoView {
                     <h2>"Conversation"</h2>
                     <Transcript conversation=state.conversation/>
                     {view! { <form class="customer-turn" on:submit=move |ev| { ev.prevent_default(); send(); }>
-                        <fieldset disabled=move || over() || state.busy.get()>
+                        <fieldset disabled=move || !hydrated.get() || over() || state.busy.get()>
                             <legend>"Your turn as the customer"</legend>
                             <label>"Action "
                                 <select id="shop-action" prop:value=move || action.get() on:change=move |ev| action.set(event_target_value(&ev))>
@@ -331,9 +334,8 @@ fn Shop(viewer: Viewer, info: ShopInfo) -> impl IntoView {
                             </div>
                             <label>"Continue with "
                                 <select id="shop-follow" prop:value=move || state.follow.get() on:change=move |ev| state.follow.set(event_target_value(&ev))>
-                                    {info.with_value(|i| i.systems.iter().map(|s| view! { <option value=s.clone()>{s.clone()}</option> }).collect_view())}
+                                    {info.with_value(|i| i.systems.iter().map(|s| view! { <option value=s.clone()>{format!("{s}'s answer")}</option> }).collect_view())}
                                 </select>
-                                "'s answer"
                             </label>
                             <button type="submit" id="shop-send">{move || if state.busy.get() { "Answering…" } else { "Send" }}</button>
                         </fieldset>

@@ -21,6 +21,10 @@ fn stance(o: &OutputView) -> String {
     s
 }
 
+fn silent(utterance: &str) -> String {
+    if utterance.is_empty() { "(silent)".to_owned() } else { utterance.to_owned() }
+}
+
 fn action_label(code: &str) -> String {
     code.trim_start_matches("C_").to_lowercase().replace('_', " ")
 }
@@ -30,18 +34,18 @@ fn action_label(code: &str) -> String {
 pub fn Transcript(conversation: RwSignal<ConversationView>) -> impl IntoView {
     view! {
         <ol class="shop-transcript" id="shop-transcript">
-            {move || conversation.with(|c| c.turns.iter().enumerate().map(|(k, t)| {
+            {move || conversation.with(|c| c.turns.iter().map(|t| {
                 let c = &t.customer;
                 let heard = (c.heard != c.said.to_lowercase() && !c.heard.is_empty()).then(|| format!(" (heard: “{}”)", c.heard));
                 view! {
                     <li>
-                        <p class="customer"><span class="who">{format!("{}. Customer", k + 1)}</span>" "
+                        <p class="customer"><span class="who">"Customer"</span>" "
                             {action_label(&c.action)} " · " {place(&c.location)}
                             {(!c.said.is_empty()).then(|| format!(": “{}”", c.said))}
                             <span class="muted">{heard}</span>
                         </p>
                         <p class="shopkeeper"><span class="who">{format!("Shopkeeper ({})", t.followed)}</span>" "
-                            {if t.shopkeeper.utterance.is_empty() { "(silent)".to_owned() } else { t.shopkeeper.utterance.clone() }}
+                            {silent(&t.shopkeeper.utterance)}
                             <span class="muted">{format!(" · {}", stance(&t.shopkeeper))}</span>
                         </p>
                     </li>
@@ -94,7 +98,7 @@ pub fn Answers(reply: RwSignal<Option<ReplyView>>) -> impl IntoView {
                     view! {
                         <article class="answer" id=id data-system=a.system.clone()>
                             <h3>{a.system.clone()}</h3>
-                            <p class="utterance">{if a.output.utterance.is_empty() { "(silent)".to_owned() } else { a.output.utterance.clone() }}</p>
+                            <p class="utterance">{silent(&a.output.utterance)}</p>
                             <p class="muted small">{stance(&a.output)}</p>
                             {(!a.template.is_empty()).then(|| view! {
                                 <p class="muted small template">{format!("cluster {} · “{}”", a.cluster.map(|c| c.to_string()).unwrap_or_else(|| "junk".into()), a.template)}</p>
@@ -106,7 +110,7 @@ pub fn Answers(reply: RwSignal<Option<ReplyView>>) -> impl IntoView {
                 }).collect_view()}
                 <article class="answer truth" id="answer-simulator">
                     <h3>"the simulator's shopkeeper"</h3>
-                    <p class="utterance">{if r.truth.output.utterance.is_empty() { "(silent)".to_owned() } else { r.truth.output.utterance.clone() }}</p>
+                    <p class="utterance">{silent(&r.truth.output.utterance)}</p>
                     <p class="muted small">{format!("{} · {}", r.truth.action, stance(&r.truth.output))}</p>
                 </article>
             })}
@@ -194,7 +198,11 @@ pub fn Replay(turns: RwSignal<Option<Vec<ReplayTurn>>>) -> impl IntoView {
             view! {
                 <section class="shop-replay" id="shop-replay-result">
                     <h2>"Replay against the edited database"</h2>
-                    <p class="muted">{format!("{changed} answers changed.")}</p>
+                    <p class="muted" id="shop-replay-changed">{match changed {
+                        0 => "No answer changed: the edit touched nothing the systems said.".to_owned(),
+                        1 => "1 answer changed (marked ✱).".to_owned(),
+                        n => format!("{n} answers changed (marked ✱)."),
+                    }}</p>
                     <div class="table-scroll">
                         <table>
                             <thead><tr><th scope="col">"turn"</th><th scope="col">"system"</th><th scope="col">"as it was"</th><th scope="col">"now"</th></tr></thead>
@@ -207,8 +215,8 @@ pub fn Replay(turns: RwSignal<Option<Vec<ReplayTurn>>>) -> impl IntoView {
                                             <tr class:changed=differs data-system=a.system.clone()>
                                                 <td title=said.clone()>{k + 1}</td>
                                                 <td>{a.system.clone()}</td>
-                                                <td>{b.output.utterance.clone()}</td>
-                                                <td>{a.output.utterance.clone()}{differs.then_some(" ✱")}</td>
+                                                <td>{silent(&b.output.utterance)}</td>
+                                                <td>{silent(&a.output.utterance)}{differs.then_some(" ✱")}</td>
                                             </tr>
                                         }
                                     }).collect::<Vec<_>>()
