@@ -133,6 +133,11 @@ fn a_conversation_is_checked_before_it_is_answered() {
     conversation.turns[1].database = 0;
     conversation.turns[0].customer.action = CustomerAction::Greets;
     assert!(conversation.check().unwrap_err().to_string().contains("enters first"));
+    let mut long = conversation.clone();
+    while long.turns.len() <= learn::converse::TURN_LIMIT {
+        long.turns.push(long.turns[1].clone());
+    }
+    assert!(long.check().unwrap_err().to_string().contains("at most 40 turns"));
     let empty = Conversation::default();
     let error = t.shop.answer(&empty, &next, db).unwrap_err().to_string();
     assert!(error.contains("enter the shop first"), "{error}");
@@ -245,6 +250,22 @@ async fn through_the_server_functions_the_proposed_answer_follows_the_edited_pri
     let set: learn::evalset::EvalSet = serde_json::from_str(&text).unwrap();
     assert_eq!(set.items.len(), conversation.turns.len());
     set.validate().unwrap();
+
+    let body =
+        serde_json::json!({ "conversation": conversation_json(&conversation), "format": "csv" });
+    let response = post_json(&bench, "/api/shop_export", &cookie, body).await;
+    assert_eq!(response.status, StatusCode::OK, "{}", response.body);
+    let csv: String = serde_json::from_str(&response.body).unwrap();
+    let mut reader = csv::Reader::from_reader(csv.as_bytes());
+    assert_eq!(reader.headers().unwrap().iter().collect::<Vec<_>>(), learn::converse::CSV_COLUMNS);
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.unwrap()).collect();
+    // Every turn: each trained system and the simulator, with the database of that turn.
+    assert_eq!(rows.len(), conversation.turns.len() * 3);
+    assert!(rows.iter().all(|r| r[14].starts_with("camera_ID,camera_name")));
+    let body =
+        serde_json::json!({ "conversation": conversation_json(&conversation), "format": "xml" });
+    let response = post_json(&bench, "/api/shop_export", &cookie, body).await;
+    assert_eq!(response.status, StatusCode::BAD_REQUEST, "{}", response.body);
 
     // Only a researcher turns it into a study, with the CSRF token.
     let study = serde_json::json!({ "csrf": csrf, "name": "live hard cases", "conversation": conversation_json(&conversation) });

@@ -14,6 +14,13 @@
 //! (`/api/results`, each evaluator in turn and the default), the server-rendered results page
 //! and the researcher's home page (κ so far), each REQUESTS times (default 40), one at a time.
 //!
+//! `-- EVALUATORS SECONDS SESSIONS shop` runs the live shop (issue 22) beside them: SESSIONS
+//! customers (default 20) playing conversations against `/api/shop_turn` with the models of
+//! `SHOPKEEPER_SHOP_MODELS` (a fold folder; default the newest of `data/reproduce` or
+//! `data/full`), reported under `shop`; `-- 0 SECONDS SESSIONS shop-only` without evaluators.
+//! Each customer pauses `SHOPKEEPER_SHOP_THINK_MS` (default 1000, ± half) between turns as a
+//! person reading and typing does; 0 measures the saturating throughput instead.
+//!
 //! Client and server share this machine's cores, so the figures include the load generator's
 //! own cost; they are an upper bound on what a remote client would see.
 
@@ -24,20 +31,14 @@ use learn::shop::Database;
 use learn::sim::action::{Actor, Location, ShopkeeperAction, SpatialFormation, StateTarget};
 use serde::Serialize;
 
+mod shop_load;
+mod support;
+
+use support::{PASSWORD, Percentiles, percentiles, sign_in};
+
 /// The allocator the `shopkeeper` binary runs with.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-const PASSWORD: &str = "load-test-password";
-
-#[derive(Serialize)]
-struct Percentiles {
-    requests: usize,
-    p50_ms: f64,
-    p95_ms: f64,
-    p99_ms: f64,
-    max_ms: f64,
-}
 
 #[derive(Serialize)]
 struct Report {
@@ -55,23 +56,20 @@ struct Report {
     lost: usize,
     /// Submits answered `Conflict` (none expected: each evaluator writes alone).
     conflicts: usize,
+    /// With `shop`: the live shop's sessions playing beside the evaluators.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    shop: Option<ShopReport>,
 }
 
-fn percentiles(mut samples: Vec<f64>) -> Percentiles {
-    samples.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        if samples.is_empty() {
-            return 0.0;
-        }
-        samples[((samples.len() as f64 * q).ceil() as usize).clamp(1, samples.len()) - 1]
-    };
-    Percentiles {
-        requests: samples.len(),
-        p50_ms: at(0.50),
-        p95_ms: at(0.95),
-        p99_ms: at(0.99),
-        max_ms: samples.last().copied().unwrap_or(0.0),
-    }
+#[derive(Serialize)]
+struct ShopReport {
+    sessions: usize,
+    think_ms: u128,
+    models: String,
+    systems: Vec<String>,
+    /// One customer turn answered by every system (`/api/shop_turn`).
+    turn: Percentiles,
+    failures: usize,
 }
 
 /// A study shaped like the paper's: 458 items with 16-turn contexts and three outputs each.
@@ -132,34 +130,6 @@ fn study() -> EvalSet {
     EvalSet { items, databases }
 }
 
-async fn sign_in(client: &reqwest::Client, base: &str, name: &str) -> (String, String) {
-    let response = client
-        .post(format!("{base}/api/login"))
-        .header("accept", "application/json")
-        .form(&[("name", name), ("password", PASSWORD)])
-        .send()
-        .await
-        .expect("login");
-    let cookie = response
-        .headers()
-        .get_all("set-cookie")
-        .iter()
-        .filter_map(|v| v.to_str().ok())
-        .find(|v| v.starts_with("shopkeeper_session="))
-        .map(|v| v.split(';').next().unwrap_or_default().to_owned())
-        .expect("session cookie");
-    let me: serde_json::Value = client
-        .post(format!("{base}/api/me"))
-        .header("cookie", &cookie)
-        .send()
-        .await
-        .expect("me")
-        .json()
-        .await
-        .expect("viewer json");
-    (cookie, me["csrf"].as_str().unwrap_or_default().to_owned())
-}
-
 fn main() {
     let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     if std::env::args().any(|a| a == "results") {
@@ -170,15 +140,19 @@ fn main() {
         println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
         return;
     }
-    let evaluators = args.first().copied().unwrap_or(20) as usize;
+    // `shop`: the live shop under load beside the evaluators; `shop-only`: without them.
+    let shop_only = std::env::args().any(|a| a == "shop-only");
+    let shop = shop_only || std::env::args().any(|a| a == "shop");
+    let evaluators = if shop_only { 0 } else { args.first().copied().unwrap_or(20) as usize };
     let seconds = args.get(1).copied().unwrap_or(20);
+    let shop_sessions = if shop { args.get(2).copied().unwrap_or(20) as usize } else { 0 };
     let runtime =
         tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("runtime");
-    let report = runtime.block_on(run(evaluators, Duration::from_secs(seconds)));
+    let report = runtime.block_on(run(evaluators, Duration::from_secs(seconds), shop_sessions));
     println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
 }
 
-async fn run(evaluators: usize, duration: Duration) -> Report {
+async fn run(evaluators: usize, duration: Duration, shop_sessions: usize) -> Report {
     let folder = tempfile::tempdir().expect("scratch folder");
     let url = format!("sqlite://{}", folder.path().join("load.db").display());
     let pool = server::db::connect(&url).await.expect("database");
@@ -199,25 +173,63 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
             .expect("assignment");
         studies.push((name, study.study_id));
     }
+    for k in 0..shop_sessions {
+        let name = format!("customer{k}");
+        app::auth::ssr::insert_user(&mut conn, &name, app::auth::Role::Evaluator, PASSWORD)
+            .await
+            .expect("account");
+    }
     drop(conn);
+    let models = (shop_sessions > 0).then(|| {
+        let dir = shop_load::models().expect(
+            "no models for the live shop: set SHOPKEEPER_SHOP_MODELS=DIR (a fold folder of `shopkeeper reproduce`)",
+        );
+        let shop = learn::converse::Shopkeepers::load(&dir, &learn::nets::default_device())
+            .expect("the live shop's models");
+        std::sync::Arc::new(shop)
+    });
     let options = leptos::config::LeptosOptions::builder().output_name("shopkeeper").build();
     let writer = server::db::connect_writer(&url, &pool).await.expect("writer");
     let app = server::web::app(app::state::AppState {
         writer,
+        shop: models.clone(),
         ..app::state::AppState::new(options, pool)
     });
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("port");
     let base = format!("http://{}", listener.local_addr().expect("address"));
     tokio::spawn(async move { axum::serve(listener, app).await.expect("server") });
 
-    let client =
-        reqwest::Client::builder().pool_max_idle_per_host(evaluators).build().expect("client");
+    let client = reqwest::Client::builder()
+        .pool_max_idle_per_host(evaluators + shop_sessions)
+        .build()
+        .expect("client");
     let mut sessions = Vec::new();
     for (name, study) in &studies {
         let (cookie, csrf) = sign_in(&client, &base, name).await;
         sessions.push((cookie, csrf, *study));
     }
+    let mut customers = Vec::new();
+    for k in 0..shop_sessions {
+        customers.push(sign_in(&client, &base, &format!("customer{k}")).await.0);
+    }
     let start = Instant::now();
+    let database = shop_load::database();
+    let shoppers: Vec<_> = customers
+        .into_iter()
+        .enumerate()
+        .map(|(k, cookie)| {
+            let session = shop_load::session(
+                client.clone(),
+                base.clone(),
+                cookie,
+                database.clone(),
+                k,
+                duration,
+                start,
+            );
+            tokio::spawn(session)
+        })
+        .collect();
     let tasks: Vec<_> = sessions
         .into_iter()
         .enumerate()
@@ -320,6 +332,20 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
             rows.into_iter().map(|(p, d, r)| ((p, d), r)).collect();
         lost += acks.iter().filter(|(key, rev)| kept.get(key).is_none_or(|k| k < rev)).count();
     }
+    let (mut turns, mut shop_failures) = (Vec::new(), 0);
+    for task in shoppers {
+        let (t, f) = task.await.expect("shop session");
+        turns.extend(t);
+        shop_failures += f;
+    }
+    let shop = models.map(|m| ShopReport {
+        sessions: shop_sessions,
+        think_ms: shop_load::think().as_millis(),
+        models: m.dir.display().to_string(),
+        systems: m.systems(),
+        turn: percentiles(turns),
+        failures: shop_failures,
+    });
     let stored: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM labels")
         .fetch_one(&check)
         .await
@@ -335,6 +361,7 @@ async fn run(evaluators: usize, duration: Duration) -> Report {
         stored: stored as usize,
         lost,
         conflicts,
+        shop,
     }
 }
 

@@ -22,7 +22,7 @@ pub enum EditError {
     Control { attribute: &'static str },
     #[error("camera_ID may not be empty: every camera needs its id")]
     EmptyId,
-    #[error("no camera {0:?} in the catalogue")]
+    #[error("no camera named {0:?} in the catalogue")]
     Unknown(String),
 }
 
@@ -32,8 +32,9 @@ pub enum DatabaseEdit {
     /// Sets camera row `camera` (0-based) × `attribute` to `value`; empty means the shop has
     /// no information.
     Cell { camera: usize, attribute: Attribute, value: String },
-    /// Replaces camera row `camera` with the catalogue's camera of id `camera_id`.
-    Swap { camera: usize, camera_id: String },
+    /// Replaces camera row `camera` with the catalogue's camera named `name`; the row keeps its
+    /// `camera_ID` (the place in the shop).
+    Swap { camera: usize, name: String },
 }
 
 impl DatabaseEdit {
@@ -56,19 +57,20 @@ impl DatabaseEdit {
                 }
                 row[attribute.index()] = (!value.is_empty()).then(|| value.to_owned());
             }
-            DatabaseEdit::Swap { camera, camera_id } => {
+            DatabaseEdit::Swap { camera, name } => {
                 let row = out.rows.get_mut(*camera).ok_or(EditError::Camera(camera + 1))?;
-                *row = catalog
-                    .camera(camera_id)
-                    .ok_or_else(|| EditError::Unknown(camera_id.clone()))?
-                    .clone();
+                let place = row[Attribute::CameraId.index()].clone();
+                *row =
+                    catalog.camera(name).ok_or_else(|| EditError::Unknown(name.clone()))?.clone();
+                row[Attribute::CameraId.index()] = place;
             }
         }
         Ok(out)
     }
 }
 
-/// Every camera of a set of databases, by id (first occurrence kept).
+/// Every camera of a set of databases, by name (first occurrence kept; `camera_ID` is the
+/// camera's place in the shop, not the model).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Catalog {
     pub cameras: Vec<[Option<String>; ATTRIBUTES]>,
@@ -78,8 +80,8 @@ impl Catalog {
     pub fn new(databases: &[Database]) -> Catalog {
         let mut cameras: Vec<[Option<String>; ATTRIBUTES]> = Vec::new();
         for row in databases.iter().flat_map(|db| &db.rows) {
-            let id = &row[Attribute::CameraId.index()];
-            if !cameras.iter().any(|c| &c[Attribute::CameraId.index()] == id) {
+            let name = &row[Attribute::CameraName.index()];
+            if !cameras.iter().any(|c| &c[Attribute::CameraName.index()] == name) {
                 cameras.push(row.clone());
             }
         }
@@ -91,20 +93,14 @@ impl Catalog {
         Catalog::new(&crate::sim::fixtures::databases().unwrap_or_default())
     }
 
-    /// The camera whose `camera_ID` is `id`.
-    pub fn camera(&self, id: &str) -> Option<&[Option<String>; ATTRIBUTES]> {
-        self.cameras.iter().find(|c| c[Attribute::CameraId.index()].as_deref() == Some(id))
+    /// The camera named `name`.
+    pub fn camera(&self, name: &str) -> Option<&[Option<String>; ATTRIBUTES]> {
+        self.cameras.iter().find(|c| c[Attribute::CameraName.index()].as_deref() == Some(name))
     }
 
-    /// (id, name) of every camera, in catalogue order.
-    pub fn names(&self) -> Vec<(String, String)> {
-        let get = |c: &[Option<String>; ATTRIBUTES], a: Attribute| {
-            c[a.index()].clone().unwrap_or_default()
-        };
-        self.cameras
-            .iter()
-            .map(|c| (get(c, Attribute::CameraId), get(c, Attribute::CameraName)))
-            .collect()
+    /// Every camera's name, in catalogue order.
+    pub fn names(&self) -> Vec<String> {
+        self.cameras.iter().filter_map(|c| c[Attribute::CameraName.index()].clone()).collect()
     }
 }
 
@@ -138,4 +134,46 @@ pub fn check_database(database: &Database) -> Result<(), EditError> {
         return Err(EditError::Unknown(database.id.clone()));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edits_are_checked_as_an_imported_database_is() {
+        let catalog = Catalog::project();
+        assert_eq!(catalog.cameras.len(), 33, "the project's databases hold 33 cameras");
+        let db = crate::sim::fixtures::databases().unwrap().remove(0);
+        let set = |camera, attribute, value: &str| {
+            DatabaseEdit::Cell { camera, attribute, value: value.to_owned() }.apply(&db, &catalog)
+        };
+        let priced = set(1, Attribute::Price, "  $1,234 ").unwrap();
+        assert_eq!(priced.rows[1][Attribute::Price.index()].as_deref(), Some("$1,234"));
+        assert_eq!(set(0, Attribute::Price, "").unwrap().rows[0][Attribute::Price.index()], None);
+        assert_eq!(set(3, Attribute::Price, "1"), Err(EditError::Camera(4)));
+        assert_eq!(
+            set(0, Attribute::Color, "red\nblue"),
+            Err(EditError::Control { attribute: "color" })
+        );
+        assert_eq!(set(0, Attribute::CameraId, " "), Err(EditError::EmptyId));
+        assert!(matches!(
+            set(0, Attribute::Color, &"x".repeat(201)),
+            Err(EditError::TooLong { .. })
+        ));
+        let name = catalog.names().pop().unwrap();
+        let swapped =
+            DatabaseEdit::Swap { camera: 2, name: name.clone() }.apply(&db, &catalog).unwrap();
+        assert_eq!(swapped.rows[2][Attribute::CameraName.index()].as_deref(), Some(name.as_str()));
+        assert_eq!(
+            swapped.rows[2][Attribute::CameraId.index()],
+            db.rows[2][Attribute::CameraId.index()]
+        );
+        let unknown = DatabaseEdit::Swap { camera: 0, name: "nothing".into() }.apply(&db, &catalog);
+        assert_eq!(unknown, Err(EditError::Unknown("nothing".into())));
+        assert!(check_database(&swapped).is_ok());
+        let mut broken = db.clone();
+        broken.rows.pop();
+        assert!(check_database(&broken).is_err());
+    }
 }

@@ -38,8 +38,9 @@ use crate::sim::{
 };
 use crate::train::{Run, TrainError, predict_last};
 
-/// Turns one conversation may hold (the longest simulated interactions have about 40).
-pub const TURN_LIMIT: usize = 60;
+/// Turns one conversation may hold (simulated interactions have 16 ± 8); with
+/// `app`'s 12 database versions it keeps a request under the server's 64 KiB.
+pub const TURN_LIMIT: usize = 40;
 
 /// Why the live shop could not answer.
 #[derive(Debug, thiserror::Error)]

@@ -91,7 +91,7 @@ pub async fn shop_study(
 }
 
 /// A change to the database: set `attribute` of camera `camera` (0-based) to `value`, or with
-/// `swap` replace the camera by the catalogue's camera of that id.
+/// `swap` replace the camera by the catalogue's camera of that name.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EditView {
     pub camera: usize,
@@ -131,13 +131,28 @@ pub mod ssr {
         state.shop.clone().ok_or_else(|| AppError::BadRequest(NO_MODELS.to_owned()))
     }
 
-    /// Runs `work` on tokio's blocking pool: inference never holds an async worker.
+    /// How many inferences may run at once: half the cores (at least one), so however many
+    /// visitors play, the other half stays free for labeling requests.
+    fn inference_permits() -> &'static tokio::sync::Semaphore {
+        static PERMITS: std::sync::OnceLock<tokio::sync::Semaphore> = std::sync::OnceLock::new();
+        PERMITS.get_or_init(|| {
+            let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+            tokio::sync::Semaphore::new((cores / 2).max(1))
+        })
+    }
+
+    /// Runs `work` on tokio's blocking pool, at most [`inference_permits`] at a time:
+    /// inference never holds an async worker, and never takes every core.
     pub async fn blocking<T: Send + 'static>(
         work: impl FnOnce() -> Result<T, AppError> + Send + 'static,
     ) -> Result<T, AppError> {
-        tokio::task::spawn_blocking(work)
+        let permit = inference_permits()
+            .acquire()
             .await
-            .map_err(|e| AppError::internal("shop inference", e))?
+            .map_err(|e| AppError::internal("shop inference", e))?;
+        let done = tokio::task::spawn_blocking(work).await;
+        drop(permit);
+        done.map_err(|e| AppError::internal("shop inference", e))?
     }
 
     fn bad(e: impl std::fmt::Display) -> AppError {
@@ -365,7 +380,7 @@ pub mod ssr {
         let db = database(v)?;
         learn::converse::check_database(&db).map_err(bad)?;
         let edit = match &e.swap {
-            Some(id) => DatabaseEdit::Swap { camera: e.camera, camera_id: id.clone() },
+            Some(name) => DatabaseEdit::Swap { camera: e.camera, name: name.clone() },
             None => DatabaseEdit::Cell {
                 camera: e.camera,
                 attribute: attribute(e.attribute.as_deref().unwrap_or_default())?,

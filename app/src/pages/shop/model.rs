@@ -126,8 +126,8 @@ pub struct ShopInfo {
     pub start: usize,
     /// The project's databases (the 11 of `fixtures/databases/`).
     pub databases: Vec<DbView>,
-    /// (camera_ID, name) of every camera the databases hold.
-    pub catalog: Vec<(String, String)>,
+    /// The name of every camera the databases hold (33 in the project's).
+    pub catalog: Vec<String>,
     pub actions: Vec<ActionChoice>,
     /// (column, label) of the 15 attributes.
     pub attributes: Vec<(String, String)>,

@@ -123,7 +123,7 @@ pub fn Answers(reply: RwSignal<Option<ReplyView>>) -> impl IntoView {
 #[component]
 pub fn DatabaseTable(
     database: RwSignal<DbView>,
-    catalog: Vec<(String, String)>,
+    catalog: Vec<String>,
     attributes: Vec<(String, String)>,
     starts: Vec<String>,
     on_edit: Callback<EditView>,
@@ -155,7 +155,7 @@ pub fn DatabaseTable(
                                     }
                                 }>
                                     <option value="">"swap…"</option>
-                                    {catalog.with_value(|c| c.iter().map(|(id, name)| view! { <option value=id.clone()>{name.clone()}</option> }).collect_view())}
+                                    {catalog.with_value(|c| c.iter().map(|name| view! { <option value=name.clone()>{name.clone()}</option> }).collect_view())}
                                 </select>
                             </th>
                         }).collect_view()}
