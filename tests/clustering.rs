@@ -27,6 +27,7 @@ fn args(utterances: &Path, out: &Path) -> ClusterArgs {
         junk_threshold: ClusteringConfig::default().junk_threshold,
         compare: None,
         json: true,
+        linkage: "every".into(),
     }
 }
 
@@ -198,6 +199,8 @@ fn clustering_refuses_what_would_not_fit_in_memory_and_says_how_much_it_needs() 
     // 300 utterances, 120 distinct: the full matrix plus the distinct one kept through linkage.
     assert_eq!(memory_needed(300, 120), (300 * 299 / 2 + 120 * 119 / 2) * 4);
     assert_eq!(memory_needed(300, 200), 300 * 299 / 2 * 4, "the distinct matrix is not kept");
+    // Over distinct vectors (issue 24): only their matrix and the linkage's copy of it.
+    assert_eq!(learn::clustering::memory_needed_distinct(120), 2 * (120 * 119 / 2) * 4);
     let refused = cluster_utterances_within(&utterances, &config, &(), Some(1 << 16)).unwrap_err();
     assert!(matches!(refused, ClusteringError::Memory { utterances: 300, .. }), "{refused:?}");
     let text = refused.to_string();
@@ -207,4 +210,71 @@ fn clustering_refuses_what_would_not_fit_in_memory_and_says_how_much_it_needs() 
         _ => unreachable!(),
     };
     cluster_utterances_within(&utterances, &config, &(), Some(needed)).unwrap();
+    // The refusal names the linkage that fits, and with it the same memory suffices.
+    assert!(text.contains("--linkage distinct") && text.contains("GiB"), "{text}");
+    let distinct = ClusteringConfig { linkage: learn::clustering::Linkage::Distinct, ..config };
+    cluster_utterances_within(&utterances, &distinct, &(), Some(1 << 16)).unwrap();
+}
+
+/// Both trees' tree-cut labels: average linkage over every utterance (kodama on the full
+/// matrix, how the clustering ran before issue 24) and over the distinct vectors with their
+/// multiplicities (`learn::clustering::weighted`, how it runs now).
+fn labels_both_ways(utterances: &[&str], config: &ClusteringConfig) -> (Vec<usize>, Vec<usize>) {
+    use learn::clustering::weighted::average_linkage_of_groups;
+    use learn::clustering::{UtteranceDistances, average_linkage, cutree_hybrid, vectorize};
+    let vectors = vectorize(utterances, &config.vectors);
+    let distances = UtteranceDistances::compute(&vectors, &|_| {}).unwrap();
+    let mut full = distances.expand(&|_| {}).unwrap();
+    let every = average_linkage(&mut full, utterances.len()).unwrap();
+    drop(full);
+    let mut scratch = distances.distinct_values().to_vec();
+    let grouped = average_linkage_of_groups(&mut scratch, distances.of_utterance()).unwrap();
+    let before = cutree_hybrid(&every, &distances, &config.tree_cut).unwrap();
+    let now = cutree_hybrid(&grouped, &distances, &config.tree_cut).unwrap();
+    (before, now)
+}
+
+/// Issue 24: the linkage over distinct vectors against the linkage over every utterance, on
+/// simulated data and on all of the authors' 24,709 utterances (with and without symbols) when
+/// they are beside the repository. Both are average linkage over the same points; on data
+/// without tied distances they give the same tree (`weighted::tests`), but these data have
+/// many ties (templated utterances: 231 tied heights in the simulated case) and each
+/// algorithm meets tied merges in its own order, which changes later heights and so the cut.
+#[test]
+fn linkage_over_distinct_vectors_agrees_with_linkage_over_every_utterance() {
+    let dataset = crate::nets::tiny(25);
+    let simulated: Vec<&str> = dataset
+        .interactions
+        .iter()
+        .flat_map(|i| &i.turns)
+        .map(|t| t.shopkeeper.utterance.as_str())
+        .filter(|u| !u.is_empty())
+        .collect();
+    let mut cases: Vec<(String, Vec<String>, ClusteringConfig)> = vec![(
+        "simulated".into(),
+        simulated.iter().map(|s| s.to_string()).collect(),
+        ClusteringConfig::default(),
+    )];
+    if let Some(original) = crate::original() {
+        for (file, config) in [
+            ("speech_clusters_with_symbols.csv", ClusteringConfig::default()),
+            ("speech_clusters_no_symbols.csv", ClusteringConfig::without_symbols()),
+        ] {
+            let rows = read_clusters(&original.join(file)).unwrap();
+            cases.push((file.into(), rows.into_iter().map(|r| r.utterance).collect(), config));
+        }
+    }
+    let mut wrong = Vec::new();
+    for (name, texts, config) in &cases {
+        let utterances: Vec<&str> = texts.iter().map(String::as_str).collect();
+        let (before, now) = labels_both_ways(&utterances, config);
+        let ari = adjusted_rand_index(&before, &now).unwrap();
+        let same = before == now;
+        println!("{name}: {} utterances, identical labels {same}, ARI {ari}", utterances.len());
+        // Measured when this was written: simulated 0.982, the authors' 0.995 / 0.995.
+        if ari < 0.97 {
+            wrong.push(format!("{name}: ARI {ari}"));
+        }
+    }
+    assert!(wrong.is_empty(), "the two linkages disagree: {wrong:?}");
 }

@@ -152,6 +152,11 @@ impl UtteranceDistances {
         &self.of_utterance
     }
 
+    /// The distinct vectors' condensed matrix.
+    pub fn distinct_values(&self) -> &[f32] {
+        self.distinct.values()
+    }
+
     /// Distance between two distinct vectors.
     pub fn between_distinct(&self, a: usize, b: usize) -> f64 {
         self.distinct.get(a, b)

@@ -33,9 +33,19 @@ pub enum ClusteringError {
     /// any matrix is allocated).
     #[error(
         "clustering {utterances} utterances ({distinct} distinct) needs about {needed_gib:.1} GiB \
-         for its distance matrices, but only {available_gib:.1} GiB of memory is available"
+         for its distance matrices, but only {available_gib:.1} GiB of memory is available{}",
+        distinct_gib.map_or(String::new(), |g| format!(
+            "; the linkage over distinct vectors (--linkage distinct) needs {g:.2} GiB"
+        ))
     )]
-    Memory { utterances: usize, distinct: usize, needed_gib: f64, available_gib: f64 },
+    Memory {
+        utterances: usize,
+        distinct: usize,
+        needed_gib: f64,
+        available_gib: f64,
+        /// What [`crate::clustering::Linkage::Distinct`] would need, when it was not chosen.
+        distinct_gib: Option<f64>,
+    },
     /// A file that cannot be read or written.
     #[error("cannot {action} {}: {message}", path.display())]
     File { action: &'static str, path: PathBuf, message: String },

@@ -64,6 +64,7 @@ pub mod selection;
 pub mod tokens;
 pub mod treecut;
 pub mod vectors;
+pub mod weighted;
 
 use std::time::{Duration, Instant};
 
@@ -78,6 +79,30 @@ pub use vectors::{FeatureWeights, UtteranceVectors, VectorConfig, vectorize};
 /// The default junk threshold on the `clv` intra-cluster average (see the module notes).
 pub const JUNK_THRESHOLD: f64 = 4.8;
 
+/// Over what the average linkage runs (issue 24). Both give the tree of average linkage over
+/// all utterances; they differ only where merge heights tie (the authors' utterances: ARI
+/// 0.995 between the two clusterings), because each meets tied merges in its own order.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Linkage {
+    /// kodama over the condensed matrix of every utterance (memory grows with the square of
+    /// the utterances): the clustering every result so far was made with.
+    #[default]
+    Every,
+    /// The distinct vectors with their multiplicities (`weighted.rs`; memory grows with the
+    /// square of the distinct vectors): for data past what the full matrix fits.
+    Distinct,
+}
+
+impl Linkage {
+    pub fn from_name(name: &str) -> Option<Linkage> {
+        match name {
+            "every" => Some(Linkage::Every),
+            "distinct" => Some(Linkage::Distinct),
+            _ => None,
+        }
+    }
+}
+
 /// Everything that shapes the clustering.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClusteringConfig {
@@ -85,6 +110,7 @@ pub struct ClusteringConfig {
     pub tree_cut: HybridParams,
     /// Clusters whose `clv` intra-cluster average exceeds this are junk.
     pub junk_threshold: f64,
+    pub linkage: Linkage,
 }
 
 impl Default for ClusteringConfig {
@@ -94,6 +120,7 @@ impl Default for ClusteringConfig {
             vectors: VectorConfig::default(),
             tree_cut: HybridParams::paper(),
             junk_threshold: JUNK_THRESHOLD,
+            linkage: Linkage::Every,
         }
     }
 }
@@ -191,9 +218,17 @@ impl Clustering {
 /// condensed f32 matrix over all utterances, plus the distinct one while it is kept through the
 /// linkage (see [`cluster_utterances`]); vectors, tree and labels are O(n) beside them.
 pub fn memory_needed(n: usize, u: usize) -> u64 {
-    let condensed = |m: usize| (m as u64) * (m.saturating_sub(1) as u64) / 2 * 4;
-    let kept = if u.saturating_mul(2) <= n { condensed(u) } else { 0 };
-    condensed(n) + kept
+    let kept = if u.saturating_mul(2) <= n { condensed_bytes(u) } else { 0 };
+    condensed_bytes(n) + kept
+}
+
+/// The same with [`Linkage::Distinct`]: the distinct matrix and the linkage's copy of it.
+pub fn memory_needed_distinct(u: usize) -> u64 {
+    2 * condensed_bytes(u)
+}
+
+fn condensed_bytes(m: usize) -> u64 {
+    (m as u64) * (m.saturating_sub(1) as u64) / 2 * 4
 }
 
 /// The memory this machine has available now (Linux `MemAvailable`), or `None` elsewhere.
@@ -234,7 +269,8 @@ pub fn cluster_utterances_within(
     timings.vectors = lap();
     let n = vectors.len();
     let (u, features) = (vectors.distinct(), vectors.group_sizes);
-    let needed = memory_needed(n, u);
+    let distinct_only = config.linkage == Linkage::Distinct;
+    let needed = if distinct_only { memory_needed_distinct(u) } else { memory_needed(n, u) };
     if let Some(available) = memory
         && needed > available
     {
@@ -244,6 +280,7 @@ pub fn cluster_utterances_within(
             distinct: u,
             needed_gib: needed as f64 / GIB,
             available_gib: available as f64 / GIB,
+            distinct_gib: (!distinct_only).then(|| memory_needed_distinct(u) as f64 / GIB),
         });
     }
     let advance = |done: u64| progress.advance(done);
@@ -255,6 +292,21 @@ pub fn cluster_utterances_within(
         let distances = UtteranceDistances::compute(&vectors, &advance)?;
         timings.distances = lap();
         (vec![0; n], distances)
+    } else if distinct_only {
+        // Only the distinct vectors' matrix is ever built: the linkage runs on a copy of it
+        // with each vector's multiplicity, the tree cut reads it through the utterances' map.
+        progress.stage(Stage::Distances, distances::condensed_len(u) as u64);
+        let distances = UtteranceDistances::compute(&vectors, &advance)?;
+        timings.distances = lap();
+        progress.stage(Stage::Linkage, 0);
+        let mut scratch = distances.distinct_values().to_vec();
+        let tree = weighted::average_linkage_of_groups(&mut scratch, distances.of_utterance())?;
+        drop(scratch);
+        timings.linkage = lap();
+        progress.stage(Stage::TreeCut, 0);
+        let labels = cutree_hybrid(&tree, &distances, &config.tree_cut)?;
+        timings.tree_cut = lap();
+        (labels, distances)
     } else {
         // Keep the distinct matrix through linkage only while it is small next to the full one.
         let keep_distinct = u.saturating_mul(2) <= n;

@@ -52,6 +52,12 @@ pub struct ClusterArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Over what the average linkage runs: `every` utterance (kodama on the full matrix, what
+    /// every result so far used) or the `distinct` vectors with their multiplicities (memory
+    /// grows with the square of the distinct vectors only; the same tree but where merge
+    /// heights tie — on the authors' utterances ARI 0.995 with `every`).
+    #[arg(long, default_value = "every", value_parser = ["every", "distinct"])]
+    pub linkage: String,
 }
 
 /// What the subcommand reports.
@@ -112,6 +118,8 @@ pub fn write(args: &ClusterArgs, out: &mut impl Write) -> anyhow::Result<()> {
     };
     config.tree_cut.min_cluster_size = args.min_cluster_size;
     config.junk_threshold = args.junk_threshold;
+    config.linkage = learn::clustering::Linkage::from_name(&args.linkage)
+        .ok_or_else(|| anyhow::anyhow!("--linkage: expected every or distinct"))?;
     // Check the reference before the (long) clustering.
     let reference = match &args.compare {
         None => None,
