@@ -27,9 +27,46 @@ pub struct BenchArgs {
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
+    /// Instead: the preprocessing at 1×, 2.5×, 5× and 10× the paper's data (200 … 2,000
+    /// interactions per database; `--scale-up-to N` stops at N): matching and clustering over
+    /// distinct vectors, time and peak memory, a log-log chart written to `--chart`.
+    #[arg(long)]
+    pub scale: bool,
+    /// With `--scale`: the largest size, in interactions per database.
+    #[arg(long, default_value_t = 2000)]
+    pub scale_up_to: usize,
+    /// With `--scale`: where the SVG chart goes.
+    #[arg(long, default_value = "docs/scale.svg")]
+    pub chart: std::path::PathBuf,
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    if args.scale {
+        let rows = super::scale::measure(args.scale_up_to)?;
+        super::scale::write_svg(&args.chart, &rows)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            println!(
+                "| interactions | utterances | distinct vectors | matching µs/utterance | clustering s | peak GiB | speech clusters |"
+            );
+            println!("|---:|---:|---:|---:|---:|---:|---:|");
+            for r in &rows {
+                let peak = r.clustering_peak_gib.map_or("–".to_owned(), |g| format!("{g:.2}"));
+                println!(
+                    "| {} | {} | {} | {:.1} | {:.1} | {peak} | {} |",
+                    r.interactions,
+                    r.utterances,
+                    r.distinct_vectors,
+                    r.matching_us_per_utterance,
+                    r.clustering_seconds,
+                    r.speech_clusters
+                );
+            }
+            println!("chart: {}", args.chart.display());
+        }
+        return Ok(());
+    }
     if args.epochs == 0 || args.turns == 0 || args.coreqa_epochs == 0 || args.coreqa_turns == 0 {
         anyhow::bail!("--epochs, --turns, --coreqa-epochs and --coreqa-turns must be at least 1");
     }

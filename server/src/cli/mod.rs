@@ -10,6 +10,7 @@ pub mod judge;
 pub mod matching;
 pub mod predict;
 pub mod reproduce;
+pub mod scale;
 pub mod serve;
 pub mod simulate;
 pub mod stats;
