@@ -171,3 +171,26 @@ pub fn write_svg(path: &Path, rows: &[ScaleRow]) -> anyhow::Result<()> {
     }
     std::fs::write(path, svg(rows)).with_context(|| format!("cannot write {}", path.display()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_chart_plots_every_size_of_both_series() {
+        let row = |utterances, seconds, gib| ScaleRow {
+            interactions: utterances / 10,
+            utterances,
+            distinct_vectors: utterances / 70,
+            matching_us_per_utterance: 9.0,
+            clustering_seconds: seconds,
+            clustering_peak_gib: Some(gib),
+            speech_clusters: 300,
+        };
+        let svg = svg(&[row(25_000, 0.5, 0.09), row(250_000, 3.2, 0.37)]);
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert_eq!(svg.matches("<circle").count(), 4);
+        assert_eq!(svg.matches("<polyline").count(), 2);
+        assert!(svg.contains(">3.20<") && svg.contains(">0.37<") && svg.contains("10^5"));
+    }
+}
