@@ -35,7 +35,7 @@ pub enum ClusteringError {
         "clustering {utterances} utterances ({distinct} distinct) needs about {needed_gib:.1} GiB \
          for its distance matrices, but only {available_gib:.1} GiB of memory is available{}",
         distinct_gib.map_or(String::new(), |g| format!(
-            "; the linkage over distinct vectors (--linkage distinct) needs {g:.2} GiB"
+            "; the linkage over distinct vectors (`shopkeeper cluster --linkage distinct`) needs {g:.2} GiB"
         ))
     )]
     Memory {
