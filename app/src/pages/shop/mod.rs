@@ -5,6 +5,8 @@
 //! (`model.rs`); `api.rs` answers each request from what it carries.
 
 pub mod api;
+#[cfg(feature = "ssr")]
+mod convert;
 pub mod model;
 mod view;
 
