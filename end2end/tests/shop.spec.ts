@@ -69,6 +69,14 @@ test("the live shop: the proposed answer follows an edited price, the baseline's
   await expect(replay.locator('tr.changed[data-system="proposed"]').first()).toBeVisible();
   await expect(replay.locator('tr.changed[data-system="baseline"]')).toHaveCount(0);
 
+  // Another camera swapped in from the catalogue: its name in the table, camera 3's place kept.
+  const swap = page.locator("select.swap").nth(2);
+  const other = await swap.locator("option").nth(5).getAttribute("value");
+  await swap.selectOption(other!);
+  await expect(page.locator('input[data-camera="2"][data-attribute="camera_name"]')).toHaveValue(other!);
+  await expect(page.locator('input[data-camera="2"][data-attribute="camera_ID"]')).toHaveValue("CAMERA_3");
+  await expect(page.locator("#shop-db-id")).toContainText("-edit-2");
+
   // The JSON transcript is a study `shopkeeper import` accepts.
   const download = page.waitForEvent("download");
   await page.click("#shop-json");
