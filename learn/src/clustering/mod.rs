@@ -292,46 +292,46 @@ pub fn cluster_utterances_within(
         let distances = UtteranceDistances::compute(&vectors, &advance)?;
         timings.distances = lap();
         (vec![0; n], distances)
-    } else if distinct_only {
-        // Only the distinct vectors' matrix is ever built: the linkage runs on a copy of it
-        // with each vector's multiplicity, the tree cut reads it through the utterances' map.
-        progress.stage(Stage::Distances, distances::condensed_len(u) as u64);
-        let distances = UtteranceDistances::compute(&vectors, &advance)?;
-        timings.distances = lap();
-        progress.stage(Stage::Linkage, 0);
-        let mut scratch = distances.distinct_values().to_vec();
-        let tree = weighted::average_linkage_of_groups(&mut scratch, distances.of_utterance())?;
-        drop(scratch);
-        timings.linkage = lap();
-        progress.stage(Stage::TreeCut, 0);
-        let labels = cutree_hybrid(&tree, &distances, &config.tree_cut)?;
-        timings.tree_cut = lap();
-        (labels, distances)
     } else {
-        // Keep the distinct matrix through linkage only while it is small next to the full one.
-        let keep_distinct = u.saturating_mul(2) <= n;
-        let full_pairs = distances::condensed_len(n) as u64;
-        progress.stage(Stage::Distances, full_pairs);
-        let (mut full, kept) = if keep_distinct {
-            let d = UtteranceDistances::compute(&vectors, &|_| {})?;
-            (d.expand(&advance)?, Some(d))
+        let (tree, distances) = if distinct_only {
+            // Only the distinct vectors' matrix is ever built: the linkage runs on a copy of it
+            // with each vector's multiplicity, the tree cut reads it through the utterances' map.
+            progress.stage(Stage::Distances, distances::condensed_len(u) as u64);
+            let distances = UtteranceDistances::compute(&vectors, &advance)?;
+            timings.distances = lap();
+            progress.stage(Stage::Linkage, 0);
+            let mut scratch = distances.distinct_values().to_vec();
+            let tree = weighted::average_linkage_of_groups(&mut scratch, distances.of_utterance())?;
+            drop(scratch);
+            timings.linkage = lap();
+            (tree, distances)
         } else {
-            let rows = vectors.of_utterance().to_vec();
-            (distances::pairwise(&vectors, &rows, &advance)?.into_values(), None)
+            // Keep the distinct matrix through linkage only while it is small next to the full one.
+            let keep_distinct = u.saturating_mul(2) <= n;
+            let full_pairs = distances::condensed_len(n) as u64;
+            progress.stage(Stage::Distances, full_pairs);
+            let (mut full, kept) = if keep_distinct {
+                let d = UtteranceDistances::compute(&vectors, &|_| {})?;
+                (d.expand(&advance)?, Some(d))
+            } else {
+                let rows = vectors.of_utterance().to_vec();
+                (distances::pairwise(&vectors, &rows, &advance)?.into_values(), None)
+            };
+            timings.distances = lap();
+            progress.stage(Stage::Linkage, 0);
+            let tree = average_linkage(&mut full, n)?;
+            drop(full);
+            timings.linkage = lap();
+            let distances = match kept {
+                Some(d) => d,
+                None => {
+                    progress.stage(Stage::Distances, distances::condensed_len(u) as u64);
+                    UtteranceDistances::compute(&vectors, &advance)?
+                }
+            };
+            timings.distances += lap();
+            (tree, distances)
         };
-        timings.distances = lap();
-        progress.stage(Stage::Linkage, 0);
-        let tree = average_linkage(&mut full, n)?;
-        drop(full);
-        timings.linkage = lap();
-        let distances = match kept {
-            Some(d) => d,
-            None => {
-                progress.stage(Stage::Distances, distances::condensed_len(u) as u64);
-                UtteranceDistances::compute(&vectors, &advance)?
-            }
-        };
-        timings.distances += lap();
         progress.stage(Stage::TreeCut, 0);
         let labels = cutree_hybrid(&tree, &distances, &config.tree_cut)?;
         timings.tree_cut = lap();

@@ -37,18 +37,7 @@ impl CustomerMove {
         conversation: &Conversation,
         rng: &mut R,
     ) -> Result<CustomerTurn, ConverseError> {
-        if conversation.over() {
-            return Err(ConverseError::Left);
-        }
-        let entered = !conversation.turns.is_empty();
-        match (entered, self.action) {
-            (false, CustomerAction::Enters) => {}
-            (false, _) => return Err(ConverseError::NotEntered),
-            (true, CustomerAction::Enters) => {
-                return Err(ConverseError::Move("the customer is already in the shop".into()));
-            }
-            _ => {}
-        }
+        conversation.check_next(self.action)?;
         let location = location_after(conversation.customer_location(), self.action, self.walk_to)?;
         if self.said.chars().count() > SPEECH_LIMIT {
             return Err(ConverseError::Move(format!(

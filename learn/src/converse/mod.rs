@@ -144,6 +144,19 @@ impl Conversation {
         self.turns.last().map_or(Location::Door, |t| t.customer.location)
     }
 
+    /// Whether the customer may do `action` next: enter first and only once, nothing after
+    /// leaving. The one place these rules live; the move and the answer both ask it.
+    pub fn check_next(&self, action: CustomerAction) -> Result<(), ConverseError> {
+        if self.over() {
+            return Err(ConverseError::Left);
+        }
+        match (self.turns.is_empty(), action == CustomerAction::Enters) {
+            (true, false) => Err(ConverseError::NotEntered),
+            (false, true) => Err(ConverseError::Move("the customer is already in the shop".into())),
+            _ => Ok(()),
+        }
+    }
+
     /// Whether the customer has left (the conversation is over).
     pub fn over(&self) -> bool {
         self.turns.last().is_some_and(|t| t.customer.action == CustomerAction::Leaves)

@@ -121,12 +121,7 @@ impl Shopkeepers {
         if conversation.turns.len() >= TURN_LIMIT {
             return Err(ConverseError::TooLong);
         }
-        if conversation.over() {
-            return Err(ConverseError::Left);
-        }
-        if conversation.turns.is_empty() && next.action != CustomerAction::Enters {
-            return Err(ConverseError::NotEntered);
-        }
+        conversation.check_next(next.action)?;
         let interaction = conversation.interaction(next, database);
         let mut answers = Vec::with_capacity(self.runs.len());
         for run in &self.runs {

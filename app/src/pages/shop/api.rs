@@ -160,8 +160,19 @@ pub mod ssr {
         }
     }
 
+    /// The project's 11 databases and their cameras, parsed once per process (every page
+    /// open and every edit reads them).
+    fn project() -> &'static (Vec<Database>, Catalog) {
+        static PROJECT: std::sync::OnceLock<(Vec<Database>, Catalog)> = std::sync::OnceLock::new();
+        PROJECT.get_or_init(|| {
+            let databases = learn::sim::fixtures::databases().unwrap_or_default();
+            let catalog = Catalog::new(&databases);
+            (databases, catalog)
+        })
+    }
+
     pub fn info(shop: &Shopkeepers) -> ShopInfo {
-        let databases = learn::sim::fixtures::databases().unwrap_or_default();
+        let (databases, catalog) = project();
         let start = shop
             .test_database()
             .and_then(|id| databases.iter().position(|d| d.id == id))
@@ -181,7 +192,7 @@ pub mod ssr {
             models: shop.dir.display().to_string(),
             trained_on: shop.trained_on().to_vec(),
             start,
-            catalog: Catalog::new(&databases).names(),
+            catalog: catalog.names(),
             databases: databases.iter().map(db_view).collect(),
             actions: CustomerAction::ALL
                 .iter()
@@ -247,8 +258,8 @@ pub mod ssr {
                 value: e.value.clone(),
             },
         };
-        let catalog = Catalog::project();
-        Ok(db_view(&edit.apply(&db, &catalog).map_err(bad)?))
+        let (_, catalog) = project();
+        Ok(db_view(&edit.apply(&db, catalog).map_err(bad)?))
     }
 
     pub fn replay(
