@@ -21,8 +21,10 @@ if [ -z "$models" ]; then
   models="$tmp/models"
   echo "[e2e] training the live shop's models"
   "$bin" simulate --out "$tmp/sim" --interactions-per-db 100 >/dev/null
-  for system in proposed baseline coreqa; do
-    epochs=30; [ "$system" = coreqa ] && epochs=10
+  # The authors' COREQA (`coreqa`) is left out: minutes per epoch even at this size (the
+  # shop shows whichever systems the folder holds; tests/shop.rs covers any number).
+  for system in proposed baseline coreqa-retrieve; do
+    epochs=30; [ "$system" = coreqa-retrieve ] && epochs=10
     "$bin" train --data "$tmp/sim" --system "$system" --fold 0 --quick --epochs "$epochs" \
       --out "$models/$system" >"$tmp/train-$system.log" 2>&1 \
       || { cat "$tmp/train-$system.log" >&2; exit 1; }

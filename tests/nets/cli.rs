@@ -102,7 +102,7 @@ fn train_and_predict_a_fold_and_refuse_bad_input() {
     let data = dir.join("data");
     tiny(6).write(&data).unwrap();
     let models = dir.join("models");
-    for system in ["proposed", "baseline", "coreqa"] {
+    for system in ["proposed", "baseline", "coreqa", "coreqa-retrieve"] {
         let out = models.join(format!("{system}-fold-1"));
         let mut printed = Vec::new();
         train_cli(&train_args(&data, system, 1, &out), &mut printed).unwrap();
@@ -136,12 +136,21 @@ fn train_and_predict_a_fold_and_refuse_bad_input() {
     assert_eq!(summary["rows"]["proposed"], turns);
     assert_eq!(summary["rows"]["baseline"], turns);
     assert_eq!(summary["rows"]["coreqa"], turns);
-    assert_eq!(rows.len(), 3 * turns);
-    // COREQA's rows: generated text, no cluster or template.
-    let coreqa: Vec<&Prediction> = rows.iter().filter(|p| p.system == System::Coreqa).collect();
-    assert!(coreqa.iter().all(|p| p.speech_cluster.is_none() && p.template.is_empty()));
-    let vocabularies = std::fs::read_to_string(models.join("coreqa-fold-1/vocabularies.json"));
-    assert!(vocabularies.unwrap().contains("\"words\": [\n    \"<end>\",\n    \"<unk>\""));
+    assert_eq!(summary["rows"]["coreqa-retrieve"], turns);
+    assert_eq!(rows.len(), 4 * turns);
+    // The COREQAs' rows: generated text, no cluster or template.
+    for system in [System::Coreqa, System::CoreqaRetrieve] {
+        let coreqa: Vec<&Prediction> = rows.iter().filter(|p| p.system == system).collect();
+        assert_eq!(coreqa.len(), turns);
+        assert!(coreqa.iter().all(|p| p.speech_cluster.is_none() && p.template.is_empty()));
+        let vocabularies = models.join(format!("{system}-fold-1/vocabularies.json"));
+        let vocabularies = std::fs::read_to_string(vocabularies).unwrap();
+        assert!(vocabularies.contains("\"words\": [\n    \"<end>\",\n    \"<unk>\""));
+        // The authors' one vocabulary holds the attribute and camera tokens and <go>.
+        let authors = system == System::Coreqa;
+        assert_eq!(vocabularies.contains("\"optical_zoom\""), authors);
+        assert_eq!(vocabularies.contains("\"<go>\""), authors);
+    }
     assert!(rows.iter().all(|p| &p.database_id == test_db && p.fold == 1));
 
     // Bad input: a fold outside 0–3, a model directory missing a file, a database with

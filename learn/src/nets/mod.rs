@@ -1,8 +1,10 @@
 //! The action predictors of paper §4.3 and §5.1 in candle: the *proposed* network, which
 //! addresses the product database with camera and attribute indices, and the *baseline*, the same
 //! network without them. Both read an abstract per-turn input (sparse indices into the input
-//! layout of §4.2.2) and output the next shopkeeper action's heads. The third system, COREQA
-//! (`coreqa`), shares the input encoder and generates the utterance word by word instead.
+//! layout of §4.2.2) and output the next shopkeeper action's heads. The third system, COREQA,
+//! shares the input encoder and generates the utterance word by word instead: as the authors
+//! built it (`coreqa_based`, system `coreqa`) and as He et al. describe the retrieve model
+//! (`coreqa`, system `coreqa-retrieve`, an extension).
 //!
 //! A key design decision is that one forward pass runs each interaction through the GRU once:
 //! the GRU is causal, so the hidden states at step t are exactly the encoding the paper's
@@ -20,6 +22,7 @@
 pub mod affine;
 pub mod baseline;
 pub mod coreqa;
+pub mod coreqa_based;
 pub mod cpu;
 pub mod decode;
 pub mod dense;
@@ -38,6 +41,7 @@ use serde::{Deserialize, Serialize};
 
 pub use baseline::Baseline;
 pub use coreqa::{Coreqa, CoreqaConfig};
+pub use coreqa_based::CoreqaBased;
 pub use decode::{Decoded, fill_symbols};
 pub use encoder::Encoder;
 pub use gru::{Gru, GruStack};
@@ -46,18 +50,25 @@ pub use init::SeededInit;
 pub use input::{InputBatch, Sequence};
 pub use proposed::Proposed;
 
-/// Which of the paper's systems a network is (§5.1).
+/// Which of the paper's systems a network is (§5.1), and the retrieve extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum System {
     Proposed,
     Baseline,
-    /// He et al.'s generation model with the retrieve mode (§5.1, `coreqa`).
+    /// COREQA as the authors built it for the paper (`coreqa_based`, `coreqa`).
     Coreqa,
+    /// He et al.'s generation model with the retrieve mode, teacher forced (§5.1 read
+    /// literally; `nets::coreqa`, `coreqa-retrieve`): an extension beside the reproduction.
+    CoreqaRetrieve,
 }
 
 impl System {
-    pub const ALL: [System; 3] = [System::Proposed, System::Baseline, System::Coreqa];
+    pub const ALL: [System; 4] =
+        [System::Proposed, System::Baseline, System::Coreqa, System::CoreqaRetrieve];
+
+    /// The paper's three systems: what `reproduce` trains unless told otherwise.
+    pub const PAPER: [System; 3] = [System::Proposed, System::Baseline, System::Coreqa];
 
     /// The systems that output a speech cluster (proposed and baseline).
     pub const CLUSTERING: [System; 2] = [System::Proposed, System::Baseline];
@@ -68,6 +79,7 @@ impl System {
             System::Proposed => "proposed",
             System::Baseline => "baseline",
             System::Coreqa => "coreqa",
+            System::CoreqaRetrieve => "coreqa-retrieve",
         }
     }
 
@@ -77,9 +89,10 @@ impl System {
         self == System::Proposed
     }
 
-    /// Whether the system says utterances word by word (COREQA) rather than a cluster's medoid.
+    /// Whether the system says utterances word by word (both COREQAs) rather than a
+    /// cluster's medoid.
     pub fn generates(self) -> bool {
-        self == System::Coreqa
+        matches!(self, System::Coreqa | System::CoreqaRetrieve)
     }
 }
 
@@ -97,9 +110,10 @@ impl std::str::FromStr for System {
             "proposed" => Ok(System::Proposed),
             "baseline" => Ok(System::Baseline),
             "coreqa" => Ok(System::Coreqa),
-            other => {
-                Err(format!("unknown system {other:?} (expected proposed, baseline or coreqa)"))
-            }
+            "coreqa-retrieve" => Ok(System::CoreqaRetrieve),
+            other => Err(format!(
+                "unknown system {other:?} (expected proposed, baseline, coreqa or coreqa-retrieve)"
+            )),
         }
     }
 }
@@ -240,6 +254,7 @@ pub enum Network {
     Proposed(Proposed),
     Baseline(Baseline),
     Coreqa(Coreqa),
+    CoreqaBased(Box<CoreqaBased>),
 }
 
 impl Network {
@@ -259,8 +274,12 @@ impl Network {
         Ok(match system {
             System::Proposed => Network::Proposed(Proposed::new(config, vb)?),
             System::Baseline => Network::Baseline(Baseline::new(config, vb)?),
-            System::Coreqa => match coreqa {
+            System::CoreqaRetrieve => match coreqa {
                 Some(c) => Network::Coreqa(Coreqa::new(config, c, vb)?),
+                None => candle_core::bail!("coreqa-retrieve needs its decoder configuration"),
+            },
+            System::Coreqa => match coreqa {
+                Some(c) => Network::CoreqaBased(Box::new(CoreqaBased::new(config, c, vb)?)),
                 None => candle_core::bail!("coreqa needs its decoder configuration"),
             },
         })
@@ -270,7 +289,8 @@ impl Network {
         match self {
             Network::Proposed(_) => System::Proposed,
             Network::Baseline(_) => System::Baseline,
-            Network::Coreqa(_) => System::Coreqa,
+            Network::Coreqa(_) => System::CoreqaRetrieve,
+            Network::CoreqaBased(_) => System::Coreqa,
         }
     }
 
@@ -280,7 +300,7 @@ impl Network {
         match self {
             Network::Proposed(net) => net.forward(batch),
             Network::Baseline(net) => net.forward(batch),
-            Network::Coreqa(_) => {
+            Network::Coreqa(_) | Network::CoreqaBased(_) => {
                 candle_core::bail!("coreqa decodes with its database facts, not `forward`")
             }
         }

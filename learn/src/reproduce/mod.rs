@@ -35,7 +35,7 @@ pub use protocol::Protocol;
 pub use report::Reproduction;
 
 fn all_systems() -> Vec<System> {
-    System::ALL.to_vec()
+    System::PAPER.to_vec()
 }
 
 /// The interactions per test database that the paper's human evaluator judged (§5.2).
@@ -76,7 +76,9 @@ impl Settings {
             systems: all_systems(),
             train: TrainConfig::default(),
             epochs_of: std::collections::BTreeMap::new(),
-            workers_of: System::ALL.iter().map(|s| (s.name().to_owned(), 1)).collect(),
+            // The paper's three (a system missing here trains with `train.workers`, and
+            // settings.json files from before the retrieve extension stay resumable).
+            workers_of: System::PAPER.iter().map(|s| (s.name().to_owned(), 1)).collect(),
             learning_rate_of: std::collections::BTreeMap::new(),
             hidden: 100,
             interactions_per_database: crate::sim::INTERACTIONS_PER_DATABASE,
@@ -91,6 +93,11 @@ impl Settings {
         Settings {
             folds: vec![0, 1],
             train: TrainConfig { epochs: 6, ..TrainConfig::quick() },
+            learning_rate_of: [(
+                System::Coreqa.name().to_owned(),
+                TrainConfig::quick().learning_rate,
+            )]
+            .into(),
             interactions_per_database: 100,
             ..Settings::paper()
         }
@@ -100,8 +107,19 @@ impl Settings {
     pub fn train_config(&self, system: System) -> TrainConfig {
         let epochs = self.epochs_of.get(system.name()).copied().unwrap_or(self.train.epochs);
         let workers = self.workers_of.get(system.name()).copied().unwrap_or(self.train.workers);
-        let learning_rate =
-            self.learning_rate_of.get(system.name()).copied().unwrap_or(self.train.learning_rate);
+        // `learning_rate_of["coreqa"]` is the protocol's COREQA rate (`--coreqa-lr`): the
+        // authors' COREQA trains at it, or at its own 1e-4; the retrieve extension at it when
+        // set and not overridden by name, otherwise at everyone's rate.
+        let coreqa = self.learning_rate_of.get(System::Coreqa.name()).copied();
+        let learning_rate = match system {
+            System::Coreqa => coreqa.unwrap_or(protocol::AUTHORS_COREQA_LEARNING_RATE),
+            _ => self
+                .learning_rate_of
+                .get(system.name())
+                .copied()
+                .or(if system == System::CoreqaRetrieve { coreqa } else { None })
+                .unwrap_or(self.train.learning_rate),
+        };
         TrainConfig { epochs, workers, learning_rate, ..self.train }
     }
 

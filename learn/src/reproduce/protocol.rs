@@ -10,13 +10,14 @@
 //! | `keep` | lowest validation loss | epoch 300 (the evaluation file's epoch; validation only logged) |
 //! | `encoding` | GRU layers concatenated (paper) | summed (`input_encoding[0] + input_encoding[1]`) |
 //! | `order` | seeded shuffle, length-bucketed | fixed data order (`randomizeTrainingBatches = False`) |
-//! | `coreqa-lr` | 3e-4 | 1e-4 (`CoreqaBased`'s Adam) |
+//! | `coreqa-lr` | the retrieve extension at 3e-4 | 1e-4 (`CoreqaBased`'s Adam; the authors' COREQA always trains at it) |
 //! | `has-information` | Eq. (1), Σ cᵢ aⱼ Hᵢⱼ | the paper run's Σ aⱼ Hᵢⱼ (a bug fixed in c296750) |
 //! | `window` | the whole interaction so far, batches of 8 interactions | the last 10 turns, front-padded (`inputSeqLen = 10`), batches of 64 turns (the paper run's `batchSize`) |
 //!
 //! Not switchable yet (documented in the README's reproduction section): a single target
-//! camera, lemmas instead of stems, vocabularies from all 11 databases, and the authors'
-//! COREQA network (no teacher forcing, three one-hot BiGRUs).
+//! camera, lemmas instead of stems, and vocabularies from all 11 databases. The authors'
+//! COREQA network is its own system (`coreqa`, `nets::coreqa_based`), beside the retrieve
+//! extension (`coreqa-retrieve`).
 
 use super::Settings;
 use crate::nets::{Encoding, HasInformation, System};
@@ -134,7 +135,10 @@ mod tests {
         assert_eq!(ours.protocol(), "ours");
         let authors = Settings::paper().with_protocol(Protocol::Authors);
         assert_eq!(authors.protocol(), "authors");
+        assert_eq!(authors.train_config(System::CoreqaRetrieve).learning_rate, 1e-4);
         assert_eq!(authors.train_config(System::Coreqa).learning_rate, 1e-4);
+        assert_eq!(Settings::paper().train_config(System::CoreqaRetrieve).learning_rate, 3e-4);
+        assert_eq!(Settings::paper().train_config(System::Coreqa).learning_rate, 1e-4);
         assert_eq!(authors.train_config(System::Proposed).learning_rate, 3e-4);
         assert_eq!(authors.train_config(System::Proposed).keep, Keep::Last);
         assert_eq!(authors.train.has_information, HasInformation::Unweighted);

@@ -78,7 +78,7 @@ pub(super) fn train_and_predict<O: FnMut(Event<'_>) + Send>(
                 pending.push(Run { slot, index, system });
             }
         }
-        pending.sort_by_key(|run| run.system != System::Coreqa);
+        pending.sort_by_key(|run| !run.system.generates());
         remaining[slot] = pending.len();
         queue.extend(pending);
     }

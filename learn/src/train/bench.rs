@@ -101,7 +101,7 @@ pub fn coreqa_benchmark(
     at_once: usize,
     device: &Device,
 ) -> Result<CoreqaBenchmark, TrainError> {
-    let system = System::Coreqa;
+    let system = System::CoreqaRetrieve;
     let folds = dataset.databases.len();
     let config = TrainConfig { epochs: epochs.max(1), workers, ..TrainConfig::default() };
     let runs = (0..at_once.max(1))
@@ -194,7 +194,7 @@ pub fn coreqa_batch_benchmark(
     repeats: usize,
     device: &Device,
 ) -> Result<CoreqaBatchBenchmark, TrainError> {
-    let system = System::Coreqa;
+    let system = System::CoreqaRetrieve;
     let fold = Fold::new(fold, dataset.databases.len())?;
     let prepared = prepare(dataset, system, fold, None, &())?;
     let net = net_config(&prepared, 100);

@@ -1,9 +1,10 @@
-//! COREQA in the training loop: what a batch carries beyond the other systems' (each real
-//! turn's utterance tokens and the facts of its database), and its loss — the joint
-//! generate/retrieve word loss as the speech term (per turn, teacher forced) beside the same
+//! The COREQAs in the training loop: what a batch carries beyond the other systems' (each real
+//! turn's utterance tokens and the facts of its database), and the loss — the word loss as
+//! the speech term (per turn: the retrieve extension's joint generate/retrieve loss, teacher
+//! forced; the authors' network's cross entropies of its free-running steps) beside the same
 //! location, formation and target terms — and hits, where a turn's speech counts as right when
-//! every target word is the teacher-forced arg-max (greedy decoding each epoch would cost more
-//! than the epoch).
+//! every target word is the arg-max (teacher forced for the extension: greedy decoding each
+//! epoch would cost more than the epoch).
 
 use std::sync::Arc;
 
@@ -12,6 +13,7 @@ use candle_core::{D, Result, Tensor};
 use super::batch::Batch;
 use super::examples::SequenceExample;
 use super::loss::{Hits, Loss, LossTerms, weighted_cross_entropy};
+use crate::nets::CoreqaBased;
 use crate::nets::coreqa::{Coreqa, CoreqaBatch, CoreqaConfig, DatabaseFacts, JointLoss, Words};
 
 /// What COREQA's training needs beside the examples.
@@ -65,8 +67,17 @@ impl CoreqaTargets {
     }
 }
 
-/// The loss (and hits) of COREQA on a batch built with its COREQA part.
-pub fn coreqa_loss(net: &Coreqa, batch: &Batch) -> Result<(Loss, Hits)> {
+/// Either COREQA network.
+#[derive(Clone, Copy)]
+pub enum CoreqaNet<'a> {
+    /// The retrieve extension, teacher forced.
+    Retrieve(&'a Coreqa),
+    /// The authors' network, free-running.
+    Authors(&'a CoreqaBased),
+}
+
+/// The loss (and hits) of a COREQA on a batch built with its COREQA part.
+pub fn coreqa_loss(net: CoreqaNet<'_>, batch: &Batch) -> Result<(Loss, Hits)> {
     let Some(part) = &batch.coreqa else {
         candle_core::bail!("a coreqa batch needs its utterance tokens and facts");
     };
@@ -76,11 +87,27 @@ pub fn coreqa_loss(net: &Coreqa, batch: &Batch) -> Result<(Loss, Hits)> {
         rows: part.rows.clone(),
         row_database: part.row_database.clone(),
     };
-    let teacher = net.teacher(&view, &part.targets, &part.words)?;
     let targets = &batch.targets;
     let n = targets.denominator;
-    let JointLoss { loss: speech, best } = teacher.word_loss(n)?;
-    let heads = &teacher.heads;
+    // Per decoded row: whether its whole utterance came out right.
+    let (speech, heads, said) = match net {
+        CoreqaNet::Retrieve(net) => {
+            let teacher = net.teacher(&view, &part.targets, &part.words)?;
+            let JointLoss { loss, best } = teacher.word_loss(n)?;
+            let mut said = Vec::with_capacity(part.rows.len());
+            let mut p = 0;
+            for &steps in &teacher.steps {
+                said.push((p..p + steps).all(|q| teacher.allowed_lists[q].contains(&best[q])));
+                p += steps;
+            }
+            (loss, teacher.heads, said)
+        }
+        CoreqaNet::Authors(net) => {
+            let run = net.loss(&view, &part.targets, &part.words, n)?;
+            (run.loss, run.heads, run.right)
+        }
+    };
+    let heads = &heads;
     let location = weighted_cross_entropy(&heads.location, &targets.location, &targets.mask, n)?;
     let formation = weighted_cross_entropy(&heads.formation, &targets.formation, &targets.mask, n)?;
     let target = weighted_cross_entropy(&heads.target, &targets.target, &targets.mask, n)?;
@@ -97,13 +124,8 @@ pub fn coreqa_loss(net: &Coreqa, batch: &Batch) -> Result<(Loss, Hits)> {
             attribute: zero,
         },
     };
-    // Hits: the heads' arg-max on real rows, and whole utterances right under teacher forcing.
-    let mut said = Vec::with_capacity(part.rows.len());
-    let mut p = 0;
-    for &steps in &teacher.steps {
-        said.push((p..p + steps).all(|q| teacher.allowed_lists[q].contains(&best[q])));
-        p += steps;
-    }
+    // Hits: the heads' arg-max on real rows, and whole utterances right (teacher forced for
+    // the retrieve extension, free-running for the authors' network).
     let right = |logits: &Tensor, y: &Tensor| -> Result<Vec<bool>> {
         let eq = logits.argmax(D::Minus1)?.eq(y)?.to_dtype(candle_core::DType::F32)?;
         Ok(eq.to_vec1::<f32>()?.into_iter().map(|x| x > 0.0).collect())

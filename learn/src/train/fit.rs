@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::batch::Batch;
-use super::coreqa::{CoreqaData, coreqa_loss};
+use super::coreqa::{CoreqaData, CoreqaNet, coreqa_loss};
 use super::examples::SequenceExample;
 use super::loss::{Hits, Loss, LossTerms, loss};
 use super::optim::ClippedAdam;
@@ -385,7 +385,11 @@ pub fn batch_loss(
 ) -> Result<(Loss, Option<Hits>)> {
     match network {
         Network::Coreqa(net) => {
-            let (l, hits) = coreqa_loss(net, batch)?;
+            let (l, hits) = coreqa_loss(CoreqaNet::Retrieve(net), batch)?;
+            Ok((l, Some(hits)))
+        }
+        Network::CoreqaBased(net) => {
+            let (l, hits) = coreqa_loss(CoreqaNet::Authors(net), batch)?;
             Ok((l, Some(hits)))
         }
         _ => Ok((
@@ -406,7 +410,9 @@ pub fn evaluate(
     let mut hits = Hits::default();
     for batch in batches {
         let (l, batch_hits) = match network {
-            Network::Coreqa(_) => batch_loss(network, batch, attribute_loss_weight)?,
+            Network::Coreqa(_) | Network::CoreqaBased(_) => {
+                batch_loss(network, batch, attribute_loss_weight)?
+            }
             _ => {
                 let outputs = network.forward(&batch.input)?;
                 let l = loss(&outputs, &batch.targets, attribute_loss_weight)?;

@@ -81,13 +81,25 @@ pub fn net_config(prepared: &Prepared, hidden: usize) -> NetConfig {
     }
 }
 
-/// COREQA's training data of a prepared fold (`None` for the other systems): its vocabulary,
-/// the dataset's facts and the decoder shape (embeddings and fact BiGRU as wide as `hidden`,
-/// 83 steps).
+/// The COREQAs' training data of a prepared fold (`None` for the other systems): the
+/// vocabulary, the dataset's facts and the decoder shape (embeddings and fact BiGRU as wide as
+/// `hidden`, 83 steps; the authors' COREQA's value window).
 pub fn coreqa_data(prepared: &Prepared, hidden: usize) -> Option<CoreqaData<'_>> {
     let words = prepared.vocabularies.words.clone()?;
-    let config =
-        CoreqaConfig { embedding: hidden, fact_hidden: hidden, ..CoreqaConfig::paper(words.len()) };
+    // The authors' COREQA reads values in a fixed window: the longest value of the dataset's
+    // databases, plus the end token (`dbValLen`).
+    let value_len = match prepared.system {
+        System::Coreqa => {
+            prepared.facts.iter().flat_map(|f| f.values.iter().map(Vec::len)).max().unwrap_or(0) + 1
+        }
+        _ => 0,
+    };
+    let config = CoreqaConfig {
+        embedding: hidden,
+        fact_hidden: hidden,
+        value_len,
+        ..CoreqaConfig::paper(words.len())
+    };
     Some(CoreqaData { config, words: Arc::new(words), facts: &prepared.facts })
 }
 
@@ -396,11 +408,11 @@ mod tests {
         let dataset = Dataset::new(databases, interactions, sim, "test", "test");
         let (_folder, out) = scratch("coreqa");
         let settings = TrainConfig { learning_rate: 1e-2, ..config(30, 1) };
-        let curve = train(&dataset, System::Coreqa, settings, &out);
+        let curve = train(&dataset, System::CoreqaRetrieve, settings, &out);
         let (first, last) = (curve[0].train.total(), curve.last().unwrap().train.total());
         assert!(last < first / 2.0, "coreqa: loss {first} → {last}");
         let run = Run::load(&out, &Device::Cpu).unwrap();
-        assert_eq!(run.config.system, System::Coreqa);
+        assert_eq!(run.config.system, System::CoreqaRetrieve);
         let training: Vec<&crate::sim::Interaction> = dataset
             .interactions
             .iter()

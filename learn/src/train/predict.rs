@@ -8,6 +8,7 @@ use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
 use super::clusters::detokenize;
+use super::coreqa::CoreqaNet;
 use super::error::TrainError;
 use super::run::Run;
 use crate::nets::coreqa::facts::cell_of;
@@ -15,7 +16,7 @@ use crate::nets::coreqa::{CoreqaBatch, DatabaseFacts, Source};
 pub use crate::nets::decode::Indices;
 use crate::nets::decode::decode;
 use crate::nets::input::Sequence;
-use crate::nets::{Coreqa, InputBatch, Network, System, fill_symbols};
+use crate::nets::{InputBatch, Network, System, fill_symbols};
 use crate::shop::{Attribute, Cell, Database};
 use crate::sim::{Interaction, Location, SpatialFormation, StateTarget};
 
@@ -56,7 +57,7 @@ pub fn predict(
     databases: &[Database],
     device: &Device,
 ) -> Result<Vec<Prediction>, TrainError> {
-    if let Network::Coreqa(net) = &run.network {
+    if let Some(net) = coreqa_net(&run.network) {
         return predict_coreqa(run, net, interactions, databases, device, false);
     }
     let mut out = Vec::new();
@@ -91,7 +92,7 @@ pub fn predict_last(
 ) -> Result<Option<(Prediction, Option<Indices>)>, TrainError> {
     let databases = std::slice::from_ref(database);
     let chunk = [interaction];
-    if let Network::Coreqa(net) = &run.network {
+    if let Some(net) = coreqa_net(&run.network) {
         let mut out = predict_coreqa(run, net, &chunk, databases, device, true)?;
         return Ok(out.pop().map(|p| (p, None)));
     }
@@ -108,6 +109,15 @@ pub fn predict_last(
     Ok(Some((prediction(run, interaction, turn.index, d, database), d.indices.clone())))
 }
 
+/// The network as a COREQA, if it is one.
+fn coreqa_net(network: &Network) -> Option<CoreqaNet<'_>> {
+    match network {
+        Network::Coreqa(net) => Some(CoreqaNet::Retrieve(net)),
+        Network::CoreqaBased(net) => Some(CoreqaNet::Authors(net)),
+        _ => None,
+    }
+}
+
 /// Interactions per COREQA decoding batch (its per-row candidate tensors are the widest).
 const COREQA_BATCH: usize = 8;
 
@@ -118,7 +128,7 @@ const COREQA_BATCH: usize = 8;
 /// retrieved words came from (the first one's camera), `has_information` is empty.
 fn predict_coreqa(
     run: &Run,
-    net: &Coreqa,
+    net: CoreqaNet<'_>,
     interactions: &[&Interaction],
     databases: &[Database],
     device: &Device,
@@ -161,7 +171,10 @@ fn predict_coreqa(
         }
         let view =
             CoreqaBatch { input: &batch, databases: facts.iter().collect(), rows, row_database };
-        let (heads, generated) = net.greedy(&view, words)?;
+        let (heads, generated) = match net {
+            CoreqaNet::Retrieve(net) => net.greedy(&view, words)?,
+            CoreqaNet::Authors(net) => net.greedy(&view, words)?,
+        };
         let argmax = |t: &candle_core::Tensor| -> Result<Vec<usize>, TrainError> {
             let v = t.argmax(candle_core::D::Minus1)?.to_vec1::<u32>()?;
             Ok(v.into_iter().map(|i| i as usize).collect())

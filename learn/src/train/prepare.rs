@@ -35,7 +35,7 @@ use crate::matching::Matcher;
 use crate::nets::System;
 use crate::nets::coreqa::words::tokens;
 use crate::nets::coreqa::{DatabaseFacts, Words};
-use crate::shop::{ATTRIBUTES, CAMERAS, Database};
+use crate::shop::{ATTRIBUTES, Attribute, CAMERAS, Database};
 use crate::sim::{Dataset, Interaction};
 use crate::text::{SparseVector, TurnInput, TurnLayout, Vocabulary, VocabularyPreset};
 
@@ -72,6 +72,27 @@ impl Vocabularies {
             training.iter().flat_map(|i| &i.turns).map(|t| t.shopkeeper.utterance.as_str()),
         );
         Vocabularies { words: Some(words), ..Vocabularies::build(training) }
+    }
+
+    /// [`Vocabularies::build`] plus the authors' COREQA's one vocabulary
+    /// (`datapreprocessing2_dbl.py`): the training shopkeeper utterances' tokens, then every
+    /// value token of `databases` (all of the dataset's: a word must be in the vocabulary to be
+    /// copied), the attribute and camera tokens, and `<go>`.
+    pub fn build_with_authors_words(
+        training: &[&Interaction],
+        databases: &[Database],
+    ) -> Vocabularies {
+        use crate::nets::coreqa_based::facts::{attribute_token, camera_token};
+        let mut built = Vocabularies::build_with_words(training);
+        let words = built.words.take().expect("build_with_words builds words");
+        let values = databases.iter().flat_map(|d| DatabaseFacts::new(d).values).flatten();
+        let names = Attribute::ALL
+            .iter()
+            .map(|&a| attribute_token(a))
+            .chain((0..CAMERAS).map(camera_token));
+        let go = std::iter::once(crate::nets::coreqa_based::GO.to_owned());
+        built.words = Some(words.with_tokens(values.chain(names).chain(go)));
+        built
     }
 
     pub fn layout(&self) -> TurnLayout {
@@ -164,7 +185,9 @@ impl Prepared {
 pub fn cluster_cache(data: &Path, system: System) -> PathBuf {
     data.join(match system {
         System::Proposed => "speech_clusters_symbols.csv",
-        System::Baseline | System::Coreqa => "speech_clusters_no_symbols.csv",
+        System::Baseline | System::Coreqa | System::CoreqaRetrieve => {
+            "speech_clusters_no_symbols.csv"
+        }
     })
 }
 
@@ -203,10 +226,10 @@ pub fn prepare(
     if training.is_empty() {
         return Err(TrainError::Data(format!("fold {} has no training interactions", fold.index)));
     }
-    let vocabularies = if system.generates() {
-        Vocabularies::build_with_words(&training)
-    } else {
-        Vocabularies::build(&training)
+    let vocabularies = match system {
+        System::Coreqa => Vocabularies::build_with_authors_words(&training, &dataset.databases),
+        System::CoreqaRetrieve => Vocabularies::build_with_words(&training),
+        System::Proposed | System::Baseline => Vocabularies::build(&training),
     };
 
     // The string search (proposed) and the texts to cluster, one per spoken shopkeeper turn.
@@ -337,7 +360,9 @@ fn cluster_labels(
     }
     let config = match system {
         System::Proposed => ClusteringConfig::default(),
-        System::Baseline | System::Coreqa => ClusteringConfig::without_symbols(),
+        System::Baseline | System::Coreqa | System::CoreqaRetrieve => {
+            ClusteringConfig::without_symbols()
+        }
     };
     // The clustering's own thread pool, as wide as the machine: training runs with
     // RAYON_NUM_THREADS=1 (see `fit`), which would otherwise make this single-threaded.

@@ -151,7 +151,7 @@ impl Run {
                     c.words
                 )));
             }
-        } else if config.system == System::Coreqa {
+        } else if config.system.generates() {
             return Err(incompatible("a coreqa run needs its \"coreqa\" settings".to_owned()));
         }
         let vb = VarBuilder::from_tensors(tensors, DType::F32, device);

@@ -99,7 +99,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         .context("paired network benchmark")?;
     // As `shopkeeper reproduce --jobs 2` trains COREQA: two runs side by side (consecutive
     // folds in its queue), with the threads per run it gives them.
-    let (coreqa_workers, at_once) = (Settings::paper().train_config(System::Coreqa).workers, 2);
+    let (coreqa_workers, at_once) =
+        (Settings::paper().train_config(System::CoreqaRetrieve).workers, 2);
     eprintln!(
         "[bench] training {} epoch(s) of COREQA on folds 0 and 1 at once",
         args.coreqa_epochs

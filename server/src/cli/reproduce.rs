@@ -45,8 +45,9 @@ pub struct ReproduceArgs {
     /// Comma-separated folds (default: all 11, or 0,1 with --quick).
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub folds: Option<Vec<usize>>,
-    /// Comma-separated systems to train (default: proposed,baseline,coreqa). Like --folds, a
-    /// later run into the same --out may add the others.
+    /// Comma-separated systems to train (default: the paper's proposed,baseline,coreqa; the
+    /// retrieve extension is `coreqa-retrieve`). Like --folds, a later run into the same --out
+    /// may add the others.
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse_system)]
     pub systems: Option<Vec<learn::nets::System>>,
     /// Epochs of every system's runs (default 300; --quick: 6).
@@ -79,7 +80,8 @@ pub struct ReproduceArgs {
     /// Eq. 1) or `unweighted` (Σ aⱼ Hᵢⱼ, what the run behind the paper computed).
     #[arg(long, value_name = "equation1|unweighted", value_parser = parse_has_information)]
     pub has_information: Option<learn::nets::HasInformation>,
-    /// COREQA's learning rate (the authors': 1e-4).
+    /// The COREQAs' learning rate (the authors' COREQA always trains at 1e-4 unless this is
+    /// given; the retrieve extension at 3e-4 unless it is).
     #[arg(long, value_name = "RATE")]
     pub coreqa_lr: Option<f64>,
     /// The input window: `whole` (the interaction so far, one causal pass; ours) or a number

@@ -10,6 +10,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use learn::clustering::{Progress, Stage};
 use learn::nets::{System, default_device};
+use learn::reproduce::Settings;
 use learn::sim::Dataset;
 use learn::train::{Event, FoldRequest, TrainConfig, train_fold};
 
@@ -19,9 +20,11 @@ pub const LONG_ABOUT: &str = "Train one of the paper's action predictors on one 
     databases K … K+n−3, validates on K+n−2 and tests on K+n−1 (mod n). Prepares \
     the data (vocabularies of the training databases, attribute symbols for the \
     proposed system, speech clustering of all the data's shopkeeper utterances, \
-    kept in DIR/speech_clusters_*.csv for the next run; COREQA instead gets an \
-    output vocabulary of the training utterances' tokens and the databases' 45 \
-    facts each, and generates words), trains with the authors' \
+    kept in DIR/speech_clusters_*.csv for the next run; the COREQAs instead get an \
+    output vocabulary and the databases' 45 facts each, and generate words: `coreqa` \
+    as the authors built it (free-running, one vocabulary with every database \
+    token, Adam 1e-4), `coreqa-retrieve` as He et al. describe the retrieve model, \
+    teacher forced), trains with the authors' \
     settings (batch 8 interactions, Adam 3e-4, gradients clipped to ±1, 300 \
     epochs) and keeps the epoch with the lowest validation loss. Writes OUT/ \
     config.json, model.safetensors, vocabularies.json, speech_clusters.csv and \
@@ -33,7 +36,7 @@ pub struct TrainArgs {
     #[arg(long, value_name = "DIR")]
     pub data: PathBuf,
     /// Which system to train.
-    #[arg(long, value_parser = ["proposed", "baseline", "coreqa"])]
+    #[arg(long, value_parser = ["proposed", "baseline", "coreqa", "coreqa-retrieve"])]
     pub system: String,
     /// The cross-validation fold, 0 … n−1 for n databases (0 … 10 in the paper).
     #[arg(long, value_name = "K")]
@@ -86,6 +89,9 @@ pub fn write(args: &TrainArgs, out: &mut impl Write) -> anyhow::Result<()> {
     let dataset = Dataset::load(&args.data)
         .with_context(|| format!("cannot read the dataset in {}", args.data.display()))?;
     let mut config = if args.quick { TrainConfig::quick() } else { TrainConfig::default() };
+    // The system's own rate (the authors' COREQA trains at 1e-4), as `reproduce` gives it.
+    let settings = if args.quick { Settings::quick() } else { Settings::paper() };
+    config.learning_rate = settings.train_config(system).learning_rate;
     if let Some(epochs) = args.epochs {
         anyhow::ensure!(epochs > 0, "--epochs must be at least 1");
         config.epochs = epochs;

@@ -91,11 +91,15 @@ pub struct CoreqaConfig {
     pub fact_hidden: usize,
     /// Most words said per turn, the end token included in training.
     pub max_len: usize,
+    /// Tokens per fact value, the end token included: the authors' COREQA's fixed `dbValLen`
+    /// (`nets::coreqa_based`); 0 for the retrieve model, which reads values of any length.
+    #[serde(default)]
+    pub value_len: usize,
 }
 
 impl CoreqaConfig {
     /// §5.1's sizes for a vocabulary: embeddings and fact BiGRU of 100, 83 steps.
     pub fn paper(words: usize) -> CoreqaConfig {
-        CoreqaConfig { words, embedding: 100, fact_hidden: 100, max_len: 83 }
+        CoreqaConfig { words, embedding: 100, fact_hidden: 100, max_len: 83, value_len: 0 }
     }
 }

@@ -368,7 +368,13 @@ mod tests {
         let device = Device::Cpu;
         let net = NetConfig { hidden: 8, ..NetConfig::paper(10, 1) };
         let words = Words::build(["it costs $350 .", "alpha one"]);
-        let config = CoreqaConfig { words: words.len(), embedding: 6, fact_hidden: 5, max_len: 83 };
+        let config = CoreqaConfig {
+            words: words.len(),
+            embedding: 6,
+            fact_hidden: 5,
+            max_len: 83,
+            value_len: 0,
+        };
         let model = Coreqa::new(&net, &config, SeededInit::new(3).var_builder(&device)).unwrap();
         let price = Attribute::Price.index();
         // b shares a's price cell, so that value is encoded once for both.
@@ -427,7 +433,13 @@ mod tests {
         let device = Device::Cpu;
         let net = NetConfig { hidden: 8, ..NetConfig::paper(10, 1) };
         let words = Words::build(["it costs $350 .", "hello there"]);
-        let config = CoreqaConfig { words: words.len(), embedding: 6, fact_hidden: 5, max_len: 83 };
+        let config = CoreqaConfig {
+            words: words.len(),
+            embedding: 6,
+            fact_hidden: 5,
+            max_len: 83,
+            value_len: 0,
+        };
         let init = SeededInit::new(1);
         let model = Coreqa::new(&net, &config, init.var_builder(&device)).unwrap();
         let price = Attribute::Price.index();

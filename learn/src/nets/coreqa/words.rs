@@ -42,6 +42,17 @@ impl Words {
         Words { words, index }
     }
 
+    /// The vocabulary with `tokens` added after its words (those it lacks, in order).
+    pub fn with_tokens(mut self, tokens: impl IntoIterator<Item = String>) -> Words {
+        for token in tokens {
+            if !self.index.contains_key(&token) {
+                self.index.insert(token.clone(), self.words.len() as u32);
+                self.words.push(token);
+            }
+        }
+        self
+    }
+
     pub fn len(&self) -> usize {
         self.words.len()
     }
