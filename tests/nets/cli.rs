@@ -76,6 +76,7 @@ fn train_args(data: &Path, system: &str, fold: usize, out: &Path) -> TrainArgs {
         seed: 0,
         out: out.to_owned(),
         json: true,
+        linkage: "every".to_owned(),
     }
 }
 
@@ -121,6 +122,16 @@ fn train_and_predict_a_fold_and_refuse_bad_input() {
     std::fs::write(&cache, "cluster_id,is_medoid\n\"unclosed").unwrap();
     let again = models.join("baseline-fold-1");
     train_cli(&train_args(&data, "baseline", 1, &again), &mut Vec::new()).unwrap();
+    assert_eq!(std::fs::read_to_string(&cache).unwrap(), kept);
+    // Linkage over the distinct vectors: its own cache, recorded in the run's config.
+    let distinct = dir.join("distinct-run");
+    let args =
+        TrainArgs { linkage: "distinct".to_owned(), ..train_args(&data, "baseline", 1, &distinct) };
+    let mut printed = Vec::new();
+    train_cli(&args, &mut printed).unwrap();
+    let config: Value = serde_json::from_slice(&printed).unwrap();
+    assert_eq!(config["train"]["linkage"], "distinct");
+    assert!(data.join("speech_clusters_no_symbols_distinct.csv").is_file());
     assert_eq!(std::fs::read_to_string(&cache).unwrap(), kept);
 
     let csv = dir.join("predictions.csv");

@@ -82,7 +82,8 @@ pub const JUNK_THRESHOLD: f64 = 4.8;
 /// Over what the average linkage runs (issue 24). Both give the tree of average linkage over
 /// all utterances; they differ only where merge heights tie (the authors' utterances: ARI
 /// 0.995 between the two clusterings), because each meets tied merges in its own order.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Linkage {
     /// kodama over the condensed matrix of every utterance (memory grows with the square of
     /// the utterances): the clustering every result so far was made with.
@@ -94,6 +95,17 @@ pub enum Linkage {
 }
 
 impl Linkage {
+    pub fn is_every(&self) -> bool {
+        *self == Linkage::Every
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Linkage::Every => "every",
+            Linkage::Distinct => "distinct",
+        }
+    }
+
     pub fn from_name(name: &str) -> Option<Linkage> {
         match name {
             "every" => Some(Linkage::Every),

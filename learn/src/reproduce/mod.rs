@@ -76,8 +76,8 @@ impl Settings {
             systems: all_systems(),
             train: TrainConfig::default(),
             epochs_of: std::collections::BTreeMap::new(),
-            // The paper's three (a system missing here trains with `train.workers`, and
-            // settings.json files from before the retrieve extension stay resumable).
+            // The paper's three (the retrieve extension takes COREQA's; settings.json files
+            // from before it stay resumable).
             workers_of: System::PAPER.iter().map(|s| (s.name().to_owned(), 1)).collect(),
             learning_rate_of: std::collections::BTreeMap::new(),
             hidden: 100,
@@ -105,8 +105,17 @@ impl Settings {
 
     /// The training settings of `system`.
     pub fn train_config(&self, system: System) -> TrainConfig {
-        let epochs = self.epochs_of.get(system.name()).copied().unwrap_or(self.train.epochs);
-        let workers = self.workers_of.get(system.name()).copied().unwrap_or(self.train.workers);
+        // The retrieve extension takes COREQA's per-system entries unless it has its own, so
+        // settings.json files from before it keep their meaning.
+        let of = |map: &std::collections::BTreeMap<String, usize>| {
+            map.get(system.name()).copied().or(if system == System::CoreqaRetrieve {
+                map.get(System::Coreqa.name()).copied()
+            } else {
+                None
+            })
+        };
+        let epochs = of(&self.epochs_of).unwrap_or(self.train.epochs);
+        let workers = of(&self.workers_of).unwrap_or(self.train.workers);
         // `learning_rate_of["coreqa"]` is the protocol's COREQA rate (`--coreqa-lr`): the
         // authors' COREQA trains at it, or at its own 1e-4; the retrieve extension at it when
         // set and not overridden by name, otherwise at everyone's rate.

@@ -139,6 +139,7 @@ mod tests {
         assert_eq!(authors.train_config(System::Coreqa).learning_rate, 1e-4);
         assert_eq!(Settings::paper().train_config(System::CoreqaRetrieve).learning_rate, 3e-4);
         assert_eq!(Settings::paper().train_config(System::Coreqa).learning_rate, 1e-4);
+        assert_eq!(Settings::paper().train_config(System::CoreqaRetrieve).workers, 1);
         assert_eq!(authors.train_config(System::Proposed).learning_rate, 3e-4);
         assert_eq!(authors.train_config(System::Proposed).keep, Keep::Last);
         assert_eq!(authors.train.has_information, HasInformation::Unweighted);

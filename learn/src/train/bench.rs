@@ -7,6 +7,8 @@
 use std::path::Path;
 use std::time::Instant;
 
+use crate::clustering::Linkage;
+
 use candle_core::Device;
 use rand::SeedableRng;
 use rand::seq::IndexedRandom;
@@ -106,8 +108,14 @@ pub fn coreqa_benchmark(
     let config = TrainConfig { epochs: epochs.max(1), workers, ..TrainConfig::default() };
     let runs = (0..at_once.max(1))
         .map(|i| {
-            let prepared =
-                prepare(dataset, system, Fold::new((fold + i) % folds, folds)?, None, &())?;
+            let prepared = prepare(
+                dataset,
+                system,
+                Fold::new((fold + i) % folds, folds)?,
+                None,
+                Linkage::Every,
+                &(),
+            )?;
             let weights =
                 ClassWeights::from_training(&prepared.training(), &prepared.speech.junk());
             Ok((prepared, weights))
@@ -196,7 +204,7 @@ pub fn coreqa_batch_benchmark(
 ) -> Result<CoreqaBatchBenchmark, TrainError> {
     let system = System::CoreqaRetrieve;
     let fold = Fold::new(fold, dataset.databases.len())?;
-    let prepared = prepare(dataset, system, fold, None, &())?;
+    let prepared = prepare(dataset, system, fold, None, Linkage::Every, &())?;
     let net = net_config(&prepared, 100);
     let config = TrainConfig::default();
     let training = prepared.training();
@@ -326,7 +334,7 @@ pub fn paired_benchmark(
     let config = TrainConfig { epochs: epochs + 1, workers, ..TrainConfig::default() };
     let mut prepared = Vec::new();
     for system in System::CLUSTERING {
-        prepared.push((system, prepare(dataset, system, fold.clone(), None, &())?));
+        prepared.push((system, prepare(dataset, system, fold.clone(), None, Linkage::Every, &())?));
     }
     let seconds = side_by_side(&prepared, |(system, prepared)| {
         Ok(timed_fit(*system, prepared, &config, device)?.2)
@@ -357,7 +365,7 @@ pub fn benchmark(
     let system = System::Proposed;
     let clock = Instant::now();
     let fold = Fold::new(fold, dataset.databases.len())?;
-    let prepared = prepare(dataset, system, fold, cache, &())?;
+    let prepared = prepare(dataset, system, fold, cache, Linkage::Every, &())?;
     let prepare_seconds = clock.elapsed().as_secs_f64();
     let config = TrainConfig { epochs: epochs + 1, workers, ..TrainConfig::default() };
     let (trained, net, train_epoch_seconds) = timed_fit(system, &prepared, &config, device)?;

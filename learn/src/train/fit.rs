@@ -4,6 +4,7 @@
 //! loss kept (model selection). Everything is a pure function of the data and the seed on the
 //! CPU.
 
+use crate::clustering::Linkage;
 use std::collections::HashMap;
 use std::time::Instant;
 
@@ -53,6 +54,11 @@ pub struct TrainConfig {
     /// holds that many windows, i.e. turns (the authors' batches of 64 turns).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window: Option<usize>,
+    /// How the speech clustering links (`clustering::Linkage`): over every utterance (the
+    /// default, every result so far) or over the distinct vectors (data past what the full
+    /// distance matrix fits in memory; issue 24).
+    #[serde(default, skip_serializing_if = "Linkage::is_every")]
+    pub linkage: Linkage,
 }
 
 /// Which epoch's weights a run keeps.
@@ -129,6 +135,7 @@ impl Default for TrainConfig {
             encoding: Encoding::Concatenate,
             has_information: HasInformation::Equation1,
             window: None,
+            linkage: Linkage::Every,
         }
     }
 }

@@ -111,8 +111,10 @@ pub fn train_fold(
     mut observe: impl FnMut(Event<'_>),
 ) -> Result<RunConfig, TrainError> {
     let fold = Fold::new(request.fold, request.dataset.databases.len())?;
-    let cache = request.data_dir.map(|d| cluster_cache(d, request.system));
-    let prepared = prepare(request.dataset, request.system, fold, cache.as_deref(), clustering)?;
+    let linkage = request.config.linkage;
+    let cache = request.data_dir.map(|d| cluster_cache(d, request.system, linkage));
+    let prepared =
+        prepare(request.dataset, request.system, fold, cache.as_deref(), linkage, clustering)?;
     let net = NetConfig {
         encoding: request.config.encoding,
         has_information: request.config.has_information,
@@ -249,6 +251,7 @@ pub fn predict_fold(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::clustering::Linkage;
     use crate::sim::{SimConfig, fixtures, simulate};
     use crate::train::fit::{batches, evaluate};
 
@@ -306,7 +309,9 @@ mod tests {
             let run = Run::load(&out, &Device::Cpu).unwrap();
             assert_eq!(run.config.epochs_run, 30);
             assert!(curve[run.config.best_epoch - 1].best);
-            let prepared = prepare(&dataset, system, Fold::new(0, 4).unwrap(), None, &()).unwrap();
+            let prepared =
+                prepare(&dataset, system, Fold::new(0, 4).unwrap(), None, Linkage::Every, &())
+                    .unwrap();
             let training = prepared.training();
             let net = &run.config.net;
             let b =
@@ -378,8 +383,15 @@ mod tests {
         assert_eq!(run.config.net.encoding, Encoding::Sum);
         assert_eq!(run.config.net.has_information, HasInformation::Unweighted);
         assert_eq!(run.config.net.encoding_dim(), 32);
-        let prepared =
-            prepare(&dataset, System::Proposed, Fold::new(0, 4).unwrap(), None, &()).unwrap();
+        let prepared = prepare(
+            &dataset,
+            System::Proposed,
+            Fold::new(0, 4).unwrap(),
+            None,
+            Linkage::Every,
+            &(),
+        )
+        .unwrap();
         let validation = prepared.validation();
         let b =
             batches(&validation, 8, &run.config.weights, run.config.net.input_dim, &Device::Cpu)

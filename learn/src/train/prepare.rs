@@ -30,7 +30,7 @@ use super::error::TrainError;
 use super::examples::{ActionTarget, SequenceExample, TurnExample};
 use super::folds::Fold;
 use crate::clustering::files::{read_clusters, write_clusters};
-use crate::clustering::{ClusteringConfig, Progress, cluster_utterances};
+use crate::clustering::{ClusteringConfig, Linkage, Progress, cluster_utterances};
 use crate::matching::Matcher;
 use crate::nets::System;
 use crate::nets::coreqa::words::tokens;
@@ -182,12 +182,14 @@ impl Prepared {
 
 /// The cache file of a system's clustering in a data folder.
 /// COREQA is not clustered; its name is the baseline's file, which it never reads.
-pub fn cluster_cache(data: &Path, system: System) -> PathBuf {
-    data.join(match system {
-        System::Proposed => "speech_clusters_symbols.csv",
-        System::Baseline | System::Coreqa | System::CoreqaRetrieve => {
-            "speech_clusters_no_symbols.csv"
-        }
+pub fn cluster_cache(data: &Path, system: System, linkage: Linkage) -> PathBuf {
+    let symbols = match system {
+        System::Proposed => "symbols",
+        System::Baseline | System::Coreqa | System::CoreqaRetrieve => "no_symbols",
+    };
+    data.join(match linkage {
+        Linkage::Every => format!("speech_clusters_{symbols}.csv"),
+        Linkage::Distinct => format!("speech_clusters_{symbols}_distinct.csv"),
     })
 }
 
@@ -213,6 +215,7 @@ pub fn prepare(
     system: System,
     fold: Fold,
     cache: Option<&Path>,
+    linkage: Linkage,
     progress: &dyn Progress,
 ) -> Result<Prepared, TrainError> {
     let database_of = database_positions(dataset)?;
@@ -273,7 +276,7 @@ pub fn prepare(
             }]),
         }
     } else {
-        cluster_labels(&texts, &medoid_texts, silent, system, cache, progress)?
+        cluster_labels(&texts, &medoid_texts, silent, system, cache, linkage, progress)?
     };
 
     let mut sequences = Vec::with_capacity(dataset.interactions.len());
@@ -347,6 +350,7 @@ fn cluster_labels(
     silent: usize,
     system: System,
     cache: Option<&Path>,
+    linkage: Linkage,
     progress: &dyn Progress,
 ) -> Result<Labels, TrainError> {
     let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
@@ -364,6 +368,7 @@ fn cluster_labels(
             ClusteringConfig::without_symbols()
         }
     };
+    let config = ClusteringConfig { linkage, ..config };
     // The clustering's own thread pool, as wide as the machine: training runs with
     // RAYON_NUM_THREADS=1 (see `fit`), which would otherwise make this single-threaded.
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -67,6 +67,12 @@ pub struct ReproduceArgs {
     /// override single departures, e.g. for an ablation.
     #[arg(long, value_name = "ours|authors", default_value = "ours", value_parser = parse_protocol)]
     pub protocol: learn::reproduce::Protocol,
+    /// Over what the speech clustering's average linkage runs: `every` utterance (the default,
+    /// every result so far) or the `distinct` vectors with their multiplicities (memory grows
+    /// with the square of the distinct vectors only: data far past the paper's size; its
+    /// clustering is cached beside the other as `speech_clusters_*_distinct.csv`).
+    #[arg(long, default_value = "every", value_parser = ["every", "distinct"])]
+    pub linkage: String,
     /// Which epoch a run keeps: `lowest_validation` or `last`.
     #[arg(long, value_name = "lowest_validation|last", value_parser = parse_keep)]
     pub keep: Option<learn::train::Keep>,
@@ -168,6 +174,8 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     if let Some(keep) = args.keep {
         settings.train.keep = keep;
     }
+    settings.train.linkage = learn::clustering::Linkage::from_name(&args.linkage)
+        .ok_or_else(|| anyhow::anyhow!("--linkage: expected every or distinct"))?;
     if let Some(encoding) = args.encoding {
         settings.train.encoding = encoding;
     }

@@ -57,6 +57,12 @@ pub struct TrainArgs {
     /// Print one JSON object (the run's config.json) at the end instead of a summary line.
     #[arg(long)]
     pub json: bool,
+    /// Over what the speech clustering's average linkage runs: `every` utterance (the default,
+    /// every result so far) or the `distinct` vectors with their multiplicities (memory grows
+    /// with the square of the distinct vectors only: data far past the paper's size; its
+    /// clustering is cached beside the other as `speech_clusters_*_distinct.csv`).
+    #[arg(long, default_value = "every", value_parser = ["every", "distinct"])]
+    pub linkage: String,
 }
 
 /// Shows the clustering stages on a spinner.
@@ -97,6 +103,8 @@ pub fn write(args: &TrainArgs, out: &mut impl Write) -> anyhow::Result<()> {
         config.epochs = epochs;
     }
     config.seed = args.seed;
+    config.linkage = learn::clustering::Linkage::from_name(&args.linkage)
+        .ok_or_else(|| anyhow::anyhow!("--linkage: expected every or distinct"))?;
     let request = FoldRequest {
         dataset: &dataset,
         data_dir: Some(&args.data),
