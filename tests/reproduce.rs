@@ -51,7 +51,7 @@ fn reproduces_a_tiny_dataset_and_resumes() {
         let rates = json[part]["rates"].as_array().unwrap();
         let systems: std::collections::BTreeSet<&str> =
             rates.iter().map(|r| r["system"].as_str().unwrap()).collect();
-        assert_eq!(systems.len(), learn::nets::System::ALL.len(), "{part}");
+        assert_eq!(systems.len(), learn::nets::System::PAPER.len(), "{part}");
         for r in rates {
             assert!(r["judged"].as_u64().unwrap() > 0, "{part}: {r}");
         }

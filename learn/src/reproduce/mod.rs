@@ -86,9 +86,9 @@ impl Settings {
         }
     }
 
-    /// A reproduction in under ten minutes on two cores: two folds (two test databases, six
-    /// human-subset interactions), 6 epochs at 1e-3 for every system, 100 interactions per
-    /// database when simulating.
+    /// A reproduction in about ten minutes on two cores: two folds (two test databases, six
+    /// human-subset interactions), 6 epochs at 1e-3 for every system — one for the authors'
+    /// COREQA, whose epochs take minutes —, 100 interactions per database when simulating.
     pub fn quick() -> Settings {
         Settings {
             folds: vec![0, 1],
@@ -98,6 +98,7 @@ impl Settings {
                 TrainConfig::quick().learning_rate,
             )]
             .into(),
+            epochs_of: [(System::Coreqa.name().to_owned(), 1)].into(),
             interactions_per_database: 100,
             ..Settings::paper()
         }
