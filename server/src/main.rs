@@ -8,14 +8,32 @@ use clap::Parser;
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// mimalloc's `purge_delay` option (`mi_option_purge_delay` in both of its major versions;
+/// `libmimalloc-sys` names the options around it but not this one).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Training keeps freed memory instead of handing it back to the OS after 10 ms: a training
+/// step frees and re-allocates the same large buffers, and every page handed back comes back
+/// zeroed by the kernel — a quarter of the authors' COREQA's epoch in perf, and its epoch
+/// 20–30 % shorter without (`MIMALLOC_PURGE_DELAY=-1`, README benchmarks). The workbench
+/// server keeps the default, so its memory falls after a burst.
+fn keep_freed_memory() {
+    // SAFETY: sets a plain option value; mimalloc reads it on every purge decision.
+    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) };
+}
+
 fn main() -> std::process::ExitCode {
+    let cli = server::cli::Cli::parse();
+    if cli.command.trains() && std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
+        keep_freed_memory();
+    }
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .with_writer(std::io::stderr)
         .init();
-    match server::cli::Cli::parse().run() {
+    match cli.run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", one_line(&err));

@@ -65,6 +65,13 @@ pub enum Command {
     User(user::UserArgs),
 }
 
+impl Command {
+    /// Whether the subcommand trains networks (its allocations are candle's training steps).
+    pub fn trains(&self) -> bool {
+        matches!(self, Command::Train(_) | Command::Reproduce(_) | Command::Bench(_))
+    }
+}
+
 impl Cli {
     pub fn run(self) -> anyhow::Result<()> {
         match self.command {
