@@ -76,16 +76,16 @@ impl Vocabularies {
 
     /// [`Vocabularies::build`] plus the authors' COREQA's one vocabulary
     /// (`datapreprocessing2_dbl.py`): the training shopkeeper utterances' tokens, then every
-    /// value token of `databases` (all of the dataset's: a word must be in the vocabulary to be
-    /// copied), the attribute and camera tokens, and `<go>`.
+    /// value token of `facts` (all of the dataset's databases: a word must be in the vocabulary
+    /// to be copied), the attribute and camera tokens, and `<go>`.
     pub fn build_with_authors_words(
         training: &[&Interaction],
-        databases: &[Database],
+        facts: &[DatabaseFacts],
     ) -> Vocabularies {
         use crate::nets::coreqa_based::facts::{attribute_token, camera_token};
         let mut built = Vocabularies::build_with_words(training);
         let words = built.words.take().expect("build_with_words builds words");
-        let values = databases.iter().flat_map(|d| DatabaseFacts::new(d).values).flatten();
+        let values = facts.iter().flat_map(|f| f.values.iter().flatten().cloned());
         let names = Attribute::ALL
             .iter()
             .map(|&a| attribute_token(a))
@@ -229,8 +229,13 @@ pub fn prepare(
     if training.is_empty() {
         return Err(TrainError::Data(format!("fold {} has no training interactions", fold.index)));
     }
+    let facts: Vec<DatabaseFacts> = if system.generates() {
+        dataset.databases.iter().map(DatabaseFacts::new).collect()
+    } else {
+        Vec::new()
+    };
     let vocabularies = match system {
-        System::Coreqa => Vocabularies::build_with_authors_words(&training, &dataset.databases),
+        System::Coreqa => Vocabularies::build_with_authors_words(&training, &facts),
         System::CoreqaRetrieve => Vocabularies::build_with_words(&training),
         System::Proposed | System::Baseline => Vocabularies::build(&training),
     };
@@ -322,11 +327,6 @@ pub fn prepare(
             counted_from: 0,
         });
     }
-    let facts = if system.generates() {
-        dataset.databases.iter().map(DatabaseFacts::new).collect()
-    } else {
-        Vec::new()
-    };
     Ok(Prepared {
         system,
         fold,

@@ -11,11 +11,11 @@ use super::facts::{EncodedFacts, FactIds};
 use super::{CoreqaBased, GO};
 use crate::nets::coreqa::greedy::{Generated, Source};
 use crate::nets::coreqa::words::{UNK, Words};
-use crate::nets::coreqa::{CoreqaBatch, FACTS, Heads};
+use crate::nets::coreqa::{CoreqaBatch, DatabaseFacts, FACTS, Heads};
 
 /// A database's products with the fixed weights, taken once before the steps.
-struct Database<'a> {
-    ids: &'a FactIds,
+struct Database {
+    ids: FactIds,
     /// `(45, 8H)`, the fact encodings.
     facts: Tensor,
     /// `(45, L · 2H)`: the value states, blended by the fact weights into the blend's states.
@@ -71,8 +71,26 @@ fn argmax(scores: &Tensor) -> Result<Vec<u32>> {
 }
 
 impl CoreqaBased {
-    fn prepare<'a>(&self, ids: &'a FactIds, device: &Device) -> Result<Database<'a>> {
-        let EncodedFacts { facts, value_states } = self.facts.encode(ids, device)?;
+    /// A database's products and the start of its rows (`group`, positions in `batch.rows`):
+    /// what both rollouts set up per database.
+    fn begin(
+        &self,
+        batch: &CoreqaBatch<'_>,
+        facts: &DatabaseFacts,
+        group: &[usize],
+        encoding: &Tensor,
+        words: &Words,
+    ) -> Result<(Database, State, Tensor)> {
+        let device = encoding.device();
+        let db = self.prepare(FactIds::new(facts, words, self.config.value_len), device)?;
+        let at: Vec<u32> = group.iter().map(|&i| batch.rows[i] as u32).collect();
+        let rows = encoding.index_select(&Tensor::from_vec(at, group.len(), device)?, 0)?;
+        let (state, fixed) = self.start(&db, &rows, words)?;
+        Ok((db, state, fixed))
+    }
+
+    fn prepare(&self, ids: FactIds, device: &Device) -> Result<Database> {
+        let EncodedFacts { facts, value_states } = self.facts.encode(&ids, device)?;
         let (len, width) = (ids.value_len, self.facts.fact_width());
         let d = self.width;
         let states = value_states.reshape((FACTS, len * value_states.dim(2)?))?;
@@ -93,7 +111,7 @@ impl CoreqaBased {
     /// part `(n, 45)`: the fact part plus the interaction part and the bias.
     fn start(
         &self,
-        db: &Database<'_>,
+        db: &Database,
         encoding: &Tensor,
         words: &Words,
     ) -> Result<(State, Tensor)> {
@@ -124,7 +142,7 @@ impl CoreqaBased {
 
     /// One step of `CopyNetWrapper4` for the rows of `state`: the output scores `(n, V)` and
     /// the next state.
-    fn step(&self, db: &Database<'_>, fixed: &Tensor, state: &State) -> Result<(Tensor, State)> {
+    fn step(&self, db: &Database, fixed: &Tensor, state: &State) -> Result<(Tensor, State)> {
         let n = state.h.dim(0)?;
         let device = state.h.device();
         let (v, width, len, d) =
@@ -210,11 +228,7 @@ impl CoreqaBased {
             }
             // Longest first: the rows still decoding at a step are a prefix.
             group.sort_by_key(|&i| std::cmp::Reverse(ids[i].len()));
-            let fact_ids = FactIds::new(facts, words, self.config.value_len);
-            let db = self.prepare(&fact_ids, device)?;
-            let at: Vec<u32> = group.iter().map(|&i| batch.rows[i] as u32).collect();
-            let rows = encoding.index_select(&Tensor::from_vec(at, group.len(), device)?, 0)?;
-            let (mut state, fixed) = self.start(&db, &rows, words)?;
+            let (db, mut state, fixed) = self.begin(batch, facts, &group, &encoding, words)?;
             for t in 0..ids[group[0]].len() {
                 let n = group.iter().take_while(|&&i| ids[i].len() > t).count();
                 let current = state.first(n)?;
@@ -241,7 +255,6 @@ impl CoreqaBased {
         words: &Words,
     ) -> Result<(Heads, Vec<Generated>)> {
         let (encoding, heads) = self.encode(batch.input)?;
-        let device = encoding.device();
         let mut out: Vec<Option<Generated>> = vec![None; batch.rows.len()];
         for (slot, facts) in batch.databases.iter().enumerate() {
             let group: Vec<usize> =
@@ -249,11 +262,7 @@ impl CoreqaBased {
             if group.is_empty() {
                 continue;
             }
-            let fact_ids = FactIds::new(facts, words, self.config.value_len);
-            let db = self.prepare(&fact_ids, device)?;
-            let at: Vec<u32> = group.iter().map(|&i| batch.rows[i] as u32).collect();
-            let rows = encoding.index_select(&Tensor::from_vec(at, group.len(), device)?, 0)?;
-            let (mut state, fixed) = self.start(&db, &rows, words)?;
+            let (db, mut state, fixed) = self.begin(batch, facts, &group, &encoding, words)?;
             let mut said: Vec<Vec<u32>> = vec![Vec::new(); group.len()];
             let mut ended = vec![false; group.len()];
             for _ in 0..self.config.max_len.max(1) {
