@@ -109,12 +109,7 @@ impl CoreqaBased {
 
     /// The start state of rows with input encodings `encoding (n, D)`, and their fixed score
     /// part `(n, 45)`: the fact part plus the interaction part and the bias.
-    fn start(
-        &self,
-        db: &Database,
-        encoding: &Tensor,
-        words: &Words,
-    ) -> Result<(State, Tensor)> {
+    fn start(&self, db: &Database, encoding: &Tensor, words: &Words) -> Result<(State, Tensor)> {
         let (n, d) = encoding.dims2()?;
         let device = encoding.device();
         let (v, width, len) = (self.config.words, self.facts.fact_width(), db.ids.value_len);
