@@ -58,11 +58,13 @@ async fn the_display_order_comes_from_a_secret_key_not_the_public_seed() {
     assert_eq!(orders(&restarted, &eva, bench.study).await, first, "restart");
 
     // The key never leaves the server: not in pages, payloads or exports.
-    let key: Vec<u8> = sqlx::query_scalar("SELECT order_key FROM studies WHERE id = ?")
-        .bind(bench.study)
-        .fetch_one(&reopened)
-        .await
-        .unwrap();
+    let key: Vec<u8> = crate::on_db!(&reopened, |p| sqlx::query_scalar(
+        "SELECT order_key FROM studies WHERE id = $1"
+    )
+    .bind(bench.study)
+    .fetch_one(p)
+    .await)
+    .unwrap();
     assert!(key.len() >= 32, "a 256-bit key");
     let hex: String = key.iter().map(|b| format!("{b:02x}")).collect();
     let (rhea, _) = restarted.login("rhea").await;
@@ -172,18 +174,20 @@ async fn sign_in_redirects_only_to_same_site_paths_and_never_panics() {
         ("https%3A%2F%2Fevil.example", "/"),
         ("%2Fstudies%2F1%2Fitems%2F3", "/studies/1/items/3"),
     ] {
-        let sessions_before: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM sessions")
-            .fetch_one(&bench.pool)
-            .await
+        let sessions_before: i64 =
+            crate::on_db!(&bench.pool, |p| sqlx::query_scalar("SELECT COUNT(*) FROM sessions")
+                .fetch_one(p)
+                .await)
             .unwrap();
         let response = bench
             .post("/api/login", None, &format!("name=eva&password=password-1&next={next}"))
             .await;
         assert!(response.status.is_success() || response.status.is_redirection(), "{next}");
         assert_eq!(redirect_target(&response).as_deref(), Some(expected), "next={next}");
-        let sessions: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM sessions")
-            .fetch_one(&bench.pool)
-            .await
+        let sessions: i64 =
+            crate::on_db!(&bench.pool, |p| sqlx::query_scalar("SELECT COUNT(*) FROM sessions")
+                .fetch_one(p)
+                .await)
             .unwrap();
         assert_eq!(sessions, sessions_before + 1, "one session per sign-in, next={next}");
     }
@@ -427,9 +431,10 @@ async fn malformed_evaluation_sets_are_refused_with_the_item_named() {
         assert!(!error.contains('\n') && !error.contains("UNIQUE"), "{what}: {error}");
     }
     for table in ["studies", "items", "outputs"] {
-        let rows: i64 = sqlx::query_scalar(&format!("SELECT COUNT(*) FROM {table}"))
-            .fetch_one(&pool)
-            .await
+        let rows: i64 =
+            crate::on_db!(&pool, |p| sqlx::query_scalar(&format!("SELECT COUNT(*) FROM {table}"))
+                .fetch_one(p)
+                .await)
             .unwrap();
         assert_eq!(rows, 0, "{table}: nothing written");
     }
@@ -629,12 +634,12 @@ async fn an_interactions_turns_are_stored_once() {
     let (set, history) = one_interaction(20, |k| format!("turn {k:02} {}", "x".repeat(1000)));
     let pool = server::db::connect("sqlite::memory:").await.unwrap();
     let bench = Bench::setup(pool, &set, "ours").await;
-    let stored: i64 = sqlx::query_scalar(
+    let stored: i64 = crate::on_db!(&bench.pool, |p| sqlx::query_scalar(
         "SELECT (SELECT SUM(length(context_json)) FROM items)
               + (SELECT COALESCE(SUM(length(turns_json)), 0) FROM transcripts)",
     )
-    .fetch_one(&bench.pool)
-    .await
+    .fetch_one(p)
+    .await)
     .unwrap();
     let one_history = serde_json::to_string(&history).unwrap().len() as i64;
     assert!(stored < one_history * 11 / 10, "{stored} bytes stored for {one_history} of history");
@@ -657,29 +662,35 @@ async fn old_studies_are_converted_to_shared_transcripts() {
     let before = item_payloads(&bench, &eva).await;
     // Back to the old form: each item's own history, no transcripts.
     for (k, item) in set.items.iter().enumerate() {
-        sqlx::query("UPDATE items SET context_json = ?, transcript_id = NULL, context_turns = NULL WHERE position = ?")
+        crate::on_db!(&bench.pool, |p| sqlx::query("UPDATE items SET context_json = $1, transcript_id = NULL, context_turns = NULL WHERE position = $2")
             .bind(serde_json::to_string(&item.context).unwrap())
             .bind(k as i64)
-            .execute(&bench.pool)
-            .await
+            .execute(p).await.map(|_| ()))
             .unwrap();
     }
     // One item whose history is not a prefix of the longest: it must keep its own copy.
-    sqlx::query("UPDATE items SET context_json = replace(context_json, 'turn 01', 'turn 1X') WHERE position = 2")
-        .execute(&bench.pool)
-        .await
+    crate::on_db!(&bench.pool, |p| sqlx::query("UPDATE items SET context_json = replace(context_json, 'turn 01', 'turn 1X') WHERE position = 2")
+        .execute(p).await.map(|_| ()))
         .unwrap();
-    sqlx::query("DELETE FROM transcripts").execute(&bench.pool).await.unwrap();
+    crate::on_db!(&bench.pool, |p| sqlx::query("DELETE FROM transcripts")
+        .execute(p)
+        .await
+        .map(|_| ()))
+    .unwrap();
     let old_page_2 = item_payloads(&bench, &eva).await.remove(2);
-    sqlx::raw_sql(include_str!("../server/migrations/20261218000006_convert_transcripts.sql"))
-        .execute(&bench.pool)
-        .await
-        .unwrap();
-    let own: Vec<i64> =
-        sqlx::query_scalar("SELECT position FROM items WHERE transcript_id IS NULL")
-            .fetch_all(&bench.pool)
-            .await
-            .unwrap();
+    crate::on_db!(&bench.pool, |p| sqlx::raw_sql(include_str!(
+        "../server/migrations/sqlite/20261218000006_convert_transcripts.sql"
+    ))
+    .execute(p)
+    .await
+    .map(|_| ()))
+    .unwrap();
+    let own: Vec<i64> = crate::on_db!(&bench.pool, |p| sqlx::query_scalar(
+        "SELECT position FROM items WHERE transcript_id IS NULL"
+    )
+    .fetch_all(p)
+    .await)
+    .unwrap();
     assert_eq!(own, [2], "only the item that is not a prefix keeps its own history");
     let after = item_payloads(&bench, &eva).await;
     for k in [0, 1, 3, 4, 5] {

@@ -5,11 +5,11 @@ use learn::evalset::{EvalSet, doering2021};
 
 use crate::original;
 
-async fn count(pool: &sqlx::SqlitePool, table: &str) -> i64 {
-    sqlx::query_scalar::<_, i64>(&format!("SELECT COUNT(*) FROM {table}"))
-        .fetch_one(pool)
-        .await
-        .unwrap()
+async fn count(pool: &app::store::Db, table: &str) -> i64 {
+    crate::on_db!(pool, |p| sqlx::query_scalar::<_, i64>(&format!("SELECT COUNT(*) FROM {table}"))
+        .fetch_one(p)
+        .await)
+    .unwrap()
 }
 
 #[tokio::test]
@@ -29,7 +29,7 @@ async fn imports_the_authors_evaluation_set() {
         .count();
     assert_eq!(provides, 222);
 
-    let pool = server::db::connect("sqlite::memory:").await.unwrap();
+    let pool = crate::fresh_db().await;
     let imported = server::study::import(&pool, "paper-458", "doering2021", 7, &set).await.unwrap();
     assert_eq!((imported.items, imported.outputs), (458, 3 * 458));
     assert_eq!(imported.systems, ["proposed", "baseline", "coreqa"]);
@@ -47,7 +47,7 @@ async fn a_failed_import_writes_nothing() {
     // The last item refers to a database the set does not hold: the import
     // fails after writing hundreds of rows, and must roll all of them back.
     set.items.last_mut().unwrap().database_id = "no-such-database".into();
-    let pool = server::db::connect("sqlite::memory:").await.unwrap();
+    let pool = crate::fresh_db().await;
     let err = server::study::import(&pool, "broken", "doering2021", 7, &set).await.unwrap_err();
     assert!(err.to_string().contains("no-such-database"), "{err}");
     for table in ["studies", "items", "outputs"] {
@@ -92,11 +92,10 @@ fn evaluation_set_json_imports_and_bad_json_writes_nothing() {
     assert!(bad_share.contains("overlap fraction 2 is not between 0 and 1"), "{bad_share}");
     tokio::runtime::Runtime::new().unwrap().block_on(async {
         let pool = server::db::connect(&database).await.unwrap();
-        let studies: Vec<(String, i64)> = sqlx::query_as(
+        let studies: Vec<(String, i64)> = crate::on_db!(&pool, |p| sqlx::query_as(
             "SELECT s.name, (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id AND i.overlap = 1) FROM studies s",
         )
-        .fetch_all(&pool)
-        .await
+        .fetch_all(p).await)
         .unwrap();
         assert_eq!(studies, [("json".to_owned(), 6)], "12 items × 0.5; nothing else written");
     });

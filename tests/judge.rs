@@ -194,18 +194,26 @@ fn imports_our_predictions_as_a_study() {
     let (format, items, systems) = runtime.block_on(async {
         let pool = server::db::connect(&url).await.unwrap();
         let format: String =
-            sqlx::query_scalar("SELECT source_format FROM studies").fetch_one(&pool).await.unwrap();
-        let items: i64 =
-            sqlx::query_scalar("SELECT COUNT(*) FROM items").fetch_one(&pool).await.unwrap();
-        let systems: i64 = sqlx::query_scalar("SELECT COUNT(DISTINCT system) FROM outputs")
-            .fetch_one(&pool)
-            .await
+            crate::on_db!(&pool, |p| sqlx::query_scalar("SELECT source_format FROM studies")
+                .fetch_one(p)
+                .await)
             .unwrap();
-        let judged: i64 =
-            sqlx::query_scalar("SELECT COUNT(*) FROM outputs WHERE judge_label IS NOT NULL")
-                .fetch_one(&pool)
-                .await
-                .unwrap();
+        let items: i64 = crate::on_db!(&pool, |p| sqlx::query_scalar("SELECT COUNT(*) FROM items")
+            .fetch_one(p)
+            .await)
+        .unwrap();
+        let systems: i64 = crate::on_db!(&pool, |p| sqlx::query_scalar(
+            "SELECT COUNT(DISTINCT system) FROM outputs"
+        )
+        .fetch_one(p)
+        .await)
+        .unwrap();
+        let judged: i64 = crate::on_db!(&pool, |p| sqlx::query_scalar(
+            "SELECT COUNT(*) FROM outputs WHERE judge_label IS NOT NULL"
+        )
+        .fetch_one(p)
+        .await)
+        .unwrap();
         assert!(judged > 0, "the judge's verdicts are stored");
         (format, items, systems)
     });

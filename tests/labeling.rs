@@ -72,7 +72,7 @@ pub(crate) const RESPONSE_LIMIT: std::time::Duration = std::time::Duration::from
 /// A workbench with one study, a researcher, a primary and a second evaluator.
 pub(crate) struct Bench {
     pub app: axum::Router,
-    pub pool: sqlx::SqlitePool,
+    pub pool: app::store::Db,
     pub study: i64,
 }
 
@@ -89,23 +89,22 @@ impl Bench {
     }
 
     pub async fn with(set: &EvalSet, format: &str) -> Bench {
-        let pool = server::db::connect("sqlite::memory:").await.unwrap();
-        Bench::setup(pool, set, format).await
+        Bench::setup(crate::fresh_db().await, set, format).await
     }
 
     /// Imports `set` into `pool` and creates the three accounts and their assignments.
-    pub async fn setup(pool: sqlx::SqlitePool, set: &EvalSet, format: &str) -> Bench {
+    pub async fn setup(pool: app::store::Db, set: &EvalSet, format: &str) -> Bench {
         let study =
             server::study::import(&pool, "fixture", format, 11, set).await.unwrap().study_id;
-        let mut conn = pool.acquire().await.unwrap();
+        let mut tx = pool.begin().await.unwrap();
         for (name, role) in [
             ("rhea", app::auth::Role::Researcher),
             ("eva", app::auth::Role::Evaluator),
             ("sam", app::auth::Role::Evaluator),
         ] {
-            app::auth::ssr::insert_user(&mut conn, name, role, "password-1").await.unwrap();
+            app::auth::ssr::insert_user(&mut tx, name, role, "password-1").await.unwrap();
         }
-        drop(conn);
+        tx.commit().await.unwrap();
         app::pages::study::assign_evaluator(&pool, study, "eva", "primary").await.unwrap();
         app::pages::study::assign_evaluator(&pool, study, "sam", "second").await.unwrap();
         Bench::on(pool, study, |state| state)
@@ -113,7 +112,7 @@ impl Bench {
 
     /// A workbench over an existing database (as after a restart), its state adjusted by `f`.
     pub fn on(
-        pool: sqlx::SqlitePool,
+        pool: app::store::Db,
         study: i64,
         f: impl FnOnce(app::state::AppState) -> app::state::AppState,
     ) -> Bench {
@@ -182,20 +181,22 @@ impl Bench {
     }
 
     pub async fn overlap_positions(&self) -> Vec<i64> {
-        sqlx::query_scalar(
-            "SELECT position FROM items WHERE study_id = ? AND overlap = 1 ORDER BY position",
+        crate::on_db!(&self.pool, |p| sqlx::query_scalar(
+            "SELECT position FROM items WHERE study_id = $1 AND overlap = 1 ORDER BY position",
         )
         .bind(self.study)
-        .fetch_all(&self.pool)
-        .await
+        .fetch_all(p)
+        .await)
         .unwrap()
     }
 
     pub async fn labels(&self) -> Vec<(String, String, i64)> {
-        sqlx::query_as("SELECT client_id, label, revision FROM labels ORDER BY id")
-            .fetch_all(&self.pool)
-            .await
-            .unwrap()
+        crate::on_db!(&self.pool, |p| sqlx::query_as(
+            "SELECT client_id, label, revision FROM labels ORDER BY id"
+        )
+        .fetch_all(p)
+        .await)
+        .unwrap()
     }
 }
 
@@ -221,12 +222,12 @@ async fn import_marks_a_stratified_eleven_percent_overlap() {
     assert_eq!(overlap.len(), 4, "round(40 × 0.11)");
     let again =
         server::study::import(&bench.pool, "again", "ours", 11, &evaluation_set()).await.unwrap();
-    let positions: Vec<i64> = sqlx::query_scalar(
-        "SELECT position FROM items WHERE study_id = ? AND overlap = 1 ORDER BY position",
+    let positions: Vec<i64> = crate::on_db!(&bench.pool, |p| sqlx::query_scalar(
+        "SELECT position FROM items WHERE study_id = $1 AND overlap = 1 ORDER BY position",
     )
     .bind(again.study_id)
-    .fetch_all(&bench.pool)
-    .await
+    .fetch_all(p)
+    .await)
     .unwrap();
     assert_eq!(positions, overlap, "same seed, same overlap subset");
 }
@@ -361,13 +362,13 @@ async fn time_on_item_follows_label_writes_and_only_grows() {
     let (eva, csrf) = bench.login("eva").await;
     let study = bench.study;
     let visit = || async {
-        sqlx::query_scalar::<_, i64>(
+        crate::on_db!(&bench.pool, |p| sqlx::query_scalar::<_, i64>(
             "SELECT v.duration_ms FROM item_visits v JOIN items i ON i.id = v.item_id
-             WHERE i.study_id = ? AND i.position = 3",
+             WHERE i.study_id = $1 AND i.position = 3",
         )
         .bind(study)
-        .fetch_optional(&bench.pool)
-        .await
+        .fetch_optional(p)
+        .await)
         .unwrap()
     };
     assert_eq!(visit().await, None);
@@ -443,7 +444,10 @@ async fn evaluators_never_receive_system_identity() {
     let (eva, csrf) = bench.login("eva").await;
     let study = bench.study;
     let output_ids: Vec<i64> =
-        sqlx::query_scalar("SELECT id FROM outputs").fetch_all(&bench.pool).await.unwrap();
+        crate::on_db!(&bench.pool, |p| sqlx::query_scalar("SELECT id FROM outputs")
+            .fetch_all(p)
+            .await)
+        .unwrap();
     let mut received = Vec::new();
     for position in [0_i64, 1, 7] {
         received
@@ -479,10 +483,12 @@ async fn evaluators_never_receive_system_identity() {
         }
     }
     // The display order differs between evaluators for the same item, so position says nothing.
-    let orders: Vec<i64> = sqlx::query_scalar("SELECT display_position FROM labels ORDER BY id")
-        .fetch_all(&bench.pool)
-        .await
-        .unwrap();
+    let orders: Vec<i64> = crate::on_db!(&bench.pool, |p| sqlx::query_scalar(
+        "SELECT display_position FROM labels ORDER BY id"
+    )
+    .fetch_all(p)
+    .await)
+    .unwrap();
     assert_eq!(orders.len(), 3);
     assert!(output_ids.len() == 120);
 }
@@ -545,10 +551,12 @@ async fn an_incorrect_label_without_a_category_is_not_done() {
     };
     let item = bench.post("/api/item", Some(&eva), &format!("study={study}&position=1")).await;
     assert_eq!(done(&item.body).0, 0, "the incorrect label has no category");
-    let eva_id: i64 = sqlx::query_scalar("SELECT id FROM users WHERE name = 'eva'")
-        .fetch_one(&bench.pool)
-        .await
-        .unwrap();
+    let eva_id: i64 = crate::on_db!(&bench.pool, |p| sqlx::query_scalar(
+        "SELECT id FROM users WHERE name = 'eva'"
+    )
+    .fetch_one(p)
+    .await)
+    .unwrap();
     let primary = app::pages::item::Access::Primary;
     let resume =
         app::pages::item::resume_position(&bench.pool, study, primary, eva_id).await.unwrap();
@@ -587,11 +595,11 @@ async fn the_transcript_names_actions_in_words() {
 async fn assignments_change_and_labels_stay_with_their_evaluator() {
     let bench = Bench::new().await;
     let study = bench.study;
-    let mut conn = bench.pool.acquire().await.unwrap();
-    app::auth::ssr::insert_user(&mut conn, "zoe", app::auth::Role::Evaluator, "password-1")
+    let mut tx = bench.pool.begin().await.unwrap();
+    app::auth::ssr::insert_user(&mut tx, "zoe", app::auth::Role::Evaluator, "password-1")
         .await
         .unwrap();
-    drop(conn);
+    tx.commit().await.unwrap();
     let (eva, csrf) = bench.login("eva").await;
     let form = save_form(&csrf, study, 0, 1, "eva-0-1", 1, "correct");
     assert_eq!(bench.post("/api/save_label", Some(&eva), &form).await.status, StatusCode::OK);
@@ -599,13 +607,13 @@ async fn assignments_change_and_labels_stay_with_their_evaluator() {
     let assign = format!("csrf={rhea_csrf}&study={study}&evaluator=zoe&role=primary");
     let answer = bench.post("/api/assign", Some(&rhea), &assign).await;
     assert_eq!(answer.status, StatusCode::OK, "{}", answer.body);
-    let roles: Vec<(String, String)> = sqlx::query_as(
+    let roles: Vec<(String, String)> = crate::on_db!(&bench.pool, |p| sqlx::query_as(
         "SELECT u.name, a.role FROM assignments a JOIN users u ON u.id = a.user_id
-         WHERE a.study_id = ? ORDER BY u.name",
+         WHERE a.study_id = $1 ORDER BY u.name",
     )
     .bind(study)
-    .fetch_all(&bench.pool)
-    .await
+    .fetch_all(p)
+    .await)
     .unwrap();
     let roles: Vec<(&str, &str)> = roles.iter().map(|(n, r)| (n.as_str(), r.as_str())).collect();
     assert_eq!(roles, [("eva", "second"), ("sam", "second"), ("zoe", "primary")]);

@@ -7,11 +7,11 @@ use http::StatusCode;
 use crate::labeling::{Bench, save_form};
 
 async fn user_id(bench: &Bench, name: &str) -> i64 {
-    sqlx::query_scalar("SELECT id FROM users WHERE name = ?")
+    crate::on_db!(&bench.pool, |p| sqlx::query_scalar("SELECT id FROM users WHERE name = $1")
         .bind(name)
-        .fetch_one(&bench.pool)
-        .await
-        .unwrap()
+        .fetch_one(p)
+        .await)
+    .unwrap()
 }
 
 #[tokio::test]
@@ -38,11 +38,12 @@ async fn a_deactivated_account_is_signed_out_and_kept_out_with_its_labels_kept()
     let wrong = bench.post("/api/login", None, "name=eva&password=wrong-password").await;
     assert!(wrong.body.contains("unknown name or wrong password"), "{}", wrong.body);
     // The labels stay, in the results and on the People page.
-    let labels: i64 = sqlx::query_scalar(
+    let labels: i64 = crate::on_db!(&bench.pool, |p| {
+        sqlx::query_scalar(
         "SELECT COUNT(*) FROM labels l JOIN users u ON u.id = l.evaluator_id WHERE u.name = 'eva'",
     )
-    .fetch_one(&bench.pool)
-    .await
+    .fetch_one(p).await
+    })
     .unwrap();
     assert_eq!(labels, 1);
     let people = bench.post("/api/people", Some(&rhea), "").await;
@@ -130,19 +131,21 @@ fn the_command_line_deactivates_and_reactivates_by_name() {
     let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     let pool = runtime.block_on(server::db::connect(&url)).unwrap();
     runtime.block_on(async {
-        let mut conn = pool.acquire().await.unwrap();
-        app::auth::ssr::insert_user(&mut conn, "eva", app::auth::Role::Evaluator, "password-1")
+        let mut tx = pool.begin().await.unwrap();
+        app::auth::ssr::insert_user(&mut tx, "eva", app::auth::Role::Evaluator, "password-1")
             .await
             .unwrap();
+        tx.commit().await.unwrap();
     });
     let active = || {
         runtime
-            .block_on(
-                sqlx::query_scalar::<_, bool>(
+            .block_on(async {
+                crate::on_db!(&pool, |p| sqlx::query_scalar::<_, bool>(
                     "SELECT deactivated_at IS NULL FROM users WHERE name = 'eva'",
                 )
-                .fetch_one(&pool),
-            )
+                .fetch_one(p)
+                .await)
+            })
             .unwrap()
     };
     run(&["deactivate", "--name", "eva"]).unwrap();

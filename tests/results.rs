@@ -419,9 +419,8 @@ async fn archiving_pauses_a_study_and_deleting_needs_its_name_and_an_export() {
     assert_eq!(evaluator.status, StatusCode::FORBIDDEN);
     let deleted = bench.post("/api/delete_study", Some(&rhea), &delete("fixture")).await;
     assert!(deleted.status.is_success() || deleted.status.is_redirection(), "{}", deleted.body);
-    let left: i64 = sqlx::query_scalar("SELECT (SELECT COUNT(*) FROM studies) + (SELECT COUNT(*) FROM items) + (SELECT COUNT(*) FROM labels) + (SELECT COUNT(*) FROM transcripts)")
-        .fetch_one(&bench.pool)
-        .await
+    let left: i64 = crate::on_db!(&bench.pool, |p| sqlx::query_scalar("SELECT (SELECT COUNT(*) FROM studies) + (SELECT COUNT(*) FROM items) + (SELECT COUNT(*) FROM labels) + (SELECT COUNT(*) FROM transcripts)")
+        .fetch_one(p).await)
         .unwrap();
     assert_eq!(left, 0, "everything of the study is gone");
     assert_eq!(bench.get(&format!("/studies/{study}"), Some(&rhea)).await.status, 404);
@@ -473,11 +472,12 @@ async fn the_asr_table_reads_each_items_own_last_turn() {
     set.items[2].turn = 4;
     set.items[2].context = vec![noisy, shopkeeper, clean];
     let bench = Bench::with(&set, "ours").await;
-    let transcripts: i64 =
-        sqlx::query_scalar("SELECT COUNT(*) FROM items WHERE transcript_id IS NOT NULL")
-            .fetch_one(&bench.pool)
-            .await
-            .unwrap();
+    let transcripts: i64 = crate::on_db!(&bench.pool, |p| sqlx::query_scalar(
+        "SELECT COUNT(*) FROM items WHERE transcript_id IS NOT NULL"
+    )
+    .fetch_one(p)
+    .await)
+    .unwrap();
     assert!(transcripts >= 2, "the items are stored through shared transcripts");
     label_correct(&bench, "eva", &[0, 2]).await;
     let (rhea, _) = bench.login("rhea").await;

@@ -154,13 +154,13 @@ const ROUTES: &[Row] = &[
 ];
 
 async fn bench() -> Bench {
-    let pool = server::db::connect("sqlite::memory:").await.unwrap();
+    let pool = crate::fresh_db().await;
     let bench = Bench::setup(pool, &evaluation_set(), "ours").await;
-    let mut conn = bench.pool.acquire().await.unwrap();
-    app::auth::ssr::insert_user(&mut conn, "otto", app::auth::Role::Evaluator, "password-1")
+    let mut tx = bench.pool.begin().await.unwrap();
+    app::auth::ssr::insert_user(&mut tx, "otto", app::auth::Role::Evaluator, "password-1")
         .await
         .unwrap();
-    drop(conn);
+    tx.commit().await.unwrap();
     // Many sign-ins in a row: a throttle that lets them through.
     let loose = || {
         app::throttle::SignInThrottle::new(

@@ -192,7 +192,7 @@ async fn through_the_server_functions_the_proposed_answer_follows_the_edited_pri
     let (mut conversation, next, db, camera) = price_turn(t);
     let edited = with_price(&db, camera, "$4,321");
     conversation.databases.push(edited.clone());
-    let pool = server::db::connect("sqlite::memory:").await.unwrap();
+    let pool = crate::fresh_db().await;
     let bench = Bench::setup(pool.clone(), &crate::labeling::evaluation_set(), "ours").await;
     let shop = t.shop.clone();
     let bench = Bench::on(pool, bench.study, move |state| app::state::AppState {
@@ -276,11 +276,13 @@ async fn through_the_server_functions_the_proposed_answer_follows_the_edited_pri
     let response = post_json(&bench, "/api/shop_study", &cookie, study).await;
     assert_eq!(response.status, StatusCode::OK, "{}", response.body);
     let id: i64 = serde_json::from_str(&response.body).unwrap();
-    let items: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM items WHERE study_id = ?")
-        .bind(id)
-        .fetch_one(&bench.pool)
-        .await
-        .unwrap();
+    let items: i64 = crate::on_db!(&bench.pool, |p| sqlx::query_scalar(
+        "SELECT COUNT(*) FROM items WHERE study_id = $1"
+    )
+    .bind(id)
+    .fetch_one(p)
+    .await)
+    .unwrap();
     assert_eq!(items as usize, conversation.turns.len());
 }
 

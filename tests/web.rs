@@ -22,6 +22,9 @@ async fn body_text(response: axum::response::Response) -> String {
 
 /// The version of the newest migration embedded in the server.
 fn newest_migration() -> i64 {
+    if crate::postgres_url().is_some() {
+        return server::db::POSTGRES_MIGRATOR.iter().map(|m| m.version).max().expect("migrations");
+    }
     let newest = server::db::MIGRATOR.iter().map(|m| m.version).max().expect("migrations");
     assert!(newest >= 20261214000003, "the time-on-item trigger migration is embedded");
     newest

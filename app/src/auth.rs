@@ -56,7 +56,7 @@ pub async fn current_viewer() -> Result<Option<Viewer>, AppError> {
 #[server(endpoint = "needs_setup")]
 pub async fn needs_setup() -> Result<bool, AppError> {
     let state = expect_context::<crate::state::AppState>();
-    Ok(sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&state.pool).await? == 0)
+    Ok(crate::sql!(&state.pool, one, r#"SELECT COUNT(*) AS "count!: i64" FROM users"#)? == 0)
 }
 
 /// Signs in and sends the browser to `next` (a local path) or the home page.
@@ -91,8 +91,8 @@ pub async fn setup(name: String, password: String, confirm: String) -> Result<()
     if password != confirm {
         return Err(AppError::BadRequest("the two passwords differ".into()));
     }
-    let mut tx = state.pool.begin_with("BEGIN IMMEDIATE").await?;
-    if sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&mut *tx).await? > 0 {
+    let mut tx = state.pool.begin().await?;
+    if crate::sql!(&mut tx, one, r#"SELECT COUNT(*) AS "count!: i64" FROM users"#)? > 0 {
         return Err(AppError::Forbidden);
     }
     let id = ssr::insert_user(&mut tx, &name, Role::Researcher, &password).await?;
@@ -113,7 +113,6 @@ pub mod ssr {
     use leptos::prelude::*;
     use rand::RngCore;
     use sha2::{Digest, Sha256};
-    use sqlx::SqlitePool;
 
     /// Name of the session cookie.
     pub const SESSION_COOKIE: &str = "shopkeeper_session";
@@ -197,22 +196,31 @@ pub mod ssr {
 
     /// Deactivates an account (its sessions are deleted in the same transaction; its labels
     /// and assignments stay) or reactivates it. `NotFound` for an unknown id.
-    pub async fn set_active(pool: &SqlitePool, user: i64, active: bool) -> Result<(), AppError> {
-        let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
-        let changed = sqlx::query!(
-            "UPDATE users SET deactivated_at = CASE WHEN ?1 THEN NULL
+    pub async fn set_active(
+        pool: &crate::store::Db,
+        user: i64,
+        active: bool,
+    ) -> Result<(), AppError> {
+        let mut tx = pool.begin().await?;
+        let changed = crate::sql!(
+            &mut tx,
+            execute,
+            {
+                sqlite: "UPDATE users SET deactivated_at = CASE WHEN $1 THEN NULL
                  ELSE COALESCE(deactivated_at, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')) END
-             WHERE id = ?2",
+             WHERE id = $2",
+                postgres: "UPDATE users SET deactivated_at = CASE WHEN $1 THEN NULL
+                 ELSE COALESCE(deactivated_at, shopkeeper_now()) END
+             WHERE id = $2",
+            },
             active,
-            user
-        )
-        .execute(&mut *tx)
-        .await?;
-        if changed.rows_affected() == 0 {
+            user,
+        )?;
+        if changed == 0 {
             return Err(AppError::NotFound);
         }
         if !active {
-            sqlx::query!("DELETE FROM sessions WHERE user_id = ?", user).execute(&mut *tx).await?;
+            crate::sql!(&mut tx, execute, "DELETE FROM sessions WHERE user_id = $1", user)?;
         }
         tx.commit().await?;
         Ok(())
@@ -221,33 +229,37 @@ pub mod ssr {
     /// Sets a new password and ends the account's sessions but the one whose CSRF token is
     /// `keep` (a researcher resetting their own); answers the account's name.
     pub async fn set_password(
-        pool: &SqlitePool,
+        pool: &crate::store::Db,
         user: i64,
         password: &str,
         keep: Option<&str>,
     ) -> Result<String, AppError> {
         validate_password(password)?;
         let hash = hash_password(password)?;
-        let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
-        let name = sqlx::query_scalar!(
-            "UPDATE users SET password_hash = ? WHERE id = ? RETURNING name",
+        let mut tx = pool.begin().await?;
+        let name = crate::sql!(
+            &mut tx,
+            optional,
+            "UPDATE users SET password_hash = $1 WHERE id = $2 RETURNING name",
             hash,
             user
-        )
-        .fetch_optional(&mut *tx)
-        .await?
+        )?
         .ok_or(AppError::NotFound)?;
         let keep = keep.unwrap_or_default();
-        sqlx::query!("DELETE FROM sessions WHERE user_id = ? AND csrf_token <> ?", user, keep)
-            .execute(&mut *tx)
-            .await?;
+        crate::sql!(
+            &mut tx,
+            execute,
+            "DELETE FROM sessions WHERE user_id = $1 AND csrf_token <> $2",
+            user,
+            keep
+        )?;
         tx.commit().await?;
         Ok(name)
     }
 
     /// Inserts an account; a taken name is a one-line bad request.
     pub async fn insert_user(
-        conn: &mut sqlx::SqliteConnection,
+        conn: &mut crate::store::Tx,
         name: &str,
         role: Role,
         password: &str,
@@ -256,43 +268,42 @@ pub mod ssr {
         let name = name.trim();
         let hash = hash_password(password)?;
         let role = role.code();
-        let inserted = sqlx::query_scalar!(
-            r#"INSERT INTO users (name, role, password_hash) VALUES (?, ?, ?)
+        let inserted = crate::sql!(
+            &mut *conn,
+            optional,
+            r#"INSERT INTO users (name, role, password_hash) VALUES ($1, $2, $3)
                ON CONFLICT (name) DO NOTHING RETURNING id AS "id!: i64""#,
             name,
             role,
             hash
-        )
-        .fetch_optional(&mut *conn)
-        .await?;
+        )?;
         inserted.ok_or_else(|| AppError::BadRequest(format!("the name {name:?} is taken")))
     }
 
     /// The account `name` if `password` is its password.
     pub async fn authenticate(
-        pool: &SqlitePool,
+        pool: &crate::store::Db,
         name: &str,
         password: &str,
     ) -> Result<i64, AppError> {
-        let user = sqlx::query!(
+        let user = crate::sql!(
+            pool,
+            optional,
             r#"SELECT id AS "id!: i64", password_hash,
                       deactivated_at IS NOT NULL AS "deactivated!: bool"
-               FROM users WHERE name = ?"#,
+               FROM users WHERE name = $1"#,
             name
-        )
-        .fetch_optional(pool)
-        .await?;
+            => |u| (u.id, u.password_hash, u.deactivated)
+        )?;
         // Argon2 runs whatever the name: against the account's hash, or the dummy one.
-        let hash = user.as_ref().and_then(|u| u.password_hash.as_deref());
+        let hash = user.as_ref().and_then(|(_, hash, _)| hash.as_deref());
         let verified = verify_password(password, hash.unwrap_or(dummy_hash()));
         match user {
             // Said only to someone who knows the password: nothing to learn for anyone else.
-            Some(user) if verified && user.password_hash.is_some() && user.deactivated => {
-                Err(AppError::BadRequest(
-                    "this account is deactivated; a researcher can reactivate it".into(),
-                ))
-            }
-            Some(user) if verified && user.password_hash.is_some() => Ok(user.id),
+            Some((_, Some(_), true)) if verified => Err(AppError::BadRequest(
+                "this account is deactivated; a researcher can reactivate it".into(),
+            )),
+            Some((id, Some(_), _)) if verified => Ok(id),
             _ => Err(AppError::BadRequest("unknown name or wrong password".into())),
         }
     }
@@ -311,21 +322,28 @@ pub mod ssr {
         let hash = token_hash(&token);
         let csrf = random_token();
         let days = format!("+{SESSION_DAYS} days");
-        sqlx::query!(
-            "INSERT INTO sessions (token_hash, user_id, csrf_token, expires_at)
-             VALUES (?, ?, ?, strftime('%Y-%m-%dT%H:%M:%fZ', 'now', ?))",
+        crate::sql!(
+            &state.pool,
+            execute,
+            {
+                sqlite: "INSERT INTO sessions (token_hash, user_id, csrf_token, expires_at)
+             VALUES ($1, $2, $3, strftime('%Y-%m-%dT%H:%M:%fZ', 'now', $4))",
+                postgres: "INSERT INTO sessions (token_hash, user_id, csrf_token, expires_at)
+             VALUES ($1, $2, $3, shopkeeper_later($4))",
+            },
             hash,
             user,
             csrf,
-            days
-        )
-        .execute(&state.pool)
-        .await?;
-        sqlx::query!(
-            "DELETE FROM sessions WHERE expires_at < strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"
-        )
-        .execute(&state.pool)
-        .await?;
+            days,
+        )?;
+        crate::sql!(
+            &state.pool,
+            execute,
+            {
+                sqlite: "DELETE FROM sessions WHERE expires_at < strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
+                postgres: "DELETE FROM sessions WHERE expires_at < shopkeeper_now()",
+            },
+        )?;
         let secure = if state.secure_cookies { "; Secure" } else { "" };
         set_cookie(format!(
             "{SESSION_COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict; Max-Age={}{secure}",
@@ -338,9 +356,7 @@ pub mod ssr {
     pub async fn end_session(state: &AppState) -> Result<(), AppError> {
         if let Some(token) = session_token() {
             let hash = token_hash(&token);
-            sqlx::query!("DELETE FROM sessions WHERE token_hash = ?", hash)
-                .execute(&state.pool)
-                .await?;
+            crate::sql!(&state.pool, execute, "DELETE FROM sessions WHERE token_hash = $1", hash)?;
         }
         set_cookie(format!("{SESSION_COOKIE}=; Path=/; HttpOnly; SameSite=Strict; Max-Age=0"));
         Ok(())
@@ -366,21 +382,30 @@ pub mod ssr {
     }
 
     /// The account of a session token, if the session is live.
-    pub async fn viewer_of(pool: &SqlitePool, token: &str) -> Result<Option<Viewer>, AppError> {
+    pub async fn viewer_of(
+        pool: &crate::store::Db,
+        token: &str,
+    ) -> Result<Option<Viewer>, AppError> {
         let hash = token_hash(token);
-        let row = sqlx::query!(
-            r#"SELECT u.id AS "id!: i64", u.name, u.role, s.csrf_token
+        let row = crate::sql!(
+            pool,
+            optional,
+            {
+                sqlite: r#"SELECT u.id AS "id!: i64", u.name, u.role, s.csrf_token
                FROM sessions s JOIN users u ON u.id = s.user_id
-               WHERE s.token_hash = ? AND s.expires_at > strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+               WHERE s.token_hash = $1 AND s.expires_at > strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
                  AND u.deactivated_at IS NULL"#,
+                postgres: r#"SELECT u.id AS "id!: i64", u.name, u.role, s.csrf_token
+               FROM sessions s JOIN users u ON u.id = s.user_id
+               WHERE s.token_hash = $1 AND s.expires_at > shopkeeper_now()
+                 AND u.deactivated_at IS NULL"#,
+            },
             hash
-        )
-        .fetch_optional(pool)
-        .await?;
-        row.map(|r| {
-            let role =
-                Role::from_code(&r.role).ok_or_else(|| AppError::internal("role", &r.role))?;
-            Ok(Viewer { id: r.id, name: r.name, role, csrf: r.csrf_token })
+            => |r| (r.id, r.name, r.role, r.csrf_token)
+        )?;
+        row.map(|(id, name, role, csrf)| {
+            let role = Role::from_code(&role).ok_or_else(|| AppError::internal("role", &role))?;
+            Ok(Viewer { id, name, role, csrf })
         })
         .transpose()
     }

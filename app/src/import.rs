@@ -5,7 +5,6 @@
 
 use learn::evalset::overlap::{self, PAPER_OVERLAP_FRACTION};
 use learn::evalset::{EvalSet, PAPER_ERROR_CATEGORIES};
-use sqlx::SqlitePool;
 
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
@@ -50,7 +49,7 @@ pub struct Imported {
 
 /// Stores `set` as a new study called `name` with the paper's 11 % overlap subset.
 pub async fn import(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     name: &str,
     source_format: &str,
     seed: i64,
@@ -62,7 +61,7 @@ pub async fn import(
 /// Stores `set` as a new study called `name`; `overlap_fraction` of its items (seeded,
 /// stratified by database and subset) form the overlap subset second evaluators label.
 pub async fn import_with(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     name: &str,
     source_format: &str,
     seed: i64,
@@ -78,43 +77,46 @@ pub async fn import_with(
     }
     // The same checks whichever reader produced the set (CSV or JSON, CLI or form).
     set.validate()?;
-    let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
-    let exists = sqlx::query_scalar!("SELECT COUNT(*) FROM studies WHERE name = ?", name)
-        .fetch_one(&mut *tx)
-        .await?;
+    let mut tx = pool.begin().await?;
+    let exists = crate::sql!(
+        &mut tx,
+        one,
+        r#"SELECT COUNT(*) AS "count!: i64" FROM studies WHERE name = $1"#,
+        name
+    )?;
     if exists > 0 {
         return Err(StudyError::Exists(name.to_owned()));
     }
     let categories = serde_json::to_string(&PAPER_ERROR_CATEGORIES)?;
     let order_key = new_order_key()?;
-    let study_id = sqlx::query_scalar!(
+    let study_id = crate::sql!(
+        &mut tx,
+        one,
         r#"INSERT INTO studies (name, source_format, seed, overlap_fraction, error_categories,
                                 order_key)
-           VALUES (?, ?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
+           VALUES ($1, $2, $3, $4, $5, $6) RETURNING id AS "id!: i64""#,
         name,
         source_format,
         seed,
         overlap_fraction,
         categories,
         order_key
-    )
-    .fetch_one(&mut *tx)
-    .await?;
+    )?;
     let sample = overlap::sample(&set.items, overlap_fraction, seed as u64);
     // Each interaction's longest history, stored once, when every item of the interaction
     // shows a prefix of it (as "the interaction so far" always is).
     let mut transcripts: std::collections::HashMap<&str, (i64, usize)> = Default::default();
     for (interaction, longest) in shared_transcripts(set) {
         let turns = serde_json::to_string(longest)?;
-        let id = sqlx::query_scalar!(
-            r#"INSERT INTO transcripts (study_id, interaction_id, turns_json) VALUES (?, ?, ?)
+        let id = crate::sql!(
+            &mut tx,
+            one,
+            r#"INSERT INTO transcripts (study_id, interaction_id, turns_json) VALUES ($1, $2, $3)
                RETURNING id AS "id!: i64""#,
             study_id,
             interaction,
             turns
-        )
-        .fetch_one(&mut *tx)
-        .await?;
+        )?;
         transcripts.insert(interaction, (id, longest.len()));
     }
     let mut outputs = 0;
@@ -138,11 +140,13 @@ pub async fn import_with(
             if shared.is_some() { String::new() } else { serde_json::to_string(&item.context)? };
         let database = serde_json::to_string(database)?;
         let truth = serde_json::to_string(&item.truth)?;
-        let item_id = sqlx::query_scalar!(
+        let item_id = crate::sql!(
+            &mut tx,
+            one,
             r#"INSERT INTO items (study_id, position, interaction_id, turn, database_id, fold,
                                   subset, context_json, database_json, truth_json, overlap,
                                   transcript_id, context_turns)
-               VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id AS "id!: i64""#,
+               VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13) RETURNING id AS "id!: i64""#,
             study_id,
             position,
             item.interaction_id,
@@ -156,9 +160,7 @@ pub async fn import_with(
             in_overlap,
             transcript,
             context_turns
-        )
-        .fetch_one(&mut *tx)
-        .await?;
+        )?;
         for output in &item.outputs {
             let action = &output.output;
             let location = action.location.code();
@@ -171,10 +173,12 @@ pub async fn import_with(
                 .and_then(|j| j.verdict.judged())
                 .map(|correct| if correct { "correct" } else { "incorrect" });
             let judge_category = output.judgement.as_ref().and_then(|j| j.category.clone());
-            sqlx::query!(
+            crate::sql!(
+                &mut tx,
+                execute,
                 "INSERT INTO outputs (item_id, system, utterance, location, spatial_formation,
                                       state_target, judge_label, judge_category)
-                 VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
                 item_id,
                 output.system,
                 action.utterance,
@@ -183,9 +187,7 @@ pub async fn import_with(
                 target,
                 judge_label,
                 judge_category
-            )
-            .execute(&mut *tx)
-            .await?;
+            )?;
             outputs += 1;
         }
     }

@@ -2,7 +2,6 @@
 
 use axum::extract::FromRef;
 use leptos::prelude::LeptosOptions;
-use sqlx::SqlitePool;
 
 /// Everything a request handler or server function may need; cloned cheaply
 /// (the pool is reference-counted). Server functions read it with
@@ -10,11 +9,12 @@ use sqlx::SqlitePool;
 #[derive(Clone, FromRef)]
 pub struct AppState {
     pub leptos_options: LeptosOptions,
-    pub pool: SqlitePool,
-    /// The connection label writes go through: one, so concurrent writers wait in line on
-    /// the pool (first come, first served) instead of in SQLite's sleeping busy handler.
+    pub pool: crate::store::Db,
+    /// The pool label writes go through. On SQLite a pool of one connection, so concurrent
+    /// writers wait in line on the pool (first come, first served) instead of in SQLite's
+    /// sleeping busy handler; on PostgreSQL the same pool as `pool`.
     #[from_ref(skip)]
-    pub writer: SqlitePool,
+    pub writer: crate::store::Db,
     /// Whether session cookies carry `Secure` (on when served over HTTPS).
     pub secure_cookies: bool,
     /// Sign-in attempts per account and per address.
@@ -31,7 +31,7 @@ pub struct AppState {
 impl AppState {
     /// State for a workbench on plain HTTP (a local address or behind a proxy that
     /// terminates TLS without `--secure-cookies`).
-    pub fn new(leptos_options: LeptosOptions, pool: SqlitePool) -> AppState {
+    pub fn new(leptos_options: LeptosOptions, pool: crate::store::Db) -> AppState {
         AppState {
             leptos_options,
             writer: pool.clone(),

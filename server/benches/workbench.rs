@@ -159,15 +159,12 @@ async fn run(evaluators: usize, duration: Duration, shop_sessions: usize) -> Rep
     let set = study();
     // One study per evaluator, each with that evaluator as its primary: everyone labels every item.
     let mut studies = Vec::new();
-    let mut conn = pool.acquire().await.expect("connection");
     for e in 0..evaluators {
         let study = server::study::import(&pool, &format!("load {e}"), "ours", e as i64, &set)
             .await
             .expect("import");
         let name = format!("evaluator{e}");
-        app::auth::ssr::insert_user(&mut conn, &name, app::auth::Role::Evaluator, PASSWORD)
-            .await
-            .expect("account");
+        add_user(&pool, &name, app::auth::Role::Evaluator).await;
         app::pages::study::assign_evaluator(&pool, study.study_id, &name, "primary")
             .await
             .expect("assignment");
@@ -175,11 +172,8 @@ async fn run(evaluators: usize, duration: Duration, shop_sessions: usize) -> Rep
     }
     for k in 0..shop_sessions {
         let name = format!("customer{k}");
-        app::auth::ssr::insert_user(&mut conn, &name, app::auth::Role::Evaluator, PASSWORD)
-            .await
-            .expect("account");
+        add_user(&pool, &name, app::auth::Role::Evaluator).await;
     }
-    drop(conn);
     let models = (shop_sessions > 0).then(|| {
         let dir = shop_load::models().expect(
             "no models for the live shop: set SHOPKEEPER_SHOP_MODELS=DIR (a fold folder of `shopkeeper reproduce`)",
@@ -311,7 +305,7 @@ async fn run(evaluators: usize, duration: Duration, shop_sessions: usize) -> Rep
         .collect();
     let (mut pages, mut submits, mut failures) = (Vec::new(), Vec::new(), 0);
     let (mut acknowledged, mut lost, mut conflicts) = (0, 0, 0);
-    let check = sqlx::SqlitePool::connect(&url).await.expect("a reading connection");
+    let check = server::db::connect(&url).await.expect("a reading connection");
     for task in tasks {
         let (p, s, f, study, acks, c) = task.await.expect("evaluator task");
         pages.extend(p);
@@ -319,14 +313,15 @@ async fn run(evaluators: usize, duration: Duration, shop_sessions: usize) -> Rep
         failures += f;
         conflicts += c;
         acknowledged += acks.len();
-        let rows: Vec<(i64, i64, i64)> = sqlx::query_as(
+        let rows: Vec<(i64, i64, i64)> = app::sql!(
+            &check,
+            all,
             "SELECT i.position, l.display_position, l.revision FROM labels l
              JOIN outputs o ON o.id = l.output_id JOIN items i ON i.id = o.item_id
-             WHERE i.study_id = ?",
+             WHERE i.study_id = $1",
+            study
+            => |r| (r.position, r.display_position, r.revision)
         )
-        .bind(study)
-        .fetch_all(&check)
-        .await
         .expect("stored labels");
         let kept: std::collections::HashMap<(i64, i64), i64> =
             rows.into_iter().map(|(p, d, r)| ((p, d), r)).collect();
@@ -346,10 +341,8 @@ async fn run(evaluators: usize, duration: Duration, shop_sessions: usize) -> Rep
         turn: percentiles(turns),
         failures: shop_failures,
     });
-    let stored: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM labels")
-        .fetch_one(&check)
-        .await
-        .expect("label count");
+    let stored: i64 =
+        app::sql!(&check, one, r#"SELECT COUNT(*) AS "n!: i64" FROM labels"#).expect("label count");
     Report {
         evaluators,
         seconds: start.elapsed().as_secs_f64(),
@@ -388,18 +381,12 @@ async fn results(requests: usize) -> ResultsReport {
         .expect("import")
         .study_id;
     let names = ["eva", "sam", "kim"];
-    let mut conn = pool.acquire().await.expect("connection");
-    app::auth::ssr::insert_user(&mut conn, "rhea", app::auth::Role::Researcher, PASSWORD)
-        .await
-        .expect("researcher");
+    add_user(&pool, "rhea", app::auth::Role::Researcher).await;
     for (i, name) in names.iter().enumerate() {
-        app::auth::ssr::insert_user(&mut conn, name, app::auth::Role::Evaluator, PASSWORD)
-            .await
-            .expect("account");
+        add_user(&pool, name, app::auth::Role::Evaluator).await;
         let role = if i == 0 { "primary" } else { "second" };
         app::pages::study::assign_evaluator(&pool, study, name, role).await.expect("assignment");
     }
-    drop(conn);
     let options = leptos::config::LeptosOptions::builder().output_name("shopkeeper").build();
     let writer = server::db::connect_writer(&url, &pool).await.expect("writer");
     let app = server::web::app(app::state::AppState {
@@ -451,7 +438,7 @@ async fn results(requests: usize) -> ResultsReport {
         }
     }
     let labels: i64 =
-        sqlx::query_scalar("SELECT COUNT(*) FROM labels").fetch_one(&pool).await.expect("count");
+        app::sql!(&pool, one, r#"SELECT COUNT(*) AS "n!: i64" FROM labels"#).expect("count");
 
     let (cookie, _) = sign_in(&client, &base, "rhea").await;
     let timed = |request: reqwest::RequestBuilder| async move {
@@ -496,4 +483,11 @@ async fn results(requests: usize) -> ResultsReport {
         results_page: percentiles(page),
         researcher_home: percentiles(home),
     }
+}
+
+/// Creates an account with the benchmark's password.
+async fn add_user(pool: &app::store::Db, name: &str, role: app::auth::Role) {
+    let mut tx = pool.begin().await.expect("transaction");
+    app::auth::ssr::insert_user(&mut tx, name, role, PASSWORD).await.expect("account");
+    tx.commit().await.expect("commit");
 }

@@ -1,18 +1,31 @@
-//! Opening the workbench database: SQLite by default, created on first use,
-//! migrated at start-up, WAL journal and foreign keys on.
+//! Opening the workbench database: SQLite by default (created on first use, WAL journal,
+//! foreign keys on) or PostgreSQL for a `postgres://` URL; migrated at start-up either way.
 
 use std::str::FromStr;
 use std::time::Duration;
 
-use sqlx::SqlitePool;
+use app::store::Db;
 use sqlx::migrate::Migrator;
+use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 
 /// Where the workbench keeps its data unless `--database` / `DATABASE_URL` say otherwise.
 pub const DEFAULT_DATABASE_URL: &str = "sqlite://data/shopkeeper.db";
 
-/// The migrations in `server/migrations`, embedded in the binary.
-pub static MIGRATOR: Migrator = sqlx::migrate!("./migrations");
+/// The SQLite migrations in `server/migrations/sqlite`, embedded in the binary.
+pub static MIGRATOR: Migrator = sqlx::migrate!("./migrations/sqlite");
+
+/// The PostgreSQL migrations in `server/migrations/postgres`, kept equivalent to SQLite's
+/// (`tests/store.rs` compares the schemas).
+pub static POSTGRES_MIGRATOR: Migrator = sqlx::migrate!("./migrations/postgres");
+
+/// Connections per process on PostgreSQL: label writes and page reads share them.
+pub const POSTGRES_CONNECTIONS: u32 = 16;
+
+/// Whether `url` names a PostgreSQL database (`postgres://` or `postgresql://`).
+pub fn is_postgres(url: &str) -> bool {
+    url.starts_with("postgres://") || url.starts_with("postgresql://")
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum DbError {
@@ -39,25 +52,34 @@ fn options(url: &str) -> Result<SqliteConnectOptions, DbError> {
         .busy_timeout(Duration::from_secs(5)))
 }
 
-/// A second pool on the database at `url` with a single connection, for the workbench's label
-/// writes (`AppState::writer`); an in-memory database has no second view, so it gets `pool`.
-pub async fn connect_writer(url: &str, pool: &SqlitePool) -> Result<SqlitePool, DbError> {
+/// The pool label writes go through (`AppState::writer`): on SQLite a second pool on the
+/// database at `url` with a single connection (an in-memory database has no second view, so
+/// it gets `pool`); on PostgreSQL `pool` itself, whose row locks order concurrent writers.
+pub async fn connect_writer(url: &str, pool: &Db) -> Result<Db, DbError> {
+    let Db::Sqlite(_) = pool else {
+        return Ok(pool.clone());
+    };
     if url.contains(":memory:") || url.contains("mode=memory") {
         return Ok(pool.clone());
     }
     let options = options(url)?;
-    SqlitePoolOptions::new()
+    let writer = SqlitePoolOptions::new()
         .max_connections(1)
         .connect_with(options)
         .await
-        .map_err(|source| DbError::Open { url: url.to_owned(), source })
+        .map_err(|source| DbError::Open { url: url.to_owned(), source })?;
+    Ok(Db::Sqlite(writer))
 }
 
-/// Opens (creating if needed) and migrates the database at `url`.
+/// Opens (creating a SQLite file if needed) and migrates the database at `url`.
 ///
-/// Transactions that write start with `BEGIN IMMEDIATE` (`pool.begin_with`), so concurrent
-/// writers queue on the busy timeout instead of failing when a read lock cannot be upgraded.
-pub async fn connect(url: &str) -> Result<SqlitePool, DbError> {
+/// Transactions that write start with `BEGIN IMMEDIATE` on SQLite (`Db::begin`), so
+/// concurrent writers queue on the busy timeout instead of failing when a read lock cannot be
+/// upgraded.
+pub async fn connect(url: &str) -> Result<Db, DbError> {
+    if is_postgres(url) {
+        return connect_postgres(url).await;
+    }
     let options = options(url)?.create_if_missing(true);
     let in_memory = url.contains(":memory:") || url.contains("mode=memory");
     if !in_memory
@@ -73,5 +95,38 @@ pub async fn connect(url: &str) -> Result<SqlitePool, DbError> {
         .await
         .map_err(|source| DbError::Open { url: url.to_owned(), source })?;
     MIGRATOR.run(&pool).await.map_err(|source| DbError::Migrate { url: url.to_owned(), source })?;
-    Ok(pool)
+    Ok(Db::Sqlite(pool))
+}
+
+/// A PostgreSQL pool, migrated. Several workbench processes may start at once against one
+/// database: sqlx's migrator holds an advisory lock while it migrates, so one applies the
+/// migrations and the others find them applied.
+async fn connect_postgres(url: &str) -> Result<Db, DbError> {
+    let options = PgConnectOptions::from_str(url)
+        .map_err(|source| DbError::Url { url: redact(url), source })?;
+    let pool = PgPoolOptions::new()
+        .max_connections(POSTGRES_CONNECTIONS)
+        .acquire_timeout(Duration::from_secs(10))
+        .connect_with(options)
+        .await
+        .map_err(|source| DbError::Open { url: redact(url), source })?;
+    POSTGRES_MIGRATOR
+        .run(&pool)
+        .await
+        .map_err(|source| DbError::Migrate { url: redact(url), source })?;
+    Ok(Db::Postgres(pool))
+}
+
+/// `url` without its password, for messages.
+pub fn redact(url: &str) -> String {
+    match (url.find("://"), url.rfind('@')) {
+        (Some(scheme), Some(at)) if at > scheme => {
+            let credentials = &url[scheme + 3..at];
+            match credentials.split_once(':') {
+                Some((user, _)) => format!("{}{user}:***{}", &url[..scheme + 3], &url[at..]),
+                None => url.to_owned(),
+            }
+        }
+        _ => url.to_owned(),
+    }
 }

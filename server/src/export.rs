@@ -63,9 +63,7 @@ async fn study_labels(
     study: i64,
 ) -> Result<(String, Vec<StoredLabel>), Response> {
     researcher(state, headers).await?;
-    let name = sqlx::query_scalar!("SELECT name FROM studies WHERE id = ?", study)
-        .fetch_optional(&state.pool)
-        .await
+    let name = app::sql!(&state.pool, optional, "SELECT name FROM studies WHERE id = $1", study)
         .map_err(|e| {
             tracing::error!("export: {e}");
             refuse(StatusCode::INTERNAL_SERVER_ERROR, "the export failed; see the server log")
@@ -143,14 +141,17 @@ pub async fn labels_csv(
         .collect();
     let header_row = LABEL_COLUMNS.iter().map(|c| (*c).to_owned()).collect();
     // Deleting a study with labels needs an export made after its last label change.
-    if let Err(error) = sqlx::query!(
-        "UPDATE studies SET labels_exported_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
-         WHERE id = ?",
-        study
-    )
-    .execute(&state.pool)
-    .await
-    {
+    if let Err(error) = app::sql!(
+        &state.pool,
+        execute,
+        {
+            sqlite: "UPDATE studies SET labels_exported_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+         WHERE id = $1",
+            postgres: "UPDATE studies SET labels_exported_at = shopkeeper_now()
+         WHERE id = $1",
+        },
+        study,
+    ) {
         tracing::error!(%error, "recording the labels export");
         return refuse(StatusCode::INTERNAL_SERVER_ERROR, "the export failed; see the server log");
     }

@@ -94,19 +94,28 @@ mod ssr {
     use super::{Assignment, Status, StudySummary, TableCount};
     use crate::error::AppError;
     use crate::pages::item::{Access, done_items, resume_position};
-    use sqlx::SqlitePool;
 
-    pub async fn assignments(pool: &SqlitePool, user: i64) -> Result<Vec<Assignment>, AppError> {
-        let rows = sqlx::query!(
+    struct AssignedRow {
+        id: i64,
+        name: String,
+        role: String,
+        assigned: i64,
+    }
+
+    pub async fn assignments(
+        pool: &crate::store::Db,
+        user: i64,
+    ) -> Result<Vec<Assignment>, AppError> {
+        let rows = crate::sql!(
+            pool,
+            all as AssignedRow,
             r#"SELECT s.id AS "id!: i64", s.name, a.role,
                       (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id
                          AND (a.role = 'primary' OR i.overlap = 1)) AS "assigned!: i64"
                FROM assignments a JOIN studies s ON s.id = a.study_id
-               WHERE a.user_id = ? AND s.archived_at IS NULL ORDER BY s.id"#,
+               WHERE a.user_id = $1 AND s.archived_at IS NULL ORDER BY s.id"#,
             user
-        )
-        .fetch_all(pool)
-        .await?;
+        )?;
         let mut list = Vec::with_capacity(rows.len());
         for row in rows {
             let access = if row.role == "primary" { Access::Primary } else { Access::Second };
@@ -122,11 +131,31 @@ mod ssr {
         Ok(list)
     }
 
+    struct StudyRow {
+        id: i64,
+        name: String,
+        source_format: String,
+        created_at: String,
+        archived: bool,
+        items: i64,
+        overlap: i64,
+        systems: i64,
+        last_activity: Option<String>,
+    }
+
+    struct Person {
+        id: i64,
+        name: String,
+        role: String,
+    }
+
     /// Every study with its progress per evaluator, κ so far and last activity; archived
     /// studies last.
-    pub async fn studies(pool: &SqlitePool) -> Result<Vec<StudySummary>, AppError> {
+    pub async fn studies(pool: &crate::store::Db) -> Result<Vec<StudySummary>, AppError> {
         use crate::pages::results::data;
-        let rows = sqlx::query!(
+        let rows = crate::sql!(
+            pool,
+            all as StudyRow,
             r#"SELECT s.id AS "id!: i64", s.name, s.source_format, s.created_at,
                       s.archived_at IS NOT NULL AS "archived!: bool",
                       (SELECT COUNT(*) FROM items i WHERE i.study_id = s.id) AS "items!: i64",
@@ -136,20 +165,18 @@ mod ssr {
                          JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id) AS "systems!: i64",
                       (SELECT MAX(l.updated_at) FROM labels l JOIN outputs o ON o.id = l.output_id
                          JOIN items i ON i.id = o.item_id WHERE i.study_id = s.id)
-                        AS "last_activity: String"
+                        AS "last_activity?: String"
                FROM studies s ORDER BY s.archived_at IS NOT NULL, s.id"#
-        )
-        .fetch_all(pool)
-        .await?;
+        )?;
         let mut studies = Vec::with_capacity(rows.len());
         for row in rows {
-            let people = sqlx::query!(
+            let people = crate::sql!(
+                pool,
+                all as Person,
                 r#"SELECT u.id AS "id!: i64", u.name, a.role FROM assignments a
-                   JOIN users u ON u.id = a.user_id WHERE a.study_id = ? ORDER BY a.role, u.name"#,
+                   JOIN users u ON u.id = a.user_id WHERE a.study_id = $1 ORDER BY a.role, u.name"#,
                 row.id
-            )
-            .fetch_all(pool)
-            .await?;
+            )?;
             let mut progress = Vec::with_capacity(people.len());
             for p in people {
                 let (access, queue) = if p.role == "primary" {
@@ -179,24 +206,47 @@ mod ssr {
         Ok(studies)
     }
 
-    pub async fn status(pool: &SqlitePool) -> Result<Status, AppError> {
-        let migrations = sqlx::query!(
+    struct Migrations {
+        version: i64,
+        count: i64,
+    }
+
+    struct Counts {
+        studies: i64,
+        items: i64,
+        outputs: i64,
+        users: i64,
+        labels: i64,
+        now: String,
+    }
+
+    pub async fn status(pool: &crate::store::Db) -> Result<Status, AppError> {
+        let migrations = crate::sql!(
+            pool,
+            one as Migrations,
             r#"SELECT COALESCE(MAX(version), 0) AS "version!: i64", COUNT(*) AS "count!: i64"
-               FROM _sqlx_migrations WHERE success = 1"#
-        )
-        .fetch_one(pool)
-        .await?;
-        let counts = sqlx::query!(
-            r#"SELECT
+               FROM _sqlx_migrations WHERE success"#
+        )?;
+        let counts = crate::sql!(
+            pool,
+            one as Counts,
+            {
+                sqlite: r#"SELECT
                  (SELECT COUNT(*) FROM studies) AS "studies!: i64",
                  (SELECT COUNT(*) FROM items) AS "items!: i64",
                  (SELECT COUNT(*) FROM outputs) AS "outputs!: i64",
                  (SELECT COUNT(*) FROM users) AS "users!: i64",
                  (SELECT COUNT(*) FROM labels) AS "labels!: i64",
-                 strftime('%Y-%m-%dT%H:%M:%fZ', 'now') AS "now!: String""#
-        )
-        .fetch_one(pool)
-        .await?;
+                 strftime('%Y-%m-%dT%H:%M:%fZ', 'now') AS "now!: String""#,
+                postgres: r#"SELECT
+                 (SELECT COUNT(*) FROM studies) AS "studies!: i64",
+                 (SELECT COUNT(*) FROM items) AS "items!: i64",
+                 (SELECT COUNT(*) FROM outputs) AS "outputs!: i64",
+                 (SELECT COUNT(*) FROM users) AS "users!: i64",
+                 (SELECT COUNT(*) FROM labels) AS "labels!: i64",
+                 shopkeeper_now() AS "now!: String""#,
+            },
+        )?;
         let tables = [
             ("studies", counts.studies),
             ("items", counts.items),

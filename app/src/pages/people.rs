@@ -24,16 +24,15 @@ pub struct Person {
 pub async fn list_people() -> Result<Vec<Person>, AppError> {
     let state = expect_context::<crate::state::AppState>();
     crate::auth::ssr::require(Some(Role::Researcher)).await?;
-    Ok(sqlx::query_as!(
-        Person,
+    Ok(crate::sql!(
+        &state.pool,
+        all as Person,
         r#"SELECT u.id AS "id!: i64", u.name, u.role, u.created_at,
                   u.deactivated_at IS NULL AS "active!: bool",
                   (SELECT COUNT(*) FROM assignments a WHERE a.user_id = u.id) AS "studies!: i64",
                   (SELECT COUNT(*) FROM labels l WHERE l.evaluator_id = u.id) AS "labels!: i64"
            FROM users u ORDER BY u.role DESC, u.name"#
-    )
-    .fetch_all(&state.pool)
-    .await?)
+    )?)
 }
 
 /// Creates an account; answers the sentence the form shows ("Created evaluator eva …").
@@ -49,8 +48,9 @@ pub async fn create_account(
     crate::auth::ssr::check_csrf(&viewer, &csrf)?;
     let role = Role::from_code(&role)
         .ok_or_else(|| AppError::BadRequest(format!("unknown role {role:?}")))?;
-    let mut conn = state.pool.acquire().await?;
-    crate::auth::ssr::insert_user(&mut conn, &name, role, &password).await?;
+    let mut tx = state.pool.begin().await?;
+    crate::auth::ssr::insert_user(&mut tx, &name, role, &password).await?;
+    tx.commit().await?;
     Ok(format!(
         "Created {} {}. Hand the password over in person; they can sign in now.",
         role.code(),

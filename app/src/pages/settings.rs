@@ -18,11 +18,9 @@ pub async fn get_shortcuts() -> Result<KeyMap, AppError> {
 }
 
 #[cfg(feature = "ssr")]
-pub async fn stored(pool: &sqlx::SqlitePool, user: i64) -> Result<KeyMap, AppError> {
-    let json = sqlx::query_scalar!("SELECT shortcuts FROM users WHERE id = ?", user)
-        .fetch_optional(pool)
-        .await?
-        .flatten();
+pub async fn stored(pool: &crate::store::Db, user: i64) -> Result<KeyMap, AppError> {
+    let json =
+        crate::sql!(pool, optional, "SELECT shortcuts FROM users WHERE id = $1", user)?.flatten();
     Ok(KeyMap::from_stored(json.as_deref()))
 }
 
@@ -44,9 +42,13 @@ pub async fn save_shortcuts(
         let map = KeyMap::checked(enabled.is_some(), keys).map_err(AppError::BadRequest)?;
         Some(serde_json::to_string(&map).map_err(|_| AppError::Internal)?)
     };
-    sqlx::query!("UPDATE users SET shortcuts = ? WHERE id = ?", json, viewer.id)
-        .execute(&state.writer)
-        .await?;
+    crate::sql!(
+        &state.writer,
+        execute,
+        "UPDATE users SET shortcuts = $1 WHERE id = $2",
+        json,
+        viewer.id
+    )?;
     Ok(())
 }
 

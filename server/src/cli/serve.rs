@@ -127,7 +127,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         shop,
         ..AppState::new(options, pool)
     };
-    let accounts = sqlx::query_scalar!("SELECT COUNT(*) FROM users").fetch_one(&state.pool).await?;
+    let accounts = app::sql!(&state.pool, one, r#"SELECT COUNT(*) AS "count!: i64" FROM users"#)?;
     let listener = tokio::net::TcpListener::bind(args.addr)
         .await
         .with_context(|| format!("cannot listen on {}", args.addr))?;

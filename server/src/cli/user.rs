@@ -84,22 +84,24 @@ pub fn run(args: UserArgs) -> anyhow::Result<()> {
                     RoleArg::Researcher => Role::Researcher,
                     RoleArg::Evaluator => Role::Evaluator,
                 };
-                let mut conn = pool.acquire().await?;
-                let id = app::auth::ssr::insert_user(&mut conn, &name, role, &password)
+                let mut tx = pool.begin().await?;
+                let id = app::auth::ssr::insert_user(&mut tx, &name, role, &password)
                     .await
                     .map_err(|e| anyhow::anyhow!("cannot add {name:?}: {e}"))?;
+                tx.commit().await?;
                 println!("added {} {:?} (id {id})", role.code(), name.trim());
             }
             UserCommand::List => {
-                let users = sqlx::query!(
+                let users = app::sql!(
+                    &pool,
+                    all,
                     r#"SELECT name, role, created_at,
                               deactivated_at IS NULL AS "active!: bool" FROM users ORDER BY name"#
-                )
-                .fetch_all(&pool)
-                .await?;
-                for user in users {
-                    let status = if user.active { "active" } else { "deactivated" };
-                    println!("{}\t{}\t{}\t{status}", user.name, user.role, user.created_at);
+                    => |u| (u.name, u.role, u.created_at, u.active)
+                )?;
+                for (name, role, created_at, active) in users {
+                    let status = if active { "active" } else { "deactivated" };
+                    println!("{name}\t{role}\t{created_at}\t{status}");
                 }
             }
             UserCommand::Deactivate { name } => {
@@ -125,12 +127,8 @@ pub fn run(args: UserArgs) -> anyhow::Result<()> {
                 println!("new password set for {name:?}; its sessions have ended");
             }
             UserCommand::Assign { study, name, role } => {
-                let id = sqlx::query_scalar!(
-                    r#"SELECT id AS "id!: i64" FROM studies WHERE CAST(id AS TEXT) = ?1 OR name = ?1"#,
-                    study
-                )
-                .fetch_optional(&pool)
-                .await?
+                let id = app::sql!(&pool, optional, r#"SELECT id AS "id!: i64" FROM studies WHERE CAST(id AS TEXT) = $1 OR name = $1"#,
+                    study)?
                 .with_context(|| format!("--study {study:?}: no study with that id or name"))?;
                 let role = match role {
                     Assignment::Primary => "primary",
@@ -148,11 +146,9 @@ pub fn run(args: UserArgs) -> anyhow::Result<()> {
 }
 
 /// The id of the account called `name`.
-async fn account(pool: &sqlx::SqlitePool, name: &str) -> anyhow::Result<i64> {
+async fn account(pool: &app::store::Db, name: &str) -> anyhow::Result<i64> {
     let name = name.trim();
-    sqlx::query_scalar!(r#"SELECT id AS "id!: i64" FROM users WHERE name = ?"#, name)
-        .fetch_optional(pool)
-        .await?
+    app::sql!(pool, optional, r#"SELECT id AS "id!: i64" FROM users WHERE name = $1"#, name)?
         .with_context(|| format!("--name {name:?}: no account with that name"))
 }
 

@@ -3,8 +3,6 @@
 
 use std::collections::BTreeMap;
 
-use sqlx::SqlitePool;
-
 use super::{AdjudicationView, RatingView, UnitView};
 use crate::auth::Viewer;
 use crate::error::AppError;
@@ -16,46 +14,74 @@ pub struct Decision {
     pub comment: String,
 }
 
+struct StoredItem {
+    id: i64,
+    overlap: i64,
+}
+
+struct StoredOutput {
+    id: i64,
+    system: String,
+    utterance: String,
+    location: String,
+    spatial_formation: String,
+    state_target: String,
+    judge_label: Option<String>,
+    judge_category: Option<String>,
+    decision: Option<String>,
+    decided_category: Option<String>,
+    decided_comment: Option<String>,
+}
+
+struct StoredRating {
+    output_id: i64,
+    name: String,
+    role: String,
+    label: String,
+    error_category: Option<String>,
+    comment: String,
+}
+
 pub async fn view(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     viewer: &Viewer,
     study: i64,
     position: i64,
 ) -> Result<AdjudicationView, AppError> {
     let item = crate::pages::item::load_item(pool, viewer, study, position).await?;
-    let stored = sqlx::query!(
+    let stored = crate::sql!(
+        pool,
+        one as StoredItem,
         r#"SELECT id AS "id!: i64", overlap AS "overlap!: i64" FROM items
-           WHERE study_id = ? AND position = ?"#,
+           WHERE study_id = $1 AND position = $2"#,
         study,
         position
-    )
-    .fetch_one(pool)
-    .await?;
+    )?;
     let item_id = stored.id;
-    let outputs = sqlx::query!(
+    let outputs = crate::sql!(
+        pool,
+        all as StoredOutput,
         r#"SELECT o.id AS "id!: i64", o.system, o.utterance, o.location, o.spatial_formation,
                   o.state_target, o.judge_label, o.judge_category,
                   a.label AS "decision?: String", a.error_category AS decided_category,
                   a.comment AS "decided_comment?: String"
            FROM outputs o LEFT JOIN adjudications a ON a.output_id = o.id
-           WHERE o.item_id = ?"#,
+           WHERE o.item_id = $1"#,
         item_id
-    )
-    .fetch_all(pool)
-    .await?;
-    let ratings = sqlx::query!(
+    )?;
+    let ratings = crate::sql!(
+        pool,
+        all as StoredRating,
         r#"SELECT l.output_id, u.name, COALESCE(s.role, '') AS "role!: String", l.label,
                   l.error_category, l.comment
            FROM labels l JOIN outputs o ON o.id = l.output_id
            JOIN users u ON u.id = l.evaluator_id
-           LEFT JOIN assignments s ON s.user_id = u.id AND s.study_id = ?
-           WHERE o.item_id = ?
+           LEFT JOIN assignments s ON s.user_id = u.id AND s.study_id = $1
+           WHERE o.item_id = $2
            ORDER BY s.role IS NULL, s.role, u.name"#,
         study,
         item_id
-    )
-    .fetch_all(pool)
-    .await?;
+    )?;
     let mut by_output: BTreeMap<i64, Vec<RatingView>> = BTreeMap::new();
     for r in ratings {
         by_output.entry(r.output_id).or_default().push(RatingView {
@@ -87,16 +113,14 @@ pub async fn view(
         .collect();
     units.sort_by_key(|u| systems.iter().position(|s| s == &u.system));
     let disagreeing = disagreeing_positions(pool, study).await?;
-    let flags = sqlx::query!(
+    let flags = crate::sql!(
+        pool,
+        all,
         "SELECT u.name, f.note FROM item_flags f JOIN users u ON u.id = f.evaluator_id
-         WHERE f.item_id = ? ORDER BY u.name",
+         WHERE f.item_id = $1 ORDER BY u.name",
         item_id
-    )
-    .fetch_all(pool)
-    .await?
-    .into_iter()
-    .map(|f| (f.name, f.note))
-    .collect();
+        => |f| (f.name, f.note)
+    )?;
     Ok(AdjudicationView {
         flags,
         study_id: study,
@@ -120,39 +144,39 @@ pub async fn view(
 }
 
 /// Positions of the items with a unit two evaluators labelled differently.
-async fn disagreeing_positions(pool: &SqlitePool, study: i64) -> Result<Vec<i64>, AppError> {
-    Ok(sqlx::query_scalar!(
+async fn disagreeing_positions(pool: &crate::store::Db, study: i64) -> Result<Vec<i64>, AppError> {
+    Ok(crate::sql!(
+        pool,
+        all,
         r#"SELECT DISTINCT i.position AS "position!: i64"
            FROM items i JOIN outputs o ON o.item_id = i.id JOIN labels l ON l.output_id = o.id
-           WHERE i.study_id = ?
-           GROUP BY o.id HAVING COUNT(DISTINCT l.label) > 1
+           WHERE i.study_id = $1
+           GROUP BY o.id, i.position HAVING COUNT(DISTINCT l.label) > 1
            ORDER BY i.position"#,
         study
-    )
-    .fetch_all(pool)
-    .await?)
+    )?)
 }
 
 pub async fn decide(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     researcher: i64,
     study: i64,
     position: i64,
     system: &str,
     decision: Decision,
 ) -> Result<(), AppError> {
-    let output = sqlx::query_scalar!(
+    let output = crate::sql!(
+        pool,
+        optional,
         r#"SELECT o.id AS "id!: i64" FROM outputs o JOIN items i ON i.id = o.item_id
-           WHERE i.study_id = ? AND i.position = ? AND o.system = ?"#,
+           WHERE i.study_id = $1 AND i.position = $2 AND o.system = $3"#,
         study,
         position,
         system
-    )
-    .fetch_optional(pool)
-    .await?
+    )?
     .ok_or(AppError::NotFound)?;
     if decision.label == "clear" {
-        sqlx::query!("DELETE FROM adjudications WHERE output_id = ?", output).execute(pool).await?;
+        crate::sql!(pool, execute, "DELETE FROM adjudications WHERE output_id = $1", output)?;
         return Ok(());
     }
     // A decision is a complete label: incorrect names its category.
@@ -166,20 +190,28 @@ pub async fn decide(
         &decision.comment,
         &categories,
     )?;
-    sqlx::query!(
-        "INSERT INTO adjudications (output_id, researcher_id, label, error_category, comment)
-         VALUES (?, ?, ?, ?, ?)
+    crate::sql!(
+        pool,
+        execute,
+        {
+            sqlite: "INSERT INTO adjudications (output_id, researcher_id, label, error_category, comment)
+         VALUES ($1, $2, $3, $4, $5)
          ON CONFLICT (output_id) DO UPDATE SET researcher_id = excluded.researcher_id,
            label = excluded.label, error_category = excluded.error_category,
            comment = excluded.comment,
            updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
+            postgres: "INSERT INTO adjudications (output_id, researcher_id, label, error_category, comment)
+         VALUES ($1, $2, $3, $4, $5)
+         ON CONFLICT (output_id) DO UPDATE SET researcher_id = excluded.researcher_id,
+           label = excluded.label, error_category = excluded.error_category,
+           comment = excluded.comment,
+           updated_at = shopkeeper_now()",
+        },
         output,
         researcher,
         decision.label,
         decision.category,
-        decision.comment
-    )
-    .execute(pool)
-    .await?;
+        decision.comment,
+    )?;
     Ok(())
 }

@@ -5,7 +5,6 @@
 
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use sqlx::SqlitePool;
 
 use crate::auth::{Role, Viewer};
 use crate::error::AppError;
@@ -34,23 +33,30 @@ impl Access {
 }
 
 /// The viewer's access to `study`: researchers preview, evaluators need an assignment.
-pub async fn access(pool: &SqlitePool, viewer: &Viewer, study: i64) -> Result<Access, AppError> {
-    let exists = sqlx::query_scalar!("SELECT COUNT(*) FROM studies WHERE id = ?", study)
-        .fetch_one(pool)
-        .await?;
+pub async fn access(
+    pool: &crate::store::Db,
+    viewer: &Viewer,
+    study: i64,
+) -> Result<Access, AppError> {
+    let exists = crate::sql!(
+        pool,
+        one,
+        r#"SELECT COUNT(*) AS "count!: i64" FROM studies WHERE id = $1"#,
+        study
+    )?;
     if exists == 0 {
         return Err(AppError::NotFound);
     }
     if viewer.role == Role::Researcher {
         return Ok(Access::Preview);
     }
-    let role = sqlx::query_scalar!(
-        "SELECT role FROM assignments WHERE study_id = ? AND user_id = ?",
+    let role = crate::sql!(
+        pool,
+        optional,
+        "SELECT role FROM assignments WHERE study_id = $1 AND user_id = $2",
         study,
         viewer.id
-    )
-    .fetch_optional(pool)
-    .await?;
+    )?;
     match role.as_deref() {
         Some("primary") => Ok(Access::Primary),
         Some("second") => Ok(Access::Second),
@@ -65,24 +71,25 @@ pub struct QueuedItem {
     pub order_key: Vec<u8>,
 }
 
+struct ItemKey {
+    id: i64,
+    order_key: Option<Vec<u8>>,
+}
+
 /// The item at `position` if it is in the viewer's queue (a second evaluator asking for an item
 /// outside the overlap gets "not found", like any position that does not exist).
 pub async fn queued_item(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
     position: i64,
     access: Access,
 ) -> Result<QueuedItem, AppError> {
     let overlap_only = access.overlap_only();
-    let row = sqlx::query!(
-        r#"SELECT i.id AS "id!: i64", s.order_key FROM items i JOIN studies s ON s.id = i.study_id
-           WHERE i.study_id = ? AND i.position = ? AND (? = 0 OR i.overlap = 1)"#,
+    let row = crate::sql!(pool, optional as ItemKey, r#"SELECT i.id AS "id!: i64", s.order_key FROM items i JOIN studies s ON s.id = i.study_id
+           WHERE i.study_id = $1 AND i.position = $2 AND (CAST($3 AS BIGINT) = 0 OR i.overlap = 1)"#,
         study,
         position,
-        overlap_only
-    )
-    .fetch_optional(pool)
-    .await?
+        overlap_only)?
     .ok_or(AppError::NotFound)?;
     Ok(QueuedItem { id: row.id, order_key: order_key(row.order_key)? })
 }
@@ -91,16 +98,16 @@ pub async fn queued_item(
 /// study's secret key, the item and the viewer, so each evaluator has their own order, it never
 /// changes, and nobody without the key can compute it.
 pub async fn display_order(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     item: &QueuedItem,
     viewer: i64,
 ) -> Result<Vec<i64>, AppError> {
-    let ids = sqlx::query_scalar!(
-        r#"SELECT id AS "id!: i64" FROM outputs WHERE item_id = ? ORDER BY id"#,
+    let ids = crate::sql!(
+        pool,
+        all,
+        r#"SELECT id AS "id!: i64" FROM outputs WHERE item_id = $1 ORDER BY id"#,
         item.id
-    )
-    .fetch_all(pool)
-    .await?;
+    )?;
     Ok(shuffled(ids, item, viewer))
 }
 
@@ -144,30 +151,37 @@ pub struct QueuePlace {
     pub next: Option<i64>,
 }
 
+struct Place {
+    index: i64,
+    length: i64,
+    previous: Option<i64>,
+    next: Option<i64>,
+}
+
 pub async fn queue_place(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
     position: i64,
     access: Access,
     viewer: i64,
 ) -> Result<QueuePlace, AppError> {
     let overlap_only = access.overlap_only();
-    let row = sqlx::query!(
+    let row = crate::sql!(
+        pool,
+        one as Place,
         r#"SELECT
-             (SELECT COUNT(*) FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)
-                AND position < ?3) AS "index!: i64",
-             (SELECT COUNT(*) FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1))
+             (SELECT COUNT(*) FROM items WHERE study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR overlap = 1)
+                AND position < $3) AS "index!: i64",
+             (SELECT COUNT(*) FROM items WHERE study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR overlap = 1))
                 AS "length!: i64",
-             (SELECT MAX(position) FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)
-                AND position < ?3) AS "previous: i64",
-             (SELECT MIN(position) FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)
-                AND position > ?3) AS "next: i64""#,
+             (SELECT MAX(position) FROM items WHERE study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR overlap = 1)
+                AND position < $3) AS "previous?: i64",
+             (SELECT MIN(position) FROM items WHERE study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR overlap = 1)
+                AND position > $3) AS "next?: i64""#,
         study,
         overlap_only,
         position
-    )
-    .fetch_one(pool)
-    .await?;
+    )?;
     let done = done_items(pool, study, access, viewer).await?;
     Ok(QueuePlace {
         index: row.index,
@@ -180,59 +194,76 @@ pub async fn queue_place(
 
 /// Items of the viewer's queue whose every output carries one of their labels.
 pub async fn done_items(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
     access: Access,
     viewer: i64,
 ) -> Result<i64, AppError> {
     let overlap_only = access.overlap_only();
-    Ok(sqlx::query_scalar!(
-        r#"SELECT COUNT(*) AS "n!: i64" FROM items i
-           WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1)
+    Ok(crate::sql!(
+        pool,
+        one,
+        {
+            sqlite: r#"SELECT COUNT(*) AS "n!: i64" FROM items i
+           WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1)
              AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
                = (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
-                  WHERE o.item_id = i.id AND l.evaluator_id = ?3
+                  WHERE o.item_id = i.id AND l.evaluator_id = $3
                     AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))"#,
+            postgres: r#"SELECT COUNT(*) AS "n!: i64" FROM items i
+           WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1)
+             AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
+               = (SELECT COUNT(*) FROM outputs o JOIN labels l ON l.output_id = o.id
+                  WHERE o.item_id = i.id AND l.evaluator_id = $3
+                    AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))"#,
+        },
         study,
         overlap_only,
-        viewer
-    )
-    .fetch_one(pool)
-    .await?)
+        viewer,
+    )?)
 }
 
 /// The next item of the viewer's queue after `position` that is not done, wrapping round to
 /// the start; `None` when every other item is done.
 pub async fn next_open(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
     access: Access,
     viewer: i64,
     position: i64,
 ) -> Result<Option<i64>, AppError> {
     let overlap_only = access.overlap_only();
-    let open = sqlx::query_scalar!(
-        r#"SELECT i.position AS "p!: i64" FROM items i
-           WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1) AND i.position <> ?4
+    let open = crate::sql!(
+        pool,
+        optional,
+        {
+            sqlite: r#"SELECT i.position AS "p!: i64" FROM items i
+           WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1) AND i.position <> $4
              AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
                > (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
-                  WHERE o.item_id = i.id AND l.evaluator_id = ?3
+                  WHERE o.item_id = i.id AND l.evaluator_id = $3
                     AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
-           ORDER BY i.position <= ?4, i.position LIMIT 1"#,
+           ORDER BY i.position <= $4, i.position LIMIT 1"#,
+            postgres: r#"SELECT i.position AS "p!: i64" FROM items i
+           WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1) AND i.position <> $4
+             AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
+               > (SELECT COUNT(*) FROM outputs o JOIN labels l ON l.output_id = o.id
+                  WHERE o.item_id = i.id AND l.evaluator_id = $3
+                    AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
+           ORDER BY i.position <= $4, i.position LIMIT 1"#,
+        },
         study,
         overlap_only,
         viewer,
-        position
-    )
-    .fetch_optional(pool)
-    .await?;
+        position,
+    )?;
     Ok(open)
 }
 
 /// The first item of the viewer's queue that still lacks a label (where "continue" resumes),
 /// or the first item when all are done; `None` for an empty queue.
 pub async fn resume_position(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
     access: Access,
     viewer: i64,
@@ -242,13 +273,13 @@ pub async fn resume_position(
         return Ok(Some(open));
     }
     let overlap_only = access.overlap_only();
-    Ok(sqlx::query_scalar!(
-        r#"SELECT MIN(position) AS "p: i64" FROM items WHERE study_id = ?1 AND (?2 = 0 OR overlap = 1)"#,
+    Ok(crate::sql!(
+        pool,
+        one,
+        r#"SELECT MIN(position) AS "p: i64" FROM items WHERE study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR overlap = 1)"#,
         study,
         overlap_only
-    )
-    .fetch_one(pool)
-    .await?)
+    )?)
 }
 
 /// What a label change needs, read in one query (the hot path of labeling).
@@ -269,31 +300,52 @@ impl LabelingTarget {
     }
 }
 
+struct Target {
+    order_key: Option<Vec<u8>>,
+    error_categories: String,
+    role: Option<String>,
+    archived: bool,
+    item: Option<i64>,
+    overlap: Option<i64>,
+    outputs: Option<String>,
+}
+
 /// The item at `position` if it is in the evaluator's queue, the study's error categories and
 /// the item's outputs in the evaluator's order. Errors as [`access`] and [`queued_item`] give
 /// them.
 pub async fn labeling_target(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     viewer: &Viewer,
     study: i64,
     position: i64,
 ) -> Result<LabelingTarget, AppError> {
-    let row = sqlx::query!(
-        r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
+    let row = crate::sql!(
+        pool,
+        optional as Target,
+        {
+            sqlite: r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
                   s.archived_at IS NOT NULL AS "archived!: bool",
                   i.id AS "item?: i64", i.overlap AS "overlap?: i64",
                   (SELECT group_concat(o.id) FROM outputs o WHERE o.item_id = i.id)
                     AS "outputs?: String"
            FROM studies s
-           LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = ?2
-           LEFT JOIN items i ON i.study_id = s.id AND i.position = ?3
-           WHERE s.id = ?1"#,
+           LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = $2
+           LEFT JOIN items i ON i.study_id = s.id AND i.position = $3
+           WHERE s.id = $1"#,
+            postgres: r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
+                  s.archived_at IS NOT NULL AS "archived!: bool",
+                  i.id AS "item?: i64", i.overlap AS "overlap?: i64",
+                  (SELECT string_agg(CAST(o.id AS TEXT), ',') FROM outputs o WHERE o.item_id = i.id)
+                    AS "outputs?: String"
+           FROM studies s
+           LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = $2
+           LEFT JOIN items i ON i.study_id = s.id AND i.position = $3
+           WHERE s.id = $1"#,
+        },
         study,
         viewer.id,
-        position
-    )
-    .fetch_optional(pool)
-    .await?
+        position,
+    )?
     .ok_or(AppError::NotFound)?;
     let access = match row.role.as_deref() {
         Some("primary") => Access::Primary,

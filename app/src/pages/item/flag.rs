@@ -28,24 +28,29 @@ pub async fn flag_item(
         )));
     }
     if flagged {
-        sqlx::query!(
-            "INSERT INTO item_flags (item_id, evaluator_id, note) VALUES (?, ?, ?)
+        crate::sql!(
+            &state.writer,
+            execute,
+            {
+                sqlite: "INSERT INTO item_flags (item_id, evaluator_id, note) VALUES ($1, $2, $3)
              ON CONFLICT (item_id, evaluator_id) DO UPDATE SET note = excluded.note,
                updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
+                postgres: "INSERT INTO item_flags (item_id, evaluator_id, note) VALUES ($1, $2, $3)
+             ON CONFLICT (item_id, evaluator_id) DO UPDATE SET note = excluded.note,
+               updated_at = shopkeeper_now()",
+            },
             target.item.id,
             viewer.id,
-            note
-        )
-        .execute(&state.writer)
-        .await?;
+            note,
+        )?;
     } else {
-        sqlx::query!(
-            "DELETE FROM item_flags WHERE item_id = ? AND evaluator_id = ?",
+        crate::sql!(
+            &state.writer,
+            execute,
+            "DELETE FROM item_flags WHERE item_id = $1 AND evaluator_id = $2",
             target.item.id,
             viewer.id
-        )
-        .execute(&state.writer)
-        .await?;
+        )?;
     }
     Ok(())
 }
@@ -53,17 +58,17 @@ pub async fn flag_item(
 /// The viewer's flag of an item: `None`, or the note (possibly empty).
 #[cfg(feature = "ssr")]
 pub async fn viewer_flag(
-    pool: &sqlx::SqlitePool,
+    pool: &crate::store::Db,
     item: i64,
     viewer: i64,
 ) -> Result<Option<String>, AppError> {
-    Ok(sqlx::query_scalar!(
-        "SELECT note FROM item_flags WHERE item_id = ? AND evaluator_id = ?",
+    Ok(crate::sql!(
+        pool,
+        optional,
+        "SELECT note FROM item_flags WHERE item_id = $1 AND evaluator_id = $2",
         item,
         viewer
-    )
-    .fetch_optional(pool)
-    .await?)
+    )?)
 }
 
 /// The flag control: a button (key `f`) that opens the note, which Enter saves.

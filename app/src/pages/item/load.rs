@@ -5,7 +5,6 @@
 use learn::evalset::{ActionOutput, ContextTurn, Truth};
 use learn::shop::{Attribute, Database};
 use learn::sim::action::{Location, SpatialFormation, StateTarget};
-use sqlx::SqlitePool;
 
 use super::access::{self, Access};
 use super::labeling::LabelState;
@@ -135,48 +134,92 @@ fn code<T>(parsed: Option<T>, code: &str) -> Result<T, AppError> {
     parsed.ok_or_else(|| AppError::internal("stored output code", code))
 }
 
+struct ItemRow {
+    interaction_id: String,
+    turn: i64,
+    subset: String,
+    context_json: String,
+    database_json: String,
+    truth_json: String,
+    study: String,
+    instructions: Option<String>,
+}
+
+struct OutputRow {
+    id: i64,
+    utterance: String,
+    location: String,
+    spatial_formation: String,
+    state_target: String,
+}
+
+struct OwnLabel {
+    output_id: i64,
+    label: String,
+    error_category: Option<String>,
+    comment: String,
+    revision: i64,
+}
+
 /// The item at `position` of `study` as `viewer` sees it.
 pub async fn item(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     viewer: &Viewer,
     study: i64,
     position: i64,
 ) -> Result<ItemView, AppError> {
     let access = access::access(pool, viewer, study).await?;
     let queued = access::queued_item(pool, study, position, access).await?;
-    let row = sqlx::query!(
-        r#"SELECT i.interaction_id, i.turn, i.subset,
+    let row = crate::sql!(
+        pool,
+        one as ItemRow,
+        {
+            sqlite: r#"SELECT i.interaction_id, i.turn, i.subset,
                   CASE WHEN i.transcript_id IS NULL THEN i.context_json ELSE
                     (SELECT json_group_array(json(j.value) ORDER BY j.key)
                      FROM transcripts t, json_each(t.turns_json) j
                      WHERE t.id = i.transcript_id AND j.key < i.context_turns) END
                     AS "context_json!: String", i.database_json,
                   i.truth_json, s.name AS study, s.instructions
-           FROM items i JOIN studies s ON s.id = i.study_id WHERE i.id = ?"#,
-        queued.id
-    )
-    .fetch_one(pool)
-    .await?;
+           FROM items i JOIN studies s ON s.id = i.study_id WHERE i.id = $1"#,
+            postgres: r#"SELECT i.interaction_id, i.turn, i.subset,
+                  CASE WHEN i.transcript_id IS NULL THEN i.context_json ELSE
+                    (SELECT CAST(json_agg(j.turn ORDER BY j.k) AS TEXT)
+                     FROM transcripts t,
+                          json_array_elements(CAST(t.turns_json AS json)) WITH ORDINALITY AS j (turn, k)
+                     WHERE t.id = i.transcript_id AND j.k <= i.context_turns) END
+                    AS "context_json!: String", i.database_json,
+                  i.truth_json, s.name AS study, s.instructions
+           FROM items i JOIN studies s ON s.id = i.study_id WHERE i.id = $1"#,
+        },
+        queued.id,
+    )?;
     // A preview is the same for every researcher (viewer 0); evaluators get their own order.
     let order_viewer = if access.labels() { viewer.id } else { 0 };
     let order = access::display_order(pool, &queued, order_viewer).await?;
-    let stored_outputs = sqlx::query!(
+    let stored_outputs = crate::sql!(
+        pool,
+        all as OutputRow,
         r#"SELECT id AS "id!: i64", utterance, location, spatial_formation, state_target
-           FROM outputs WHERE item_id = ?"#,
+           FROM outputs WHERE item_id = $1"#,
         queued.id
-    )
-    .fetch_all(pool)
-    .await?;
-    let own_labels = sqlx::query!(
-        r#"SELECT l.output_id, l.label, l.error_category, l.comment,
+    )?;
+    let own_labels = crate::sql!(
+        pool,
+        all as OwnLabel,
+        {
+            sqlite: r#"SELECT l.output_id, l.label, l.error_category, l.comment,
                   l.revision AS "revision!: i64"
            FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
-           WHERE o.item_id = ? AND l.evaluator_id = ?"#,
+           WHERE o.item_id = $1 AND l.evaluator_id = $2"#,
+            postgres: r#"SELECT l.output_id, l.label, l.error_category, l.comment,
+                  l.revision AS "revision!: i64"
+           FROM outputs o JOIN labels l ON l.output_id = o.id
+           WHERE o.item_id = $1 AND l.evaluator_id = $2"#,
+        },
         queued.id,
-        viewer.id
-    )
-    .fetch_all(pool)
-    .await?;
+        viewer.id,
+    )?;
     let mut outputs = Vec::with_capacity(order.len());
     let mut labels = Vec::with_capacity(order.len());
     for (i, id) in order.iter().enumerate() {
@@ -208,36 +251,36 @@ pub async fn item(
         );
     }
     let place = access::queue_place(pool, study, position, access, viewer.id).await?;
-    let spent_ms = sqlx::query_scalar!(
-        "SELECT duration_ms FROM item_visits WHERE item_id = ? AND evaluator_id = ?",
+    let spent_ms = crate::sql!(
+        pool,
+        optional,
+        "SELECT duration_ms FROM item_visits WHERE item_id = $1 AND evaluator_id = $2",
         queued.id,
         viewer.id
-    )
-    .fetch_optional(pool)
-    .await?
+    )?
     .unwrap_or(0);
 
     // Time on the study's items so far, for the "queue finished" summary.
-    let queue_ms = sqlx::query_scalar!(
-        r#"SELECT COALESCE(SUM(v.duration_ms), 0) AS "ms!: i64" FROM item_visits v
-           JOIN items i ON i.id = v.item_id WHERE i.study_id = ? AND v.evaluator_id = ?"#,
+    let queue_ms = crate::sql!(
+        pool,
+        one,
+        r#"SELECT CAST(COALESCE(SUM(v.duration_ms), 0) AS BIGINT) AS "ms!: i64" FROM item_visits v
+           JOIN items i ON i.id = v.item_id WHERE i.study_id = $1 AND v.evaluator_id = $2"#,
         study,
         viewer.id
-    )
-    .fetch_one(pool)
-    .await?;
+    )?;
     // The guidelines open by themselves until the evaluator has started on the study.
-    let started = sqlx::query_scalar!(
+    let started = crate::sql!(
+        pool,
+        one,
         r#"SELECT (SELECT COUNT(*) FROM item_visits v JOIN items i ON i.id = v.item_id
-                   WHERE i.study_id = ?1 AND v.evaluator_id = ?2)
+                   WHERE i.study_id = $1 AND v.evaluator_id = $2)
                 + (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
-                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1 AND l.evaluator_id = ?2)
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = $1 AND l.evaluator_id = $2)
                 AS "n!: i64""#,
         study,
         viewer.id
-    )
-    .fetch_one(pool)
-    .await?;
+    )?;
     let guidelines_html = crate::markdown::to_html(
         row.instructions.as_deref().unwrap_or(learn::evalset::PAPER_GUIDELINES),
     );

@@ -31,32 +31,53 @@ pub struct QueueView {
 
 #[server(endpoint = "queue")]
 pub async fn get_queue(study: i64) -> Result<QueueView, AppError> {
+    struct QueueRow {
+        position: i64,
+        interaction_id: String,
+        turn: i64,
+        outputs: i64,
+        complete: i64,
+        labelled: i64,
+        flagged: bool,
+    }
     let state = expect_context::<crate::state::AppState>();
     let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Evaluator)).await?;
     let access = super::access::access(&state.pool, &viewer, study).await?;
     let overlap_only = access.overlap_only();
-    let name = sqlx::query_scalar!("SELECT name FROM studies WHERE id = ?", study)
-        .fetch_one(&state.pool)
-        .await?;
-    let rows = sqlx::query!(
-        r#"SELECT i.position, i.interaction_id, i.turn,
+    let name = crate::sql!(&state.pool, one, "SELECT name FROM studies WHERE id = $1", study)?;
+    let rows = crate::sql!(
+        &state.pool,
+        all as QueueRow,
+        {
+            sqlite: r#"SELECT i.position, i.interaction_id, i.turn,
                   (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id) AS "outputs!: i64",
                   (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
-                   WHERE o.item_id = i.id AND l.evaluator_id = ?3
+                   WHERE o.item_id = i.id AND l.evaluator_id = $3
                      AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
                     AS "complete!: i64",
                   (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
-                   WHERE o.item_id = i.id AND l.evaluator_id = ?3) AS "labelled!: i64",
-                  EXISTS (SELECT 1 FROM item_flags f WHERE f.item_id = i.id AND f.evaluator_id = ?3)
+                   WHERE o.item_id = i.id AND l.evaluator_id = $3) AS "labelled!: i64",
+                  EXISTS (SELECT 1 FROM item_flags f WHERE f.item_id = i.id AND f.evaluator_id = $3)
                     AS "flagged!: bool"
-           FROM items i WHERE i.study_id = ?1 AND (?2 = 0 OR i.overlap = 1)
+           FROM items i WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1)
            ORDER BY i.position"#,
+            postgres: r#"SELECT i.position, i.interaction_id, i.turn,
+                  (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id) AS "outputs!: i64",
+                  (SELECT COUNT(*) FROM outputs o JOIN labels l ON l.output_id = o.id
+                   WHERE o.item_id = i.id AND l.evaluator_id = $3
+                     AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
+                    AS "complete!: i64",
+                  (SELECT COUNT(*) FROM outputs o JOIN labels l ON l.output_id = o.id
+                   WHERE o.item_id = i.id AND l.evaluator_id = $3) AS "labelled!: i64",
+                  EXISTS (SELECT 1 FROM item_flags f WHERE f.item_id = i.id AND f.evaluator_id = $3)
+                    AS "flagged!: bool"
+           FROM items i WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1)
+           ORDER BY i.position"#,
+        },
         study,
         overlap_only,
-        viewer.id
-    )
-    .fetch_all(&state.pool)
-    .await?;
+        viewer.id,
+    )?;
     let items = rows
         .into_iter()
         .enumerate()

@@ -3,8 +3,6 @@
 //! from the stored row, an update only lands when its revision is newer than the stored label
 //! and than the tombstone an undo leaves, and a change that loses is told so with what is kept.
 
-use sqlx::SqlitePool;
-
 use super::access::{self, LabelingTarget};
 use super::labeling::{LabelState, SaveAnswer};
 use crate::auth::{Role, Viewer, ssr as auth};
@@ -81,10 +79,8 @@ pub fn check_verdict(
 }
 
 /// The study's error categories.
-pub async fn categories(pool: &SqlitePool, study: i64) -> Result<Vec<String>, AppError> {
-    let json = sqlx::query_scalar!("SELECT error_categories FROM studies WHERE id = ?", study)
-        .fetch_one(pool)
-        .await?;
+pub async fn categories(pool: &crate::store::Db, study: i64) -> Result<Vec<String>, AppError> {
+    let json = crate::sql!(pool, one, "SELECT error_categories FROM studies WHERE id = $1", study)?;
     serde_json::from_str(&json).map_err(|e| AppError::internal("stored error categories", e))
 }
 
@@ -107,12 +103,15 @@ pub async fn save(
     let output = target.output_at(display)?;
     let display = display as i64;
     let duration = change.duration_ms.clamp(0, MAX_DURATION_MS);
-    let landed = sqlx::query_scalar!(
-        r#"INSERT INTO labels (client_id, output_id, evaluator_id, display_position, label,
+    let landed = crate::sql!(
+        &state.writer,
+        optional,
+        {
+            sqlite: r#"INSERT INTO labels (client_id, output_id, evaluator_id, display_position, label,
                                error_category, comment, duration_ms, revision)
-           SELECT ?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9
-           WHERE ?9 > COALESCE((SELECT t.revision FROM label_tombstones t
-                                WHERE t.output_id = ?2 AND t.evaluator_id = ?3), 0)
+           SELECT $1, $2, $3, $4, $5, $6, $7, $8, $9
+           WHERE $9 > COALESCE((SELECT t.revision FROM label_tombstones t
+                                WHERE t.output_id = $2 AND t.evaluator_id = $3), 0)
            ON CONFLICT (output_id, evaluator_id) DO UPDATE SET
                client_id = excluded.client_id, display_position = excluded.display_position,
                label = excluded.label, error_category = excluded.error_category,
@@ -121,6 +120,20 @@ pub async fn save(
                updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
            WHERE excluded.revision > labels.revision
            RETURNING revision AS "revision!: i64""#,
+            postgres: r#"INSERT INTO labels (client_id, output_id, evaluator_id, display_position, label,
+                               error_category, comment, duration_ms, revision)
+           SELECT $1, $2, $3, $4, $5, $6, $7, $8, $9
+           WHERE $9 > COALESCE((SELECT t.revision FROM label_tombstones t
+                                WHERE t.output_id = $2 AND t.evaluator_id = $3), 0)
+           ON CONFLICT (output_id, evaluator_id) DO UPDATE SET
+               client_id = excluded.client_id, display_position = excluded.display_position,
+               label = excluded.label, error_category = excluded.error_category,
+               comment = excluded.comment, duration_ms = excluded.duration_ms,
+               revision = excluded.revision,
+               updated_at = shopkeeper_now()
+           WHERE excluded.revision > labels.revision
+           RETURNING revision AS "revision!: i64""#,
+        },
         change.client_id,
         output,
         viewer.id,
@@ -129,10 +142,8 @@ pub async fn save(
         change.category,
         change.comment,
         duration,
-        change.revision
+        change.revision,
     )
-    .fetch_optional(&state.writer)
-    .await
     .map_err(|e| match &e {
         sqlx::Error::Database(db) if db.is_unique_violation() => {
             AppError::BadRequest("this client id belongs to another label".into())
@@ -151,21 +162,29 @@ pub async fn save(
     }
 }
 
+struct StoredLabel {
+    revision: i64,
+    client_id: String,
+    label: String,
+    error_category: Option<String>,
+    comment: String,
+}
+
 /// The label the server keeps for (output, evaluator) — unlabelled with the tombstone's
 /// revision after a clear — and the client id that stored it.
 async fn stored(
-    writer: &SqlitePool,
+    writer: &crate::store::Db,
     output: i64,
     evaluator: i64,
 ) -> Result<(LabelState, Option<String>), AppError> {
-    let row = sqlx::query!(
+    let row = crate::sql!(
+        writer,
+        optional as StoredLabel,
         r#"SELECT revision AS "revision!: i64", client_id, label, error_category, comment
-           FROM labels WHERE output_id = ? AND evaluator_id = ?"#,
+           FROM labels WHERE output_id = $1 AND evaluator_id = $2"#,
         output,
         evaluator
-    )
-    .fetch_optional(writer)
-    .await?;
+    )?;
     if let Some(row) = row {
         let state = LabelState {
             label: Some(row.label),
@@ -175,14 +194,14 @@ async fn stored(
         };
         return Ok((state, Some(row.client_id)));
     }
-    let tombstone = sqlx::query_scalar!(
+    let tombstone = crate::sql!(
+        writer,
+        optional,
         r#"SELECT revision AS "revision!: i64" FROM label_tombstones
-           WHERE output_id = ? AND evaluator_id = ?"#,
+           WHERE output_id = $1 AND evaluator_id = $2"#,
         output,
         evaluator
-    )
-    .fetch_optional(writer)
-    .await?;
+    )?;
     Ok((LabelState { revision: tombstone.unwrap_or(0), ..LabelState::default() }, None))
 }
 
@@ -202,32 +221,45 @@ pub async fn clear(
     }
     let output = target.output_at(display)?;
     let mut tx = state.writer.begin().await?;
-    sqlx::query!(
-        "DELETE FROM labels WHERE output_id = ? AND evaluator_id = ? AND revision < ?",
+    // PostgreSQL: the label's lock, which every insert of this label takes in its trigger
+    // (`labels_respect_tombstones`), so no save can slip between this delete and the
+    // tombstone. SQLite's writer is one connection: nothing can.
+    crate::sql!(
+        &mut tx,
+        one,
+        {
+            sqlite: r#"SELECT CAST($1 AS INTEGER) + CAST($2 AS INTEGER) AS "locked!: i64""#,
+            postgres: r#"SELECT shopkeeper_lock_label($1, $2) AS "locked!: i64""#,
+        },
+        output,
+        viewer.id,
+    )?;
+    crate::sql!(
+        &mut tx,
+        execute,
+        "DELETE FROM labels WHERE output_id = $1 AND evaluator_id = $2 AND revision < $3",
         output,
         viewer.id,
         revision
-    )
-    .execute(&mut *tx)
-    .await?;
-    let newer = sqlx::query_scalar!(
-        "SELECT COUNT(*) FROM labels WHERE output_id = ? AND evaluator_id = ?",
+    )?;
+    let newer = crate::sql!(
+        &mut tx,
+        one,
+        r#"SELECT COUNT(*) AS "count!: i64" FROM labels WHERE output_id = $1 AND evaluator_id = $2"#,
         output,
         viewer.id
-    )
-    .fetch_one(&mut *tx)
-    .await?;
+    )?;
     if newer == 0 {
-        sqlx::query!(
-            "INSERT INTO label_tombstones (output_id, evaluator_id, revision) VALUES (?, ?, ?)
+        crate::sql!(
+            &mut tx,
+            execute,
+            "INSERT INTO label_tombstones (output_id, evaluator_id, revision) VALUES ($1, $2, $3)
              ON CONFLICT (output_id, evaluator_id) DO UPDATE SET revision = excluded.revision
              WHERE excluded.revision > label_tombstones.revision",
             output,
             viewer.id,
             revision
-        )
-        .execute(&mut *tx)
-        .await?;
+        )?;
     }
     tx.commit().await?;
     let (kept, _) = stored(&state.writer, output, viewer.id).await?;
@@ -245,27 +277,33 @@ pub async fn record_time(
     duration_ms: i64,
 ) -> Result<(), AppError> {
     let (state, viewer, target) = labeler(&csrf, study, position).await?;
-    let mut conn = state.writer.acquire().await?;
-    upsert_time(&mut conn, target.item.id, viewer.id, duration_ms.clamp(0, MAX_DURATION_MS)).await
+    upsert_time(&state.writer, target.item.id, viewer.id, duration_ms.clamp(0, MAX_DURATION_MS))
+        .await
 }
 
 /// Time on item only grows: a late or repeated report never lowers it.
 async fn upsert_time(
-    conn: &mut sqlx::SqliteConnection,
+    writer: &crate::store::Db,
     item: i64,
     evaluator: i64,
     duration_ms: i64,
 ) -> Result<(), AppError> {
-    sqlx::query!(
-        "INSERT INTO item_visits (item_id, evaluator_id, duration_ms) VALUES (?, ?, ?)
+    crate::sql!(
+        writer,
+        execute,
+        {
+            sqlite: "INSERT INTO item_visits (item_id, evaluator_id, duration_ms) VALUES ($1, $2, $3)
          ON CONFLICT (item_id, evaluator_id) DO UPDATE SET
              duration_ms = MAX(item_visits.duration_ms, excluded.duration_ms),
              updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
+            postgres: "INSERT INTO item_visits (item_id, evaluator_id, duration_ms) VALUES ($1, $2, $3)
+         ON CONFLICT (item_id, evaluator_id) DO UPDATE SET
+             duration_ms = GREATEST(item_visits.duration_ms, excluded.duration_ms),
+             updated_at = shopkeeper_now()",
+        },
         item,
         evaluator,
-        duration_ms
-    )
-    .execute(&mut *conn)
-    .await?;
+        duration_ms,
+    )?;
     Ok(())
 }

@@ -6,7 +6,6 @@
 use std::collections::BTreeMap;
 
 use learn::stats::{self, Label, LabelSet, Subset, Verdict};
-use sqlx::SqlitePool;
 
 use crate::error::AppError;
 
@@ -37,7 +36,10 @@ pub struct StoredLabel {
 /// Every label of `study`, ordered by item, system and evaluator (the export order). Once a
 /// researcher has adjudicated a unit, the study also has the evaluator [`stats::ADJUDICATED`]:
 /// the adjudicated label of every adjudicated unit and the primary evaluator's elsewhere.
-pub async fn stored_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
+pub async fn stored_labels(
+    pool: &crate::store::Db,
+    study: i64,
+) -> Result<Vec<StoredLabel>, AppError> {
     let mut labels = rater_labels(pool, study).await?;
     let decided = adjudications(pool, study).await?;
     if decided.is_empty() {
@@ -60,17 +62,38 @@ pub async fn stored_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLa
     Ok(labels)
 }
 
+struct DecisionRow {
+    item_id: i64,
+    position: i64,
+    interaction_id: String,
+    turn: i64,
+    database_id: String,
+    fold: Option<i64>,
+    subset: String,
+    system: String,
+    judge_label: Option<String>,
+    label: String,
+    error_category: Option<String>,
+    comment: String,
+    created_at: String,
+    updated_at: String,
+    asr_noise: Option<bool>,
+}
+
 /// The researchers' adjudications of `study` as labels of [`stats::ADJUDICATED`].
-async fn adjudications(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
-    let rows = sqlx::query!(
-        r#"WITH noise AS MATERIALIZED (
+async fn adjudications(pool: &crate::store::Db, study: i64) -> Result<Vec<StoredLabel>, AppError> {
+    let rows = crate::sql!(
+        pool,
+        all as DecisionRow,
+        {
+            sqlite: r#"WITH noise AS MATERIALIZED (
              SELECT i.id, CASE WHEN i.transcript_id IS NULL
                     THEN json_extract(i.context_json, '$[#-1].asr_noise')
                     WHEN i.context_turns > 0
                     THEN (SELECT json_extract(t.turns_json,
                                  '$[' || (i.context_turns - 1) || '].asr_noise')
                           FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
-             FROM items i WHERE i.study_id = ?1)
+             FROM items i WHERE i.study_id = $1)
            SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
                   i.fold, i.subset, o.system, o.judge_label,
                   a.label, a.error_category, a.comment, a.created_at, a.updated_at,
@@ -79,12 +102,30 @@ async fn adjudications(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>
            JOIN outputs o ON o.id = a.output_id
            JOIN items i ON i.id = o.item_id
            JOIN noise n ON n.id = i.id
-           WHERE i.study_id = ?1
+           WHERE i.study_id = $1
            ORDER BY i.position, o.system"#,
-        study
-    )
-    .fetch_all(pool)
-    .await?;
+            postgres: r#"WITH noise AS MATERIALIZED (
+             SELECT i.id, CASE WHEN i.transcript_id IS NULL
+                    THEN CAST(CAST(i.context_json AS json) -> -1 ->> 'asr_noise' AS BOOLEAN)
+                    WHEN i.context_turns > 0
+                    THEN (SELECT CAST(CAST(t.turns_json AS json)
+                                        -> CAST(i.context_turns - 1 AS INTEGER) ->> 'asr_noise'
+                                      AS BOOLEAN)
+                          FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
+             FROM items i WHERE i.study_id = $1)
+           SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
+                  i.fold, i.subset, o.system, o.judge_label,
+                  a.label, a.error_category, a.comment, a.created_at, a.updated_at,
+                  n.asr_noise AS "asr_noise?: bool"
+           FROM adjudications a
+           JOIN outputs o ON o.id = a.output_id
+           JOIN items i ON i.id = o.item_id
+           JOIN noise n ON n.id = i.id
+           WHERE i.study_id = $1
+           ORDER BY i.position, o.system"#,
+        },
+        study,
+    )?;
     Ok(rows
         .into_iter()
         .map(|r| StoredLabel {
@@ -110,24 +151,31 @@ async fn adjudications(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>
         .collect())
 }
 
+struct Version {
+    labels: i64,
+    labelled: Option<String>,
+    decisions: i64,
+    decided: Option<String>,
+}
+
 /// A fingerprint of everything the results are computed from — the count and newest change of
 /// the study's labels and of its adjudications — so a page can ask cheaply whether to compute
 /// them again. Read before the labels themselves: a change landing in between shows as a newer
 /// fingerprint on the next ask.
-pub async fn labels_version(pool: &SqlitePool, study: i64) -> Result<String, AppError> {
-    let row = sqlx::query!(
+pub async fn labels_version(pool: &crate::store::Db, study: i64) -> Result<String, AppError> {
+    let row = crate::sql!(
+        pool,
+        one as Version,
         r#"SELECT (SELECT COUNT(*) FROM labels l JOIN outputs o ON o.id = l.output_id
-                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1) AS "labels!: i64",
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = $1) AS "labels!: i64",
                   (SELECT MAX(l.updated_at) FROM labels l JOIN outputs o ON o.id = l.output_id
-                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1) AS "labelled: String",
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = $1) AS "labelled?: String",
                   (SELECT COUNT(*) FROM adjudications a JOIN outputs o ON o.id = a.output_id
-                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1) AS "decisions!: i64",
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = $1) AS "decisions!: i64",
                   (SELECT MAX(a.updated_at) FROM adjudications a JOIN outputs o ON o.id = a.output_id
-                   JOIN items i ON i.id = o.item_id WHERE i.study_id = ?1) AS "decided: String""#,
+                   JOIN items i ON i.id = o.item_id WHERE i.study_id = $1) AS "decided?: String""#,
         study
-    )
-    .fetch_one(pool)
-    .await?;
+    )?;
     Ok(format!(
         "{}@{}/{}@{}",
         row.labels,
@@ -137,18 +185,42 @@ pub async fn labels_version(pool: &SqlitePool, study: i64) -> Result<String, App
     ))
 }
 
+struct RaterRow {
+    item_id: i64,
+    position: i64,
+    interaction_id: String,
+    turn: i64,
+    database_id: String,
+    fold: Option<i64>,
+    subset: String,
+    asr_noise: Option<bool>,
+    system: String,
+    judge_label: Option<String>,
+    display_position: i64,
+    evaluator: String,
+    label: String,
+    error_category: Option<String>,
+    comment: String,
+    created_at: String,
+    updated_at: String,
+    duration_ms: i64,
+}
+
 /// The evaluators' own labels of `study`. Whether the answered customer turn is ASR-noisy is
 /// read once per item (the last turn of its context), not once per label.
-async fn rater_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>, AppError> {
-    let rows = sqlx::query!(
-        r#"WITH noise AS MATERIALIZED (
+async fn rater_labels(pool: &crate::store::Db, study: i64) -> Result<Vec<StoredLabel>, AppError> {
+    let rows = crate::sql!(
+        pool,
+        all as RaterRow,
+        {
+            sqlite: r#"WITH noise AS MATERIALIZED (
              SELECT i.id, CASE WHEN i.transcript_id IS NULL
                     THEN json_extract(i.context_json, '$[#-1].asr_noise')
                     WHEN i.context_turns > 0
                     THEN (SELECT json_extract(t.turns_json,
                                  '$[' || (i.context_turns - 1) || '].asr_noise')
                           FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
-             FROM items i WHERE i.study_id = ?1)
+             FROM items i WHERE i.study_id = $1)
            SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
                   i.fold, i.subset, n.asr_noise AS "asr_noise?: bool",
                   o.system, o.judge_label,
@@ -159,12 +231,32 @@ async fn rater_labels(pool: &SqlitePool, study: i64) -> Result<Vec<StoredLabel>,
            JOIN items i ON i.id = o.item_id
            JOIN noise n ON n.id = i.id
            JOIN users u ON u.id = l.evaluator_id
-           WHERE i.study_id = ?1
+           WHERE i.study_id = $1
            ORDER BY i.position, o.system, u.name"#,
-        study
-    )
-    .fetch_all(pool)
-    .await?;
+            postgres: r#"WITH noise AS MATERIALIZED (
+             SELECT i.id, CASE WHEN i.transcript_id IS NULL
+                    THEN CAST(CAST(i.context_json AS json) -> -1 ->> 'asr_noise' AS BOOLEAN)
+                    WHEN i.context_turns > 0
+                    THEN (SELECT CAST(CAST(t.turns_json AS json)
+                                        -> CAST(i.context_turns - 1 AS INTEGER) ->> 'asr_noise'
+                                      AS BOOLEAN)
+                          FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
+             FROM items i WHERE i.study_id = $1)
+           SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
+                  i.fold, i.subset, n.asr_noise AS "asr_noise?: bool",
+                  o.system, o.judge_label,
+                  l.display_position, u.name AS evaluator, l.label, l.error_category, l.comment,
+                  l.created_at, l.updated_at, l.duration_ms
+           FROM labels l
+           JOIN outputs o ON o.id = l.output_id
+           JOIN items i ON i.id = o.item_id
+           JOIN noise n ON n.id = i.id
+           JOIN users u ON u.id = l.evaluator_id
+           WHERE i.study_id = $1
+           ORDER BY i.position, o.system, u.name"#,
+        },
+        study,
+    )?;
     rows.into_iter()
         .map(|r| {
             Ok(StoredLabel {
@@ -211,31 +303,35 @@ pub fn label_set(labels: &[StoredLabel]) -> Result<LabelSet, AppError> {
     LabelSet::from_labels(labels).map_err(|e| AppError::internal("stored labels", e))
 }
 
+struct FactsRow {
+    overlap_fraction: f64,
+    items: i64,
+    overlap: i64,
+}
+
 /// The study's size, overlap subset and assignments, for the methods paragraph.
 pub async fn study_facts(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
 ) -> Result<super::methods::StudyFacts, AppError> {
-    let row = sqlx::query!(
+    let row = crate::sql!(
+        pool,
+        one as FactsRow,
         r#"SELECT overlap_fraction,
                   (SELECT COUNT(*) FROM items WHERE study_id = s.id) AS "items!: i64",
                   (SELECT COUNT(*) FROM items WHERE study_id = s.id AND overlap = 1)
                     AS "overlap!: i64"
-           FROM studies s WHERE s.id = ?"#,
+           FROM studies s WHERE s.id = $1"#,
         study
-    )
-    .fetch_one(pool)
-    .await?;
-    let assignments = sqlx::query!(
+    )?;
+    let assignments = crate::sql!(
+        pool,
+        all,
         "SELECT u.name, a.role FROM assignments a JOIN users u ON u.id = a.user_id
-         WHERE a.study_id = ? ORDER BY a.role, u.name",
+         WHERE a.study_id = $1 ORDER BY a.role, u.name",
         study
-    )
-    .fetch_all(pool)
-    .await?
-    .into_iter()
-    .map(|r| (r.name, r.role))
-    .collect();
+        => |r| (r.name, r.role)
+    )?;
     Ok(super::methods::StudyFacts {
         items: row.items as u64,
         overlap: row.overlap as u64,
@@ -245,14 +341,17 @@ pub async fn study_facts(
 }
 
 /// The study's assigned primary evaluator, if it has one.
-pub async fn primary_evaluator(pool: &SqlitePool, study: i64) -> Result<Option<String>, AppError> {
-    Ok(sqlx::query_scalar!(
+pub async fn primary_evaluator(
+    pool: &crate::store::Db,
+    study: i64,
+) -> Result<Option<String>, AppError> {
+    Ok(crate::sql!(
+        pool,
+        optional,
         "SELECT u.name FROM assignments a JOIN users u ON u.id = a.user_id
-         WHERE a.study_id = ? AND a.role = 'primary'",
+         WHERE a.study_id = $1 AND a.role = 'primary'",
         study
-    )
-    .fetch_optional(pool)
-    .await?)
+    )?)
 }
 
 /// The evaluator whose labels a report shows when none is asked for: the assigned primary
@@ -262,31 +361,37 @@ pub fn default_evaluator(labels: &[StoredLabel], primary: Option<String>) -> Opt
     primary.filter(|p| labels.iter().any(|l| &l.evaluator == p))
 }
 
+struct ItemCount {
+    id: i64,
+    overlap: i64,
+    outputs: i64,
+}
+
 /// Whose labels a report shows and how far they are, e.g. "primary evaluator eva: 34 of 458
 /// items — preliminary": the items of the evaluator's queue (every item for a primary or an
 /// unassigned evaluator, the overlap subset for a second) whose every output they labelled.
 pub async fn coverage(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
     labels: &[StoredLabel],
     evaluator: &str,
 ) -> Result<String, AppError> {
-    let role = sqlx::query_scalar!(
+    let role = crate::sql!(
+        pool,
+        optional,
         "SELECT a.role FROM assignments a JOIN users u ON u.id = a.user_id
-         WHERE a.study_id = ? AND u.name = ?",
+         WHERE a.study_id = $1 AND u.name = $2",
         study,
         evaluator
-    )
-    .fetch_optional(pool)
-    .await?;
-    let items = sqlx::query!(
+    )?;
+    let items = crate::sql!(
+        pool,
+        all as ItemCount,
         r#"SELECT i.id AS "id!: i64", i.overlap AS "overlap!: i64",
                   (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id) AS "outputs!: i64"
-           FROM items i WHERE i.study_id = ?"#,
+           FROM items i WHERE i.study_id = $1"#,
         study
-    )
-    .fetch_all(pool)
-    .await?;
+    )?;
     let second = role.as_deref() == Some("second");
     let mut done: BTreeMap<i64, i64> = BTreeMap::new();
     for l in labels.iter().filter(|l| l.evaluator == evaluator) {
@@ -312,21 +417,27 @@ pub async fn coverage(
     Ok(format!("{who} {evaluator}: {complete} of {}{of} items{preliminary}", queue.len()))
 }
 
+struct JudgeRow {
+    system: String,
+    subset: String,
+    judge_label: String,
+}
+
 /// Table 4 by the automatic judge over every item of the study (labelled or not), from the
 /// verdicts stored with the outputs at import: per system, overall then each subset,
 /// `(system, subset, correct, judged)`. Empty when the study was imported without verdicts.
 pub async fn judge_rates(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
 ) -> Result<Vec<(String, Subset, u64, u64)>, AppError> {
-    let rows = sqlx::query!(
+    let rows = crate::sql!(
+        pool,
+        all as JudgeRow,
         r#"SELECT o.system, i.subset, o.judge_label AS "judge_label!: String"
            FROM outputs o JOIN items i ON i.id = o.item_id
-           WHERE i.study_id = ? AND o.judge_label IS NOT NULL"#,
+           WHERE i.study_id = $1 AND o.judge_label IS NOT NULL"#,
         study
-    )
-    .fetch_all(pool)
-    .await?;
+    )?;
     let mut counts: BTreeMap<(String, Subset), (u64, u64)> = BTreeMap::new();
     for row in &rows {
         let Some(ok) = Verdict::from_name(&row.judge_label).and_then(Verdict::judged) else {
@@ -438,11 +549,18 @@ pub fn disagreements(labels: &[StoredLabel]) -> Vec<Disagreement> {
 pub const ACTS: [&str; 6] =
     ["silent", "greeting", "let me know", "not sure", "information", "unrecognised"];
 
+struct ReadRow {
+    database_json: String,
+    truth_json: String,
+    system: String,
+    utterance: String,
+}
+
 /// For each system: ground-truth shopkeeper action (rows, in the paper's order) × the act read
 /// from the system's utterance by the judge (`learn::judge::speech::read`, columns [`ACTS`]),
 /// over every item of the study, labelled or not.
 pub async fn action_confusion(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
 ) -> Result<(Vec<String>, BTreeMap<String, Vec<Vec<u64>>>), AppError> {
     use learn::judge::speech::{Act, read};
@@ -450,14 +568,14 @@ pub async fn action_confusion(
     use learn::shop::Database;
     use learn::sim::action::ShopkeeperAction;
 
-    let rows = sqlx::query!(
+    let rows = crate::sql!(
+        pool,
+        all as ReadRow,
         r#"SELECT i.database_json, i.truth_json, o.system, o.utterance
-           FROM outputs o JOIN items i ON i.id = o.item_id WHERE i.study_id = ?
+           FROM outputs o JOIN items i ON i.id = o.item_id WHERE i.study_id = $1
            ORDER BY i.position, o.system"#,
         study
-    )
-    .fetch_all(pool)
-    .await?;
+    )?;
     let actions: Vec<String> = ShopkeeperAction::ALL.iter().map(|a| a.label().to_owned()).collect();
     let mut matchers: BTreeMap<String, Matcher> = BTreeMap::new();
     let mut tables: BTreeMap<String, Vec<Vec<u64>>> = BTreeMap::new();

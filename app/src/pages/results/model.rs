@@ -2,7 +2,6 @@
 //! display model: formatting and arrangement only, no statistics.
 
 use learn::stats::{Report, Subset, agreement, apa, rates};
-use sqlx::SqlitePool;
 
 use super::data::{self, StoredLabel};
 use super::{
@@ -12,13 +11,11 @@ use super::{
 use crate::error::AppError;
 
 pub async fn results(
-    pool: &SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
     evaluator: Option<String>,
 ) -> Result<ResultsView, AppError> {
-    let name = sqlx::query_scalar!("SELECT name FROM studies WHERE id = ?", study)
-        .fetch_optional(pool)
-        .await?
+    let name = crate::sql!(pool, optional, "SELECT name FROM studies WHERE id = $1", study)?
         .ok_or(AppError::NotFound)?;
     let version = data::labels_version(pool, study).await?;
     let labels = data::stored_labels(pool, study).await?;

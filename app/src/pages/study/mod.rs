@@ -106,10 +106,14 @@ pub async fn set_instructions(
     }
     let text = instructions.trim();
     let stored = (!text.is_empty()).then_some(text);
-    let changed = sqlx::query!("UPDATE studies SET instructions = ? WHERE id = ?", stored, study)
-        .execute(&state.pool)
-        .await?;
-    if changed.rows_affected() == 0 {
+    let changed = crate::sql!(
+        &state.pool,
+        execute,
+        "UPDATE studies SET instructions = $1 WHERE id = $2",
+        stored,
+        study
+    )?;
+    if changed == 0 {
         return Err(AppError::NotFound);
     }
     Ok(())
@@ -152,7 +156,7 @@ pub async fn unassign(csrf: String, study: i64, evaluator: String) -> Result<(),
 /// (their labels stay theirs); assigning an assigned evaluator changes their role.
 #[cfg(feature = "ssr")]
 pub async fn assign_evaluator(
-    pool: &sqlx::SqlitePool,
+    pool: &crate::store::Db,
     study: i64,
     name: &str,
     role: &str,

@@ -23,20 +23,24 @@ pub async fn rename_study(csrf: String, study: i64, name: String) -> Result<(), 
             "a study name needs 1 to 200 characters and no control characters".into(),
         ));
     }
-    let taken = sqlx::query_scalar!(
-        r#"SELECT COUNT(*) AS "n!: i64" FROM studies WHERE name = ? AND id <> ?"#,
+    let taken = crate::sql!(
+        &state.pool,
+        one,
+        r#"SELECT COUNT(*) AS "n!: i64" FROM studies WHERE name = $1 AND id <> $2"#,
         name,
         study
-    )
-    .fetch_one(&state.pool)
-    .await?;
+    )?;
     if taken > 0 {
         return Err(AppError::BadRequest(format!("another study is called {name:?}")));
     }
-    let changed = sqlx::query!("UPDATE studies SET name = ? WHERE id = ?", name, study)
-        .execute(&state.pool)
-        .await?;
-    if changed.rows_affected() == 0 {
+    let changed = crate::sql!(
+        &state.pool,
+        execute,
+        "UPDATE studies SET name = $1 WHERE id = $2",
+        name,
+        study
+    )?;
+    if changed == 0 {
         return Err(AppError::NotFound);
     }
     Ok(())
@@ -82,21 +86,24 @@ pub async fn set_categories(csrf: String, study: i64, categories: String) -> Res
     let list = parse_categories(&categories).map_err(AppError::BadRequest)?;
     let json = serde_json::to_string(&list).map_err(|_| AppError::Internal)?;
     // The check and the change in one statement: a label landing meanwhile cannot slip between.
-    let changed = sqlx::query!(
-        "UPDATE studies SET error_categories = ?1 WHERE id = ?2
+    let changed = crate::sql!(
+        &state.writer,
+        execute,
+        "UPDATE studies SET error_categories = $1 WHERE id = $2
            AND NOT EXISTS (SELECT 1 FROM labels l JOIN outputs o ON o.id = l.output_id
-                           JOIN items i ON i.id = o.item_id WHERE i.study_id = ?2)
+                           JOIN items i ON i.id = o.item_id WHERE i.study_id = $2)
            AND NOT EXISTS (SELECT 1 FROM adjudications a JOIN outputs o ON o.id = a.output_id
-                           JOIN items i ON i.id = o.item_id WHERE i.study_id = ?2)",
+                           JOIN items i ON i.id = o.item_id WHERE i.study_id = $2)",
         json,
         study
-    )
-    .execute(&state.writer)
-    .await?;
-    if changed.rows_affected() == 0 {
-        let exists = sqlx::query_scalar!("SELECT COUNT(*) FROM studies WHERE id = ?", study)
-            .fetch_one(&state.pool)
-            .await?;
+    )?;
+    if changed == 0 {
+        let exists = crate::sql!(
+            &state.pool,
+            one,
+            r#"SELECT COUNT(*) AS "count!: i64" FROM studies WHERE id = $1"#,
+            study
+        )?;
         return Err(if exists == 0 {
             AppError::NotFound
         } else {
