@@ -29,11 +29,10 @@ case "$cmd" in
 start)
     if [ -z "$(bin)" ]; then
         echo "[postgres] installing Debian's postgresql" >&2
-        if [ "$(id -u)" = 0 ]; then
-            DEBIAN_FRONTEND=noninteractive apt-get install -y -q postgresql >&2
-        else
-            sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -q postgresql >&2
-        fi
+        sudo_cmd=""
+        [ "$(id -u)" = 0 ] || sudo_cmd="sudo"
+        $sudo_cmd apt-get update -qq >&2
+        DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq postgresql >&2
     fi
     pg=$(bin)
     [ -n "$pg" ] || { echo "[postgres] no PostgreSQL binaries under /usr/lib/postgresql" >&2; exit 1; }

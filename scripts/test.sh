@@ -24,6 +24,18 @@ fi
 step "unit and integration tests"
 cargo test --workspace
 
+step "the store's tests on PostgreSQL (a private server, scripts/postgres.sh)"
+pg_dir=$(mktemp -d)
+trap 'scripts/postgres.sh stop "$pg_dir"; rm -rf "$pg_dir"' EXIT
+pg_url=$(scripts/postgres.sh start "$pg_dir")
+# The same suites as above, now on PostgreSQL: labeling, results, import, the store's own
+# (schema equivalence, racing writers, two processes), and the routes and hardening checks.
+SHOPKEEPER_TEST_POSTGRES="$pg_url" cargo test -p shopkeeper-tests --test integration -- \
+  labeling results import store:: web:: routes hardening people
+scripts/postgres.sh stop "$pg_dir"
+trap - EXIT
+rm -rf "$pg_dir"
+
 step "browser end-to-end tests"
 scripts/build.sh --dev
 scripts/e2e.sh

@@ -84,4 +84,5 @@ mod routes;
 mod shop;
 mod simulate;
 mod stats;
+mod store;
 mod web;

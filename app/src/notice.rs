@@ -1,7 +1,8 @@
 //! Messages carried through a redirect's query string (`/studies/new?error=…&sig=…`), signed
 //! so that a page shows only text this server wrote: anyone can put words in a link, nobody
-//! without the server's key can make them appear as the workbench's own error. The key is
-//! random per server start (a link from before a restart just shows nothing).
+//! without the server's key can make them appear as the workbench's own error. `serve` reads
+//! the key from the database (`shared_key`), so every process behind one database verifies
+//! what any of them signed; a bare `AppState::new` (tests) has a random key of its own.
 
 use hmac::{Hmac, Mac};
 
@@ -50,4 +51,26 @@ mod tests {
         assert!(!verify(&key, "x", "not hex"));
         assert!(error_query(&key, "a b/é").starts_with("error=a+b%2F%C3%A9&sig="));
     }
+}
+
+/// The 256-bit secret called `name` that every process on this database shares, created by
+/// whichever asks first (a concurrent first start keeps one: the insert does nothing when the
+/// name exists, and both then read the stored value).
+pub async fn shared_key(db: &crate::store::Db, name: &str) -> Result<[u8; 32], sqlx::Error> {
+    use rand::RngCore;
+    let mut fresh = [0_u8; 32];
+    rand::rng().fill_bytes(&mut fresh);
+    let fresh = fresh.to_vec();
+    crate::sql!(
+        db,
+        execute,
+        "INSERT INTO server_keys (name, value) VALUES ($1, $2) ON CONFLICT (name) DO NOTHING",
+        name,
+        fresh
+    )?;
+    let stored: Vec<u8> =
+        crate::sql!(db, one, "SELECT value FROM server_keys WHERE name = $1", name)?;
+    stored.get(..32).and_then(|k| <[u8; 32]>::try_from(k).ok()).ok_or_else(|| {
+        sqlx::Error::Protocol(format!("the stored key {name:?} is shorter than 32 bytes"))
+    })
 }

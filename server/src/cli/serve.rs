@@ -125,7 +125,8 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
             app::throttle::ADDRESS_REFILL,
         ),
         shop,
-        ..AppState::new(options, pool)
+        notice_key: std::sync::Arc::new(app::notice::shared_key(&pool, "notice").await?),
+        ..AppState::new(options, pool.clone())
     };
     let accounts = app::sql!(&state.pool, one, r#"SELECT COUNT(*) AS "count!: i64" FROM users"#)?;
     let listener = tokio::net::TcpListener::bind(args.addr)
