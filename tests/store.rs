@@ -243,16 +243,15 @@ async fn the_postgres_schema_is_the_sqlite_schema() {
 /// What the store keeps for one (output, evaluator): the label's revision, or the tombstone's
 /// when there is no label.
 async fn kept(db: &app::store::Db, evaluator: &str) -> (bool, i64) {
-    let label: Option<i64> =
-        crate::on_db!(db, |p| {
-            sqlx::query_scalar(
+    let label: Option<i64> = crate::on_db!(db, |p| {
+        sqlx::query_scalar(
         "SELECT l.revision FROM labels l JOIN users u ON u.id = l.evaluator_id WHERE u.name = $1"
     )
     .bind(evaluator)
     .fetch_optional(p)
     .await
-        })
-        .unwrap();
+    })
+    .unwrap();
     if let Some(revision) = label {
         return (true, revision);
     }
@@ -367,4 +366,99 @@ async fn two_processes_serve_one_evaluator_alternately() {
     assert!(out.status.is_success() || out.status.is_redirection(), "{}", out.body);
     let me = a.post("/api/me", Some(&eva), "").await;
     assert!(!me.body.contains("\"eva\""), "signed out everywhere: {}", me.body);
+}
+
+/// Row counts per copied table, on either backend.
+async fn counts(db: &app::store::Db) -> BTreeMap<&'static str, i64> {
+    let mut counts = BTreeMap::new();
+    for table in server::migrate::TABLES.into_iter().chain(["sessions"]) {
+        let n: i64 =
+            crate::on_db!(db, |p| sqlx::query_scalar(&format!("SELECT COUNT(*) FROM {table}"))
+                .fetch_one(p)
+                .await)
+            .unwrap();
+        counts.insert(table, n);
+    }
+    counts
+}
+
+/// `migrate-store` copies a labelled SQLite workbench to PostgreSQL: every table's rows (the
+/// sessions dropped), the same labels.csv from both, accounts that sign in on the copy, new
+/// rows numbered after the copied ones; a second copy into the now full target, and a copy
+/// from a file that is not there, are refused with one line and write nothing.
+#[tokio::test]
+async fn migrate_store_copies_a_workbench_to_postgres() {
+    let Some(url) = crate::postgres_url() else {
+        println!("skipped: {} not set", crate::TEST_POSTGRES);
+        return;
+    };
+    let folder = tempfile::tempdir().unwrap();
+    let from = format!("sqlite://{}", folder.path().join("workbench.db").display());
+    let sqlite = server::db::connect(&from).await.unwrap();
+    let bench = Bench::setup(sqlite.clone(), &evaluation_set(), "ours").await;
+    let study = bench.study;
+    let (eva, csrf) = bench.login("eva").await;
+    for (position, display, label) in
+        [(0, 1, "correct"), (0, 2, "incorrect"), (1, 1, "cannot_judge")]
+    {
+        let mut form = save_form(
+            &csrf,
+            study,
+            position,
+            display,
+            &format!("m-{position}-{display}"),
+            1,
+            label,
+        );
+        if label == "incorrect" {
+            form.push_str("&category=wrong_attribute");
+        }
+        assert_eq!(bench.post("/api/save_label", Some(&eva), &form).await.status, StatusCode::OK);
+    }
+    let clear = format!("csrf={csrf}&study={study}&position=1&display=1&revision=2");
+    assert_eq!(bench.post("/api/clear_label", Some(&eva), &clear).await.status, StatusCode::OK);
+    let flag = format!("csrf={csrf}&study={study}&position=2&flagged=true&note=odd");
+    assert_eq!(bench.post("/api/flag_item", Some(&eva), &flag).await.status, StatusCode::OK);
+    let (rhea, _) = bench.login("rhea").await;
+    let csv_path = format!("/studies/{study}/export/labels.csv");
+    let exported = bench.get(&csv_path, Some(&rhea)).await;
+    assert_eq!(exported.status, StatusCode::OK);
+    let before = counts(&sqlite).await;
+    assert!(before["sessions"] > 0 && before["label_tombstones"] == 1, "{before:?}");
+    sqlite.close().await;
+
+    let to = crate::fresh_postgres(&url).await;
+    let copied = server::migrate::migrate_store(&from, &to).await.unwrap();
+    assert_eq!(copied.len(), server::migrate::TABLES.len());
+    let postgres = server::db::connect(&to).await.unwrap();
+    let after = counts(&postgres).await;
+    for (table, rows) in &before {
+        let expected = if *table == "sessions" { 0 } else { *rows };
+        assert_eq!(after[table], expected, "{table}");
+    }
+    let copy = Bench::on(postgres.clone(), study, |s| s);
+    let (rhea, _) = copy.login("rhea").await;
+    let again = copy.get(&csv_path, Some(&rhea)).await;
+    assert_eq!(again.status, StatusCode::OK);
+    assert_eq!(again.body, exported.body, "the same labels.csv from the copy");
+    // New rows number on from the copied ones.
+    let mut tx = postgres.begin().await.unwrap();
+    let id =
+        app::auth::ssr::insert_user(&mut tx, "newcomer", app::auth::Role::Evaluator, "password-1")
+            .await
+            .unwrap();
+    tx.commit().await.unwrap();
+    assert_eq!(id, before["users"] + 1);
+
+    let refused = server::migrate::migrate_store(&from, &to).await.unwrap_err().to_string();
+    assert!(refused.contains("already holds a workbench"), "{refused}");
+    assert_eq!(counts(&postgres).await["labels"], after["labels"], "nothing written");
+    let missing = format!("sqlite://{}", folder.path().join("missing.db").display());
+    let cli = server::cli::migrate_store::run(server::cli::migrate_store::MigrateStoreArgs {
+        from: missing,
+        to: crate::fresh_postgres(&url).await,
+    })
+    .unwrap_err();
+    let line = format!("{cli:#}");
+    assert!(line.contains("missing.db: no such SQLite file") && !line.contains('\n'), "{line}");
 }

@@ -4,6 +4,7 @@
 pub mod cli;
 pub mod db;
 pub mod export;
+pub mod migrate;
 pub mod study;
 pub mod upload;
 pub mod web;

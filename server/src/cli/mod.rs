@@ -8,6 +8,7 @@ pub mod cluster;
 pub mod import;
 pub mod judge;
 pub mod matching;
+pub mod migrate_store;
 pub mod predict;
 pub mod reproduce;
 pub mod scale;
@@ -45,6 +46,9 @@ pub enum Command {
     /// Mark database contents in shopkeeper utterances with attribute symbols (paper §4.2.3).
     #[command(long_about = matching::LONG_ABOUT)]
     Match(matching::MatchArgs),
+    /// Copy a whole workbench to another store (SQLite to PostgreSQL) in one verified transaction.
+    #[command(name = "migrate-store", long_about = migrate_store::LONG_ABOUT)]
+    MigrateStore(migrate_store::MigrateStoreArgs),
     /// Predict the shopkeeper's actions on a fold's test interactions with trained systems.
     #[command(long_about = predict::LONG_ABOUT)]
     Predict(predict::PredictArgs),
@@ -80,6 +84,7 @@ impl Cli {
             Command::Import(args) => import::run(args),
             Command::Judge(args) => judge::run(args),
             Command::Match(args) => matching::run(args),
+            Command::MigrateStore(args) => migrate_store::run(args),
             Command::Predict(args) => predict::run(args),
             Command::Reproduce(args) => reproduce::run(args),
             Command::Serve(args) => serve::run(args),
