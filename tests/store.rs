@@ -123,6 +123,9 @@ async fn sqlite_schema(pool: &sqlx::SqlitePool) -> BTreeMap<String, Table> {
     schema
 }
 
+/// A PostgreSQL constraint: name, kind, columns, referenced table and columns, on delete.
+type Constraint = (String, String, Vec<String>, Option<String>, Vec<String>, String);
+
 async fn postgres_schema(pool: &sqlx::PgPool) -> BTreeMap<String, Table> {
     let tables: Vec<String> = sqlx::query_scalar(
         "SELECT table_name::text FROM information_schema.tables
@@ -149,9 +152,8 @@ async fn postgres_schema(pool: &sqlx::PgPool) -> BTreeMap<String, Table> {
             );
         }
         // Constraints with their columns in key order.
-        let constraints: Vec<(String, String, Vec<String>, Option<String>, Vec<String>, String)> =
-            sqlx::query_as(
-                "SELECT c.conname::text, c.contype::text,
+        let constraints: Vec<Constraint> = sqlx::query_as(
+            "SELECT c.conname::text, c.contype::text,
                         ARRAY(SELECT a.attname::text FROM unnest(c.conkey) WITH ORDINALITY k (n, o)
                               JOIN pg_attribute a ON a.attrelid = c.conrelid AND a.attnum = k.n
                               ORDER BY k.o),
@@ -163,11 +165,11 @@ async fn postgres_schema(pool: &sqlx::PgPool) -> BTreeMap<String, Table> {
                  FROM pg_constraint c JOIN pg_class t ON t.oid = c.conrelid
                  LEFT JOIN pg_class f ON f.oid = c.confrelid
                  WHERE t.relname = $1",
-            )
-            .bind(&name)
-            .fetch_all(pool)
-            .await
-            .unwrap();
+        )
+        .bind(&name)
+        .fetch_all(pool)
+        .await
+        .unwrap();
         for (_, kind, columns, referenced, referenced_columns, on_delete) in constraints {
             match kind.as_str() {
                 "p" => table.primary_key = columns,
