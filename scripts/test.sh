@@ -32,6 +32,8 @@ pg_url=$(scripts/postgres.sh start "$pg_dir")
 # (schema equivalence, racing writers, two processes), and the routes and hardening checks.
 SHOPKEEPER_TEST_POSTGRES="$pg_url" cargo test -p shopkeeper-tests --test integration -- \
   labeling results import store:: web:: routes hardening people
+# Two `shopkeeper serve` processes on it, one killed with SIGKILL mid-labeling.
+SHOPKEEPER_TEST_POSTGRES="$pg_url" cargo test -p server --test processes
 scripts/postgres.sh stop "$pg_dir"
 trap - EXIT
 rm -rf "$pg_dir"

@@ -66,6 +66,8 @@ async fn status_server_function_answers_researchers_json() {
     let response = bench.post("/api/status", Some(&rhea), "").await;
     assert_eq!(response.status, StatusCode::OK);
     let json: serde_json::Value = serde_json::from_str(&response.body).unwrap();
+    let backend = if crate::postgres_url().is_some() { "postgres" } else { "sqlite" };
+    assert_eq!(json["backend"], backend);
     assert_eq!(json["schema_version"], newest_migration());
     let tables: Vec<&str> =
         json["tables"].as_array().unwrap().iter().map(|t| t["table"].as_str().unwrap()).collect();

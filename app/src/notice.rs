@@ -37,22 +37,6 @@ pub fn error_query(key: &[u8], message: &str) -> String {
     format!("error={encoded}&sig={}", sign(key, message))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn only_signed_messages_verify() {
-        let key = [7_u8; 32];
-        let signature = sign(&key, "broken.json: not an evaluation set");
-        assert!(verify(&key, "broken.json: not an evaluation set", &signature));
-        assert!(!verify(&key, "Your account is locked; call +1 555", &signature));
-        assert!(!verify(&[8_u8; 32], "broken.json: not an evaluation set", &signature));
-        assert!(!verify(&key, "x", "not hex"));
-        assert!(error_query(&key, "a b/é").starts_with("error=a+b%2F%C3%A9&sig="));
-    }
-}
-
 /// The 256-bit secret called `name` that every process on this database shares, created by
 /// whichever asks first (a concurrent first start keeps one: the insert does nothing when the
 /// name exists, and both then read the stored value).
@@ -73,4 +57,20 @@ pub async fn shared_key(db: &crate::store::Db, name: &str) -> Result<[u8; 32], s
     stored.get(..32).and_then(|k| <[u8; 32]>::try_from(k).ok()).ok_or_else(|| {
         sqlx::Error::Protocol(format!("the stored key {name:?} is shorter than 32 bytes"))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_signed_messages_verify() {
+        let key = [7_u8; 32];
+        let signature = sign(&key, "broken.json: not an evaluation set");
+        assert!(verify(&key, "broken.json: not an evaluation set", &signature));
+        assert!(!verify(&key, "Your account is locked; call +1 555", &signature));
+        assert!(!verify(&[8_u8; 32], "broken.json: not an evaluation set", &signature));
+        assert!(!verify(&key, "x", "not hex"));
+        assert!(error_query(&key, "a b/é").starts_with("error=a+b%2F%C3%A9&sig="));
+    }
 }

@@ -11,7 +11,8 @@
 //!
 //! Invariants that do not depend on the backend live in the SQL (one statement per label
 //! submit, the revision rule, time on item in a trigger); SQLite's single writer connection
-//! is SQLite's (`Db::writer`), PostgreSQL uses its normal pool and row locks.
+//! is SQLite's (`AppState::writer`); PostgreSQL uses its normal pool, row locks and the
+//! label lock of its migrations.
 
 use sqlx::{PgConnection, PgPool, Postgres, Sqlite, SqliteConnection, SqlitePool, Transaction};
 

@@ -8,6 +8,9 @@
 //!
 //!     cargo bench -p server --bench workbench      (`-- EVALUATORS SECONDS`, default 20 20)
 //!
+//! `-- processes …` runs several `shopkeeper serve` processes on one store, optionally killing
+//! one mid-labeling (issue 23; see `processes.rs`).
+//!
 //! `-- results [REQUESTS]` measures the researcher's side instead (issue 21, 9): the same
 //! 458-item study labelled in full by three evaluators (one primary, two second evaluators
 //! of an overlap subset that is every item: 4,122 labels), then the results page's data
@@ -31,6 +34,7 @@ use learn::shop::Database;
 use learn::sim::action::{Actor, Location, ShopkeeperAction, SpatialFormation, StateTarget};
 use serde::Serialize;
 
+mod processes;
 mod shop_load;
 mod support;
 
@@ -74,6 +78,11 @@ struct ShopReport {
 
 /// A study shaped like the paper's: 458 items with 16-turn contexts and three outputs each.
 fn study() -> EvalSet {
+    study_of(458)
+}
+
+/// The paper-shaped study with `count` items.
+fn study_of(count: usize) -> EvalSet {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/databases");
     let databases: Vec<Database> = (0..11)
         .map(|i| {
@@ -86,7 +95,7 @@ fn study() -> EvalSet {
         spatial_formation: SpatialFormation::PresentObject,
         state_target: StateTarget::Camera2,
     };
-    let items = (0..458)
+    let items = (0..count)
         .map(|i| {
             let database = &databases[i % 11];
             let context = (0..16)
@@ -132,6 +141,26 @@ fn study() -> EvalSet {
 
 fn main() {
     let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    if std::env::args().any(|a| a == "processes") {
+        let words: Vec<String> = std::env::args().collect();
+        let database = words
+            .iter()
+            .position(|a| a == "--database")
+            .and_then(|i| words.get(i + 1).cloned())
+            .unwrap_or_else(|| "sqlite".into());
+        let kill = words.iter().any(|a| a == "kill");
+        let (evaluators, labels, processes) = (
+            args.first().copied().unwrap_or(50) as usize,
+            args.get(1).copied().unwrap_or(200) as usize,
+            args.get(2).copied().unwrap_or(2) as usize,
+        );
+        let runtime =
+            tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("runtime");
+        let report =
+            runtime.block_on(processes::run(evaluators, labels, processes, &database, kill));
+        println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
+        return;
+    }
     if std::env::args().any(|a| a == "results") {
         let requests = args.first().copied().unwrap_or(40) as usize;
         let runtime =

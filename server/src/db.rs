@@ -19,8 +19,19 @@ pub static MIGRATOR: Migrator = sqlx::migrate!("./migrations/sqlite");
 /// (`tests/store.rs` compares the schemas).
 pub static POSTGRES_MIGRATOR: Migrator = sqlx::migrate!("./migrations/postgres");
 
-/// Connections per process on PostgreSQL: label writes and page reads share them.
-pub const POSTGRES_CONNECTIONS: u32 = 16;
+/// Connections per process on PostgreSQL: label writes and page reads share them. Of 4, 8, 16
+/// and 32 measured under the two-process benchmark (README), 8 gave the lowest p99.
+pub const POSTGRES_CONNECTIONS: u32 = 8;
+
+/// [`POSTGRES_CONNECTIONS`], or `SHOPKEEPER_POSTGRES_CONNECTIONS` when set to a number ≥ 1
+/// (PostgreSQL's `max_connections` bounds the sum over every process).
+fn postgres_connections() -> u32 {
+    std::env::var("SHOPKEEPER_POSTGRES_CONNECTIONS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n >= 1)
+        .unwrap_or(POSTGRES_CONNECTIONS)
+}
 
 /// Whether `url` names a PostgreSQL database (`postgres://` or `postgresql://`).
 pub fn is_postgres(url: &str) -> bool {
@@ -105,7 +116,7 @@ async fn connect_postgres(url: &str) -> Result<Db, DbError> {
     let options = PgConnectOptions::from_str(url)
         .map_err(|source| DbError::Url { url: redact(url), source })?;
     let pool = PgPoolOptions::new()
-        .max_connections(POSTGRES_CONNECTIONS)
+        .max_connections(postgres_connections())
         .acquire_timeout(Duration::from_secs(10))
         .connect_with(options)
         .await

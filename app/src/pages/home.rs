@@ -21,6 +21,8 @@ pub struct TableCount {
 /// The status panel's contents.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Status {
+    /// The store: `"sqlite"` or `"postgres"`.
+    pub backend: String,
     /// Version of the newest applied migration.
     pub schema_version: i64,
     /// Number of applied migrations.
@@ -258,6 +260,7 @@ mod ssr {
         .map(|(table, rows)| TableCount { table: table.to_owned(), rows })
         .collect();
         Ok(Status {
+            backend: pool.backend().to_owned(),
             schema_version: migrations.version,
             migrations: migrations.count,
             tables,
@@ -466,6 +469,8 @@ fn ResearcherStudies() -> impl IntoView {
 fn StatusTable(status: Status) -> impl IntoView {
     view! {
         <dl class="facts">
+            <dt>"Store"</dt>
+            <dd id="store-backend">{if status.backend == "postgres" { "PostgreSQL" } else { "SQLite" }}</dd>
             <dt>"Schema version"</dt>
             <dd id="schema-version">{status.schema_version}</dd>
             <dt>"Migrations applied"</dt>
