@@ -59,7 +59,7 @@ fn free_port() -> u16 {
 }
 
 /// A private PostgreSQL server for the run (scripts/postgres.sh), stopped when dropped.
-struct PrivatePostgres(std::path::PathBuf);
+pub struct PrivatePostgres(std::path::PathBuf);
 
 impl Drop for PrivatePostgres {
     fn drop(&mut self) {
@@ -73,9 +73,9 @@ fn script() -> std::path::PathBuf {
 }
 
 /// The store's URL for `database` (see the module header) and what keeps it alive.
-async fn store(database: &str, folder: &std::path::Path) -> (String, Option<PrivatePostgres>) {
+pub async fn store(database: &str, folder: &std::path::Path) -> (String, Option<PrivatePostgres>) {
     if database == "sqlite" {
-        return (format!("sqlite://{}", folder.join("processes.db").display()), None);
+        return (format!("sqlite://{}", folder.join("workbench.db").display()), None);
     }
     let (server, keep) = if database == "postgres" {
         let dir = folder.join("postgres");

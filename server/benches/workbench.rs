@@ -24,6 +24,9 @@
 //! Each customer pauses `SHOPKEEPER_SHOP_THINK_MS` (default 1000, ± half) between turns as a
 //! person reading and typing does; 0 measures the saturating throughput instead.
 //!
+//! `--database sqlite|postgres|postgres://…` picks the store of every mode (default a SQLite file;
+//! `postgres` starts a private server with scripts/postgres.sh; see `processes.rs`).
+//!
 //! Client and server share this machine's cores, so the figures include the load generator's
 //! own cost; they are an upper bound on what a remote client would see.
 
@@ -46,6 +49,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 #[derive(Serialize)]
 struct Report {
+    backend: &'static str,
     evaluators: usize,
     seconds: f64,
     items: usize,
@@ -141,13 +145,14 @@ fn study_of(count: usize) -> EvalSet {
 
 fn main() {
     let args: Vec<u64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    // `--database sqlite|postgres|postgres://…`: the store of every mode (processes.rs).
+    let words: Vec<String> = std::env::args().collect();
+    let database = words
+        .iter()
+        .position(|a| a == "--database")
+        .and_then(|i| words.get(i + 1).cloned())
+        .unwrap_or_else(|| "sqlite".into());
     if std::env::args().any(|a| a == "processes") {
-        let words: Vec<String> = std::env::args().collect();
-        let database = words
-            .iter()
-            .position(|a| a == "--database")
-            .and_then(|i| words.get(i + 1).cloned())
-            .unwrap_or_else(|| "sqlite".into());
         let kill = words.iter().any(|a| a == "kill");
         let (evaluators, labels, processes) = (
             args.first().copied().unwrap_or(50) as usize,
@@ -165,7 +170,7 @@ fn main() {
         let requests = args.first().copied().unwrap_or(40) as usize;
         let runtime =
             tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("runtime");
-        let report = runtime.block_on(results(requests));
+        let report = runtime.block_on(results(requests, &database));
         println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
         return;
     }
@@ -177,13 +182,19 @@ fn main() {
     let shop_sessions = if shop { args.get(2).copied().unwrap_or(20) as usize } else { 0 };
     let runtime =
         tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("runtime");
-    let report = runtime.block_on(run(evaluators, Duration::from_secs(seconds), shop_sessions));
+    let report =
+        runtime.block_on(run(evaluators, Duration::from_secs(seconds), shop_sessions, &database));
     println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
 }
 
-async fn run(evaluators: usize, duration: Duration, shop_sessions: usize) -> Report {
+async fn run(
+    evaluators: usize,
+    duration: Duration,
+    shop_sessions: usize,
+    database: &str,
+) -> Report {
     let folder = tempfile::tempdir().expect("scratch folder");
-    let url = format!("sqlite://{}", folder.path().join("load.db").display());
+    let (url, _postgres) = processes::store(database, folder.path()).await;
     let pool = server::db::connect(&url).await.expect("database");
     let set = study();
     // One study per evaluator, each with that evaluator as its primary: everyone labels every item.
@@ -373,6 +384,7 @@ async fn run(evaluators: usize, duration: Duration, shop_sessions: usize) -> Rep
     let stored: i64 =
         app::sql!(&check, one, r#"SELECT COUNT(*) AS "n!: i64" FROM labels"#).expect("label count");
     Report {
+        backend: if url.starts_with("sqlite") { "sqlite" } else { "postgres" },
         evaluators,
         seconds: start.elapsed().as_secs_f64(),
         items: set.items.len(),
@@ -400,9 +412,9 @@ struct ResultsReport {
 }
 
 /// The researcher's side under a fully labelled study: see the module header.
-async fn results(requests: usize) -> ResultsReport {
+async fn results(requests: usize, database: &str) -> ResultsReport {
     let folder = tempfile::tempdir().expect("scratch folder");
-    let url = format!("sqlite://{}", folder.path().join("results.db").display());
+    let (url, _postgres) = processes::store(database, folder.path()).await;
     let pool = server::db::connect(&url).await.expect("database");
     let set = study();
     let study = server::study::import_with(&pool, "results", "ours", 7, 1.0, &set)
