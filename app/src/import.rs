@@ -192,6 +192,12 @@ pub async fn import_with(
         }
     }
     tx.commit().await?;
+    if let crate::store::Db::Postgres(pool) = pool {
+        // Statistics for the new rows now rather than at autovacuum's next round, so the first
+        // evaluators' queue queries are planned from the study's real size. (A maintenance
+        // statement without parameters or results: nothing for `sql!` to check.)
+        sqlx::query("ANALYZE items, outputs, transcripts").execute(pool).await?;
+    }
     Ok(Imported {
         study_id,
         items: set.items.len(),

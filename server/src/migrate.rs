@@ -161,6 +161,10 @@ pub async fn copy(source: &Db, target: &Db) -> Result<Vec<Copied>, MigrateError>
         }
     }
     tx.commit().await.map_err(|e| sql("commit", e))?;
+    if let Db::Postgres(pool) = target {
+        // The planner's statistics for the copied rows (autovacuum would take a while).
+        sqlx::query("ANALYZE").execute(pool).await.map_err(|e| sql("analyze", e))?;
+    }
     Ok(copied)
 }
 

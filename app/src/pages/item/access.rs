@@ -210,12 +210,15 @@ pub async fn done_items(
                = (SELECT COUNT(*) FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
                   WHERE o.item_id = i.id AND l.evaluator_id = $3
                     AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))"#,
+            // No output without a complete label: each output probes the labels' unique
+            // (output, evaluator) index, whatever the planner knows of the tables (the
+            // counting form scanned the evaluator's labels per item before the first ANALYZE).
             postgres: r#"SELECT COUNT(*) AS "n!: i64" FROM items i
            WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1)
-             AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
-               = (SELECT COUNT(*) FROM outputs o JOIN labels l ON l.output_id = o.id
-                  WHERE o.item_id = i.id AND l.evaluator_id = $3
-                    AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))"#,
+             AND NOT EXISTS (SELECT 1 FROM outputs o WHERE o.item_id = i.id
+                  AND NOT EXISTS (SELECT 1 FROM labels l
+                      WHERE l.output_id = o.id AND l.evaluator_id = $3
+                        AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL)))"#,
         },
         study,
         overlap_only,
@@ -244,12 +247,13 @@ pub async fn next_open(
                   WHERE o.item_id = i.id AND l.evaluator_id = $3
                     AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
            ORDER BY i.position <= $4, i.position LIMIT 1"#,
+            // Some output without a complete label (see `done_items`).
             postgres: r#"SELECT i.position AS "p!: i64" FROM items i
            WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1) AND i.position <> $4
-             AND (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id)
-               > (SELECT COUNT(*) FROM outputs o JOIN labels l ON l.output_id = o.id
-                  WHERE o.item_id = i.id AND l.evaluator_id = $3
-                    AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
+             AND EXISTS (SELECT 1 FROM outputs o WHERE o.item_id = i.id
+                  AND NOT EXISTS (SELECT 1 FROM labels l
+                      WHERE l.output_id = o.id AND l.evaluator_id = $3
+                        AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL)))
            ORDER BY i.position <= $4, i.position LIMIT 1"#,
         },
         study,

@@ -61,14 +61,18 @@ pub async fn get_queue(study: i64) -> Result<QueueView, AppError> {
                     AS "flagged!: bool"
            FROM items i WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1)
            ORDER BY i.position"#,
+            // Counted per output through the labels' unique (output, evaluator) index
+            // (access::done_items says why).
             postgres: r#"SELECT i.position, i.interaction_id, i.turn,
                   (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id) AS "outputs!: i64",
-                  (SELECT COUNT(*) FROM outputs o JOIN labels l ON l.output_id = o.id
-                   WHERE o.item_id = i.id AND l.evaluator_id = $3
-                     AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL))
+                  (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id
+                     AND EXISTS (SELECT 1 FROM labels l WHERE l.output_id = o.id
+                       AND l.evaluator_id = $3
+                       AND (l.label <> 'incorrect' OR l.error_category IS NOT NULL)))
                     AS "complete!: i64",
-                  (SELECT COUNT(*) FROM outputs o JOIN labels l ON l.output_id = o.id
-                   WHERE o.item_id = i.id AND l.evaluator_id = $3) AS "labelled!: i64",
+                  (SELECT COUNT(*) FROM outputs o WHERE o.item_id = i.id
+                     AND EXISTS (SELECT 1 FROM labels l WHERE l.output_id = o.id
+                       AND l.evaluator_id = $3)) AS "labelled!: i64",
                   EXISTS (SELECT 1 FROM item_flags f WHERE f.item_id = i.id AND f.evaluator_id = $3)
                     AS "flagged!: bool"
            FROM items i WHERE i.study_id = $1 AND (CAST($2 AS BIGINT) = 0 OR i.overlap = 1)
