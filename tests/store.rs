@@ -464,3 +464,44 @@ async fn migrate_store_copies_a_workbench_to_postgres() {
     let line = format!("{cli:#}");
     assert!(line.contains("missing.db: no such SQLite file") && !line.contains('\n'), "{line}");
 }
+
+/// A NUL character is refused alike on both backends, before any query (PostgreSQL cannot store
+/// one in text, SQLite can): in a form field, a sign-in name, a query string or JSON, a 400 with
+/// one sentence; in an evaluation set or a study name, the import's one-line error. Nothing is
+/// written.
+#[tokio::test]
+async fn a_nul_character_is_refused_alike_on_both_backends() {
+    let bench = Bench::new().await;
+    let study = bench.study;
+    let (eva, csrf) = bench.login("eva").await;
+    let mut comment = save_form(&csrf, study, 0, 1, "nul-1", 1, "correct");
+    comment = comment.replace("&comment=", "&comment=a%00b");
+    let note = format!("csrf={csrf}&study={study}&position=1&flagged=true&note=x%00");
+    for (path, form) in [
+        ("/api/save_label", comment),
+        ("/api/flag_item", note),
+        ("/api/login", "name=ev%00a&password=password-1".to_owned()),
+        ("/api/save_label", format!("csrf={csrf}&study={study}&client_id=\\u0000")),
+    ] {
+        let answer = bench.post(path, Some(&eva), &form).await;
+        assert_eq!(answer.status, StatusCode::BAD_REQUEST, "{path} {form}: {}", answer.body);
+        assert!(answer.body.contains("NUL"), "{}", answer.body);
+    }
+    let page = bench.get(&format!("/studies/{study}/results?evaluator=%00"), Some(&eva)).await;
+    assert_eq!(page.status, StatusCode::BAD_REQUEST);
+    assert!(bench.labels().await.is_empty(), "nothing stored");
+
+    let mut set = evaluation_set();
+    set.items[3].outputs[1].output.utterance.push('\0');
+    let refused = server::study::import(&bench.pool, "with nul", "ours", 1, &set).await;
+    let message = refused.unwrap_err().to_string();
+    assert!(message.contains("item 4") && message.contains("NUL"), "{message}");
+    let named = server::study::import(&bench.pool, "a\0b", "ours", 1, &evaluation_set()).await;
+    assert!(named.unwrap_err().to_string().contains("control characters"));
+    let studies: i64 =
+        crate::on_db!(&bench.pool, |p| sqlx::query_scalar("SELECT COUNT(*) FROM studies")
+            .fetch_one(p)
+            .await)
+        .unwrap();
+    assert_eq!(studies, 1, "no study written");
+}

@@ -12,6 +12,8 @@ pub enum StudyError {
     Exists(String),
     #[error("study name must not be empty")]
     EmptyName,
+    #[error("a study name needs at most 200 characters and no control characters")]
+    BadName,
     #[error("{0}")]
     Invalid(#[from] learn::evalset::InvalidSet),
     #[error("item {interaction} turn {turn}: database {database} is not in the evaluation set")]
@@ -74,6 +76,9 @@ pub async fn import_with(
     let name = name.trim();
     if name.is_empty() {
         return Err(StudyError::EmptyName);
+    }
+    if name.chars().count() > 200 || name.chars().any(char::is_control) {
+        return Err(StudyError::BadName);
     }
     // The same checks whichever reader produced the set (CSV or JSON, CLI or form).
     set.validate()?;

@@ -35,11 +35,13 @@ pub fn app(state: AppState) -> Router {
         .route("/studies/{study}/export/stats.json", get(crate::export::stats_json))
         .leptos_routes(&state, routes, move || shell(options.clone()))
         .fallback(leptos_axum::file_and_error_handler::<AppState, _>(shell))
+        .layer(middleware::from_fn(refuse_nul_bodies))
         .layer(DefaultBodyLimit::max(MAX_FORM_BYTES))
         .layer(RequestBodyLimitLayer::new(MAX_FORM_BYTES));
     upload
         .merge(pages)
         .layer(middleware::from_fn(same_origin_posts))
+        .layer(middleware::from_fn(refuse_nul_addresses))
         .layer(middleware::from_fn(plain_refusals))
         .layer(middleware::from_fn(asset_caching))
         .layer(security_header(header::X_FRAME_OPTIONS, "DENY"))
@@ -75,6 +77,47 @@ async fn plain_refusals(request: Request, next: Next) -> Response {
             .into_response();
     }
     response
+}
+
+/// What a request with a NUL character gets. No field of the workbench holds one; PostgreSQL
+/// cannot store one in text while SQLite can, so without this refusal the two backends would
+/// answer the same request differently (a 500 on one).
+const NUL_REFUSED: &str = "the request holds a NUL character, which no field accepts";
+
+fn holds_encoded_nul(text: &[u8]) -> bool {
+    text.windows(3).any(|w| w[0] == b'%' && w[1] == b'0' && w[2] == b'0')
+}
+
+/// A NUL in the path or the query string (`%00`) is refused before any handler reads it.
+async fn refuse_nul_addresses(request: Request, next: Next) -> Response {
+    let uri = request.uri();
+    if holds_encoded_nul(uri.path().as_bytes())
+        || uri.query().is_some_and(|q| holds_encoded_nul(q.as_bytes()))
+    {
+        return (StatusCode::BAD_REQUEST, NUL_REFUSED).into_response();
+    }
+    next.run(request).await
+}
+
+/// A NUL in a form or JSON body (a raw byte, `%00` or `\u0000`) is refused before any server
+/// function reads it. The upload's files are not read here: an evaluation set with a NUL is
+/// refused by its validation, naming the item (`learn::evalset::validate`).
+async fn refuse_nul_bodies(request: Request, next: Next) -> Response {
+    if request.method() == Method::GET || request.method() == Method::HEAD {
+        return next.run(request).await;
+    }
+    let (parts, body) = request.into_parts();
+    let Ok(bytes) = axum::body::to_bytes(body, MAX_FORM_BYTES).await else {
+        return (StatusCode::PAYLOAD_TOO_LARGE, "the request is too large for this address")
+            .into_response();
+    };
+    if bytes.contains(&0)
+        || holds_encoded_nul(&bytes)
+        || bytes.windows(6).any(|w| w.eq_ignore_ascii_case(b"\\u0000"))
+    {
+        return (StatusCode::BAD_REQUEST, NUL_REFUSED).into_response();
+    }
+    next.run(Request::from_parts(parts, axum::body::Body::from(bytes))).await
 }
 
 /// How long browsers keep the static files: a content-named asset (`app::assets`) for a year,

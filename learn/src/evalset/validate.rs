@@ -29,6 +29,10 @@ pub enum InvalidSet {
     DuplicateDatabase(String),
     #[error("database {database:?}: a cell is over {MAX_CELL_BYTES} bytes")]
     LongCell { database: String },
+    #[error("database {database:?}: a cell holds a NUL character")]
+    NulCell { database: String },
+    #[error("database id {0:?}: {1}")]
+    DatabaseId(String, String),
     #[error("{at}: {problem}")]
     Item { at: String, problem: String },
 }
@@ -46,6 +50,11 @@ fn id_problem(what: &str, id: &str) -> Option<String> {
 }
 
 fn speech_problem(what: &str, text: &str) -> Option<String> {
+    if text.contains('\0') {
+        // Nothing says NUL; PostgreSQL cannot store it, so a study could import on one backend
+        // and not on the other.
+        return Some(format!("{what} holds a NUL character"));
+    }
     (text.len() > MAX_SPEECH_BYTES)
         .then(|| format!("{what} is {} bytes, over the limit of {MAX_SPEECH_BYTES}", text.len()))
 }
@@ -61,6 +70,12 @@ impl EvalSet {
         }
         let mut databases = HashSet::new();
         for database in &self.databases {
+            if let Some(problem) = id_problem("database id", &database.id) {
+                return Err(InvalidSet::DatabaseId(
+                    database.id.chars().take(MAX_ID_CHARS).collect(),
+                    problem,
+                ));
+            }
             if !databases.insert(database.id.as_str()) {
                 return Err(InvalidSet::DuplicateDatabase(database.id.clone()));
             }
@@ -71,8 +86,11 @@ impl EvalSet {
                 });
             }
             let cells = database.rows.iter().flat_map(|row| row.iter());
-            if cells.flatten().any(|cell| cell.len() > MAX_CELL_BYTES) {
+            if cells.clone().flatten().any(|cell| cell.len() > MAX_CELL_BYTES) {
                 return Err(InvalidSet::LongCell { database: database.id.clone() });
+            }
+            if cells.flatten().any(|cell| cell.contains('\0')) {
+                return Err(InvalidSet::NulCell { database: database.id.clone() });
             }
         }
         let systems = self.systems();
