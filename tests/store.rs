@@ -505,3 +505,43 @@ async fn a_nul_character_is_refused_alike_on_both_backends() {
         .unwrap();
     assert_eq!(studies, 1, "no study written");
 }
+
+/// The first researcher exists once however many set-up requests race for it (through two
+/// processes' pools on PostgreSQL): a transaction that reads, decides and writes is serialised
+/// on both backends (`Db::begin`), so only one sees the store without accounts.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn racing_first_setups_make_one_researcher() {
+    let db = crate::fresh_db().await;
+    let mut servers = vec![Bench::on(db.clone(), 0, |s| s)];
+    if let app::store::Db::Postgres(pool) = &db {
+        let separate = sqlx::postgres::PgPoolOptions::new()
+            .max_connections(4)
+            .connect_with((*pool.connect_options()).clone())
+            .await
+            .unwrap();
+        servers.push(Bench::on(app::store::Db::Postgres(separate), 0, |s| s));
+    }
+    let servers = std::sync::Arc::new(servers);
+    let tasks: Vec<_> = (0..6)
+        .map(|k| {
+            let servers = servers.clone();
+            tokio::spawn(async move {
+                let form = format!("name=first{k}&password=password-1&confirm=password-1");
+                servers[k % servers.len()].post("/api/setup", None, &form).await.status
+            })
+        })
+        .collect();
+    let mut created = 0;
+    for task in tasks {
+        let status = task.await.unwrap();
+        if status.is_success() || status.is_redirection() {
+            created += 1;
+        } else {
+            assert_eq!(status, StatusCode::FORBIDDEN);
+        }
+    }
+    let users: i64 =
+        crate::on_db!(&db, |p| sqlx::query_scalar("SELECT COUNT(*) FROM users").fetch_one(p).await)
+            .unwrap();
+    assert_eq!((created, users), (1, 1), "one first researcher");
+}

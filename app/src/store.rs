@@ -32,9 +32,30 @@ impl Db {
         }
     }
 
-    /// A transaction that will write: on SQLite `BEGIN IMMEDIATE`, so concurrent writers
-    /// queue on the busy timeout instead of failing when a read lock cannot be upgraded.
+    /// A transaction that will write, one at a time: on SQLite `BEGIN IMMEDIATE` (concurrent
+    /// writers queue on the busy timeout instead of failing when a read lock cannot be
+    /// upgraded); on PostgreSQL the store's write lock ([`WRITE_LOCK`], a transaction-level
+    /// advisory lock) taken first. These transactions read, decide and write (the first account
+    /// exists only while there is none, a study's primary changes, an import checks its name),
+    /// so under PostgreSQL's READ COMMITTED two of them could both decide on what neither has
+    /// written yet; serialised, they behave as on SQLite. Label writes do not come here: a save
+    /// is one statement and a clear uses [`Db::begin_label`].
     pub async fn begin(&self) -> Result<Tx, sqlx::Error> {
+        Ok(match self {
+            Db::Sqlite(pool) => Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?),
+            Db::Postgres(pool) => {
+                let mut tx = pool.begin().await?;
+                // A maintenance statement without parameters or results: nothing for `sql!`.
+                sqlx::query(WRITE_LOCK).execute(&mut *tx).await?;
+                Tx::Postgres(tx)
+            }
+        })
+    }
+
+    /// A transaction on one label (a clear): on SQLite as [`Db::begin`] (the writer is one
+    /// connection anyway), on PostgreSQL without the store's write lock, so clears never wait
+    /// for an import; the label's own lock orders it against that label's saves.
+    pub async fn begin_label(&self) -> Result<Tx, sqlx::Error> {
         Ok(match self {
             Db::Sqlite(pool) => Tx::Sqlite(pool.begin_with("BEGIN IMMEDIATE").await?),
             Db::Postgres(pool) => Tx::Postgres(pool.begin().await?),
@@ -49,6 +70,11 @@ impl Db {
         }
     }
 }
+
+/// The statement that takes PostgreSQL's store-wide write lock for the rest of a transaction.
+/// (Its key pair never meets a label's lock, `shopkeeper_lock_label(output, evaluator)`: no
+/// account has the id 0.)
+pub const WRITE_LOCK: &str = "SELECT pg_advisory_xact_lock(1954, 0)";
 
 /// An open transaction on either backend; dropped without [`Tx::commit`] it rolls back.
 #[derive(Debug)]

@@ -220,7 +220,7 @@ pub async fn clear(
         return Err(AppError::BadRequest(format!("revision {revision} is not positive")));
     }
     let output = target.output_at(display)?;
-    let mut tx = state.writer.begin().await?;
+    let mut tx = state.writer.begin_label().await?;
     // PostgreSQL: the label's lock, which every insert of this label takes in its trigger
     // (`labels_respect_tombstones`), so no save can slip between this delete and the
     // tombstone. SQLite's writer is one connection: nothing can.
