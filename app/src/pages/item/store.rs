@@ -120,19 +120,30 @@ pub async fn save(
                updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
            WHERE excluded.revision > labels.revision
            RETURNING revision AS "revision!: i64""#,
-            postgres: r#"INSERT INTO labels (client_id, output_id, evaluator_id, display_position, label,
-                               error_category, comment, duration_ms, revision)
-           SELECT $1, $2, $3, $4, $5, $6, $7, $8, $9
-           WHERE $9 > COALESCE((SELECT t.revision FROM label_tombstones t
-                                WHERE t.output_id = $2 AND t.evaluator_id = $3), 0)
-           ON CONFLICT (output_id, evaluator_id) DO UPDATE SET
-               client_id = excluded.client_id, display_position = excluded.display_position,
-               label = excluded.label, error_category = excluded.error_category,
-               comment = excluded.comment, duration_ms = excluded.duration_ms,
-               revision = excluded.revision,
-               updated_at = shopkeeper_now()
-           WHERE excluded.revision > labels.revision
-           RETURNING revision AS "revision!: i64""#,
+            // Time on item in the same statement (PostgreSQL migration 3 says why): the
+            // visit grows only when the label landed.
+            postgres: r#"WITH saved AS (
+             INSERT INTO labels (client_id, output_id, evaluator_id, display_position, label,
+                                 error_category, comment, duration_ms, revision)
+             SELECT $1, $2, $3, $4, $5, $6, $7, $8, $9
+             WHERE $9 > COALESCE((SELECT t.revision FROM label_tombstones t
+                                  WHERE t.output_id = $2 AND t.evaluator_id = $3), 0)
+             ON CONFLICT (output_id, evaluator_id) DO UPDATE SET
+                 client_id = excluded.client_id, display_position = excluded.display_position,
+                 label = excluded.label, error_category = excluded.error_category,
+                 comment = excluded.comment, duration_ms = excluded.duration_ms,
+                 revision = excluded.revision,
+                 updated_at = shopkeeper_now()
+             WHERE excluded.revision > labels.revision
+             RETURNING revision),
+           visit AS (
+             INSERT INTO item_visits (item_id, evaluator_id, duration_ms)
+             SELECT o.item_id, $3, $8 FROM outputs o
+             WHERE o.id = $2 AND EXISTS (SELECT 1 FROM saved)
+             ON CONFLICT (item_id, evaluator_id) DO UPDATE SET
+                 duration_ms = GREATEST(item_visits.duration_ms, excluded.duration_ms),
+                 updated_at = shopkeeper_now())
+           SELECT revision AS "revision!: i64" FROM saved"#,
         },
         change.client_id,
         output,
