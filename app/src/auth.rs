@@ -205,14 +205,17 @@ pub mod ssr {
         let changed = crate::sql!(
             &mut tx,
             execute,
-            {
-                sqlite: "UPDATE users SET deactivated_at = CASE WHEN $1 THEN NULL
-                 ELSE COALESCE(deactivated_at, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')) END
-             WHERE id = $2",
-                postgres: "UPDATE users SET deactivated_at = CASE WHEN $1 THEN NULL
-                 ELSE COALESCE(deactivated_at, shopkeeper_now()) END
-             WHERE id = $2",
-            },
+            [
+                r#"UPDATE users SET deactivated_at = CASE WHEN $1 THEN NULL"#,
+                {
+                    sqlite: r#"
+                 ELSE COALESCE(deactivated_at, strftime('%Y-%m-%dT%H:%M:%fZ', 'now')) END"#,
+                    postgres: r#"
+                 ELSE COALESCE(deactivated_at, shopkeeper_now()) END"#,
+                },
+                r#"
+             WHERE id = $2"#,
+            ],
             active,
             user,
         )?;
@@ -325,12 +328,15 @@ pub mod ssr {
         crate::sql!(
             &state.pool,
             execute,
-            {
-                sqlite: "INSERT INTO sessions (token_hash, user_id, csrf_token, expires_at)
-             VALUES ($1, $2, $3, strftime('%Y-%m-%dT%H:%M:%fZ', 'now', $4))",
-                postgres: "INSERT INTO sessions (token_hash, user_id, csrf_token, expires_at)
-             VALUES ($1, $2, $3, shopkeeper_later($4))",
-            },
+            [
+                r#"INSERT INTO sessions (token_hash, user_id, csrf_token, expires_at)"#,
+                {
+                    sqlite: r#"
+             VALUES ($1, $2, $3, strftime('%Y-%m-%dT%H:%M:%fZ', 'now', $4))"#,
+                    postgres: r#"
+             VALUES ($1, $2, $3, shopkeeper_later($4))"#,
+                },
+            ],
             hash,
             user,
             csrf,
@@ -390,16 +396,18 @@ pub mod ssr {
         let row = crate::sql!(
             pool,
             optional,
-            {
-                sqlite: r#"SELECT u.id AS "id!: i64", u.name, u.role, s.csrf_token
-               FROM sessions s JOIN users u ON u.id = s.user_id
-               WHERE s.token_hash = $1 AND s.expires_at > strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
+            [
+                r#"SELECT u.id AS "id!: i64", u.name, u.role, s.csrf_token
+               FROM sessions s JOIN users u ON u.id = s.user_id"#,
+                {
+                    sqlite: r#"
+               WHERE s.token_hash = $1 AND s.expires_at > strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"#,
+                    postgres: r#"
+               WHERE s.token_hash = $1 AND s.expires_at > shopkeeper_now()"#,
+                },
+                r#"
                  AND u.deactivated_at IS NULL"#,
-                postgres: r#"SELECT u.id AS "id!: i64", u.name, u.role, s.csrf_token
-               FROM sessions s JOIN users u ON u.id = s.user_id
-               WHERE s.token_hash = $1 AND s.expires_at > shopkeeper_now()
-                 AND u.deactivated_at IS NULL"#,
-            },
+            ],
             hash
             => |r| (r.id, r.name, r.role, r.csrf_token)
         )?;

@@ -133,10 +133,14 @@ impl<'c> IntoExec<'c> for &'c mut Tx {
 /// let names = sql!(db, all, "SELECT name, role FROM users" => |r| (r.name, r.role))?;
 /// let rows = sql!(db, all as Row, "SELECT id, name FROM users")?;             // a struct
 /// sql!(db, one, { sqlite: "SELECT .. strftime ..", postgres: "SELECT .. to_char .." })?;
+/// sql!(db, execute, ["UPDATE t SET at = ", { sqlite: "strftime(..)", postgres: "shopkeeper_now()" },
+///                    " WHERE id = $1"], id)?;                        // shared parts, one pair
 /// ```
 ///
 /// `one`, `optional` and `all` are `fetch_one`, `fetch_optional` and `fetch_all`. The text of
-/// one query must be a string literal (or a `sqlite:`/`postgres:` pair of them). With the
+/// one query is a string literal, a `sqlite:`/`postgres:` pair of them, or a list of parts —
+/// literals both backends share and pairs where they differ — joined per backend, so a
+/// dialect difference is written once, where it is, and the rest of the query once. With the
 /// cargo feature `prepare-sqlite` (or `prepare-postgres`) only that backend's half is
 /// compiled, which is how `scripts/sqlx-prepare.sh` describes each half against its own
 /// database.
@@ -159,27 +163,54 @@ macro_rules! sql {
         $crate::sql!(@run $exec, $query, [$($arg),*], scalar $fetch)
     };
 
-    // One text for both backends.
+    // One text for both backends, or one `sqlite:`/`postgres:` pair: a list of one part.
     (@run $exec:expr, $sql:literal, $args:tt, $($how:tt)+) => {
-        $crate::sql!(@run $exec, { sqlite: $sql, postgres: $sql }, $args, $($how)+)
+        $crate::sql!(@run $exec, [$sql], $args, $($how)+)
     };
-    // The four executors.
-    (@run $exec:expr, { sqlite: $sqlite:literal, postgres: $postgres:literal $(,)? },
-     $args:tt, $($how:tt)+) => {
+    (@run $exec:expr, { $($pair:tt)* }, $args:tt, $($how:tt)+) => {
+        $crate::sql!(@run $exec, [{ $($pair)* }], $args, $($how)+)
+    };
+    // The four executors, each with its backend's text joined from the parts.
+    (@run $exec:expr, [$($part:tt),+ $(,)?], $args:tt, $($how:tt)+) => {
         match $crate::store::IntoExec::exec($exec) {
             #[cfg(not(feature = "prepare-postgres"))]
-            $crate::store::Exec::SqlitePool(e) => $crate::sql!(@gen e, ($sqlite), $args, $($how)+),
+            $crate::store::Exec::SqlitePool(e) =>
+                $crate::sql!(@join sqlite, e, [$($part),+], [""], $args, $($how)+),
             #[cfg(not(feature = "prepare-postgres"))]
-            $crate::store::Exec::Sqlite(e) => $crate::sql!(@gen e, ($sqlite), $args, $($how)+),
+            $crate::store::Exec::Sqlite(e) =>
+                $crate::sql!(@join sqlite, e, [$($part),+], [""], $args, $($how)+),
             #[cfg(not(feature = "prepare-sqlite"))]
             $crate::store::Exec::PostgresPool(e) =>
-                $crate::sql!(@gen e, ($postgres + "\n-- postgres"), $args, $($how)+),
+                $crate::sql!(@join postgres, e, [$($part),+], [""], $args, $($how)+),
             #[cfg(not(feature = "prepare-sqlite"))]
             $crate::store::Exec::Postgres(e) =>
-                $crate::sql!(@gen e, ($postgres + "\n-- postgres"), $args, $($how)+),
+                $crate::sql!(@join postgres, e, [$($part),+], [""], $args, $($how)+),
             #[allow(unreachable_patterns)]
             _ => unreachable!("this build describes one backend's queries only"),
         }
+    };
+
+    // One backend's text: the parts in order, each pair giving that backend's half, as the
+    // `"a" + "b"` concatenation sqlx reads; the PostgreSQL text ends with its marker.
+    (@join sqlite, $e:ident, [], [$($acc:tt)*], $args:tt, $($how:tt)+) => {
+        $crate::sql!(@gen $e, ($($acc)*), $args, $($how)+)
+    };
+    (@join postgres, $e:ident, [], [$($acc:tt)*], $args:tt, $($how:tt)+) => {
+        $crate::sql!(@gen $e, ($($acc)* + "\n-- postgres"), $args, $($how)+)
+    };
+    (@join sqlite, $e:ident,
+     [{ sqlite: $s:literal, postgres: $p:literal $(,)? } $(, $rest:tt)*],
+     [$($acc:tt)*], $args:tt, $($how:tt)+) => {
+        $crate::sql!(@join sqlite, $e, [$($rest),*], [$($acc)* + $s], $args, $($how)+)
+    };
+    (@join postgres, $e:ident,
+     [{ sqlite: $s:literal, postgres: $p:literal $(,)? } $(, $rest:tt)*],
+     [$($acc:tt)*], $args:tt, $($how:tt)+) => {
+        $crate::sql!(@join postgres, $e, [$($rest),*], [$($acc)* + $p], $args, $($how)+)
+    };
+    (@join $backend:ident, $e:ident, [$shared:literal $(, $rest:tt)*], [$($acc:tt)*],
+     $args:tt, $($how:tt)+) => {
+        $crate::sql!(@join $backend, $e, [$($rest),*], [$($acc)* + $shared], $args, $($how)+)
     };
 
     // What one arm runs.

@@ -232,22 +232,20 @@ mod ssr {
         let counts = crate::sql!(
             pool,
             one as Counts,
-            {
-                sqlite: r#"SELECT
+            [
+                r#"SELECT
                  (SELECT COUNT(*) FROM studies) AS "studies!: i64",
                  (SELECT COUNT(*) FROM items) AS "items!: i64",
                  (SELECT COUNT(*) FROM outputs) AS "outputs!: i64",
                  (SELECT COUNT(*) FROM users) AS "users!: i64",
-                 (SELECT COUNT(*) FROM labels) AS "labels!: i64",
+                 (SELECT COUNT(*) FROM labels) AS "labels!: i64","#,
+                {
+                    sqlite: r#"
                  strftime('%Y-%m-%dT%H:%M:%fZ', 'now') AS "now!: String""#,
-                postgres: r#"SELECT
-                 (SELECT COUNT(*) FROM studies) AS "studies!: i64",
-                 (SELECT COUNT(*) FROM items) AS "items!: i64",
-                 (SELECT COUNT(*) FROM outputs) AS "outputs!: i64",
-                 (SELECT COUNT(*) FROM users) AS "users!: i64",
-                 (SELECT COUNT(*) FROM labels) AS "labels!: i64",
+                    postgres: r#"
                  shopkeeper_now() AS "now!: String""#,
-            },
+                },
+            ],
         )?;
         let tables = [
             ("studies", counts.studies),

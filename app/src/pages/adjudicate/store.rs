@@ -193,20 +193,19 @@ pub async fn decide(
     crate::sql!(
         pool,
         execute,
-        {
-            sqlite: "INSERT INTO adjudications (output_id, researcher_id, label, error_category, comment)
+        [
+            r#"INSERT INTO adjudications (output_id, researcher_id, label, error_category, comment)
          VALUES ($1, $2, $3, $4, $5)
          ON CONFLICT (output_id) DO UPDATE SET researcher_id = excluded.researcher_id,
            label = excluded.label, error_category = excluded.error_category,
-           comment = excluded.comment,
-           updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
-            postgres: "INSERT INTO adjudications (output_id, researcher_id, label, error_category, comment)
-         VALUES ($1, $2, $3, $4, $5)
-         ON CONFLICT (output_id) DO UPDATE SET researcher_id = excluded.researcher_id,
-           label = excluded.label, error_category = excluded.error_category,
-           comment = excluded.comment,
-           updated_at = shopkeeper_now()",
-        },
+           comment = excluded.comment,"#,
+            {
+                sqlite: r#"
+           updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"#,
+                postgres: r#"
+           updated_at = shopkeeper_now()"#,
+            },
+        ],
         output,
         researcher,
         decision.label,

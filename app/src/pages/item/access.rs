@@ -326,26 +326,23 @@ pub async fn labeling_target(
     let row = crate::sql!(
         pool,
         optional as Target,
-        {
-            sqlite: r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
+        [
+            r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
                   s.archived_at IS NOT NULL AS "archived!: bool",
-                  i.id AS "item?: i64", i.overlap AS "overlap?: i64",
-                  (SELECT group_concat(o.id) FROM outputs o WHERE o.item_id = i.id)
+                  i.id AS "item?: i64", i.overlap AS "overlap?: i64","#,
+            {
+                sqlite: r#"
+                  (SELECT group_concat(o.id) FROM outputs o WHERE o.item_id = i.id)"#,
+                postgres: r#"
+                  (SELECT string_agg(CAST(o.id AS TEXT), ',') FROM outputs o WHERE o.item_id = i.id)"#,
+            },
+            r#"
                     AS "outputs?: String"
            FROM studies s
            LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = $2
            LEFT JOIN items i ON i.study_id = s.id AND i.position = $3
            WHERE s.id = $1"#,
-            postgres: r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
-                  s.archived_at IS NOT NULL AS "archived!: bool",
-                  i.id AS "item?: i64", i.overlap AS "overlap?: i64",
-                  (SELECT string_agg(CAST(o.id AS TEXT), ',') FROM outputs o WHERE o.item_id = i.id)
-                    AS "outputs?: String"
-           FROM studies s
-           LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = $2
-           LEFT JOIN items i ON i.study_id = s.id AND i.position = $3
-           WHERE s.id = $1"#,
-        },
+        ],
         study,
         viewer.id,
         position,

@@ -31,14 +31,16 @@ pub async fn flag_item(
         crate::sql!(
             &state.writer,
             execute,
-            {
-                sqlite: "INSERT INTO item_flags (item_id, evaluator_id, note) VALUES ($1, $2, $3)
-             ON CONFLICT (item_id, evaluator_id) DO UPDATE SET note = excluded.note,
-               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
-                postgres: "INSERT INTO item_flags (item_id, evaluator_id, note) VALUES ($1, $2, $3)
-             ON CONFLICT (item_id, evaluator_id) DO UPDATE SET note = excluded.note,
-               updated_at = shopkeeper_now()",
-            },
+            [
+                r#"INSERT INTO item_flags (item_id, evaluator_id, note) VALUES ($1, $2, $3)
+             ON CONFLICT (item_id, evaluator_id) DO UPDATE SET note = excluded.note,"#,
+                {
+                    sqlite: r#"
+               updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"#,
+                    postgres: r#"
+               updated_at = shopkeeper_now()"#,
+                },
+            ],
             target.item.id,
             viewer.id,
             note,

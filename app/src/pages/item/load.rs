@@ -173,25 +173,25 @@ pub async fn item(
     let row = crate::sql!(
         pool,
         one as ItemRow,
-        {
-            sqlite: r#"SELECT i.interaction_id, i.turn, i.subset,
-                  CASE WHEN i.transcript_id IS NULL THEN i.context_json ELSE
+        [
+            r#"SELECT i.interaction_id, i.turn, i.subset,
+                  CASE WHEN i.transcript_id IS NULL THEN i.context_json ELSE"#,
+            {
+                sqlite: r#"
                     (SELECT json_group_array(json(j.value) ORDER BY j.key)
                      FROM transcripts t, json_each(t.turns_json) j
-                     WHERE t.id = i.transcript_id AND j.key < i.context_turns) END
-                    AS "context_json!: String", i.database_json,
-                  i.truth_json, s.name AS study, s.instructions
-           FROM items i JOIN studies s ON s.id = i.study_id WHERE i.id = $1"#,
-            postgres: r#"SELECT i.interaction_id, i.turn, i.subset,
-                  CASE WHEN i.transcript_id IS NULL THEN i.context_json ELSE
+                     WHERE t.id = i.transcript_id AND j.key < i.context_turns) END"#,
+                postgres: r#"
                     (SELECT CAST(json_agg(j.turn ORDER BY j.k) AS TEXT)
                      FROM transcripts t,
                           json_array_elements(CAST(t.turns_json AS json)) WITH ORDINALITY AS j (turn, k)
-                     WHERE t.id = i.transcript_id AND j.k <= i.context_turns) END
+                     WHERE t.id = i.transcript_id AND j.k <= i.context_turns) END"#,
+            },
+            r#"
                     AS "context_json!: String", i.database_json,
                   i.truth_json, s.name AS study, s.instructions
            FROM items i JOIN studies s ON s.id = i.study_id WHERE i.id = $1"#,
-        },
+        ],
         queued.id,
     )?;
     // A preview is the same for every researcher (viewer 0); evaluators get their own order.
@@ -207,16 +207,18 @@ pub async fn item(
     let own_labels = crate::sql!(
         pool,
         all as OwnLabel,
-        {
-            sqlite: r#"SELECT l.output_id, l.label, l.error_category, l.comment,
-                  l.revision AS "revision!: i64"
-           FROM outputs o CROSS JOIN labels l ON l.output_id = o.id
+        [
+            r#"SELECT l.output_id, l.label, l.error_category, l.comment,
+                  l.revision AS "revision!: i64""#,
+            {
+                sqlite: r#"
+           FROM outputs o CROSS JOIN labels l ON l.output_id = o.id"#,
+                postgres: r#"
+           FROM outputs o JOIN labels l ON l.output_id = o.id"#,
+            },
+            r#"
            WHERE o.item_id = $1 AND l.evaluator_id = $2"#,
-            postgres: r#"SELECT l.output_id, l.label, l.error_category, l.comment,
-                  l.revision AS "revision!: i64"
-           FROM outputs o JOIN labels l ON l.output_id = o.id
-           WHERE o.item_id = $1 AND l.evaluator_id = $2"#,
-        },
+        ],
         queued.id,
         viewer.id,
     )?;

@@ -302,16 +302,18 @@ async fn upsert_time(
     crate::sql!(
         writer,
         execute,
-        {
-            sqlite: "INSERT INTO item_visits (item_id, evaluator_id, duration_ms) VALUES ($1, $2, $3)
-         ON CONFLICT (item_id, evaluator_id) DO UPDATE SET
+        [
+            r#"INSERT INTO item_visits (item_id, evaluator_id, duration_ms) VALUES ($1, $2, $3)
+         ON CONFLICT (item_id, evaluator_id) DO UPDATE SET"#,
+            {
+                sqlite: r#"
              duration_ms = MAX(item_visits.duration_ms, excluded.duration_ms),
-             updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
-            postgres: "INSERT INTO item_visits (item_id, evaluator_id, duration_ms) VALUES ($1, $2, $3)
-         ON CONFLICT (item_id, evaluator_id) DO UPDATE SET
+             updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"#,
+                postgres: r#"
              duration_ms = GREATEST(item_visits.duration_ms, excluded.duration_ms),
-             updated_at = shopkeeper_now()",
-        },
+             updated_at = shopkeeper_now()"#,
+            },
+        ],
         item,
         evaluator,
         duration_ms,

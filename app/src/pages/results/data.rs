@@ -85,32 +85,27 @@ async fn adjudications(pool: &crate::store::Db, study: i64) -> Result<Vec<Stored
     let rows = crate::sql!(
         pool,
         all as DecisionRow,
-        {
-            sqlite: r#"WITH noise AS MATERIALIZED (
-             SELECT i.id, CASE WHEN i.transcript_id IS NULL
-                    THEN json_extract(i.context_json, '$[#-1].asr_noise')
-                    WHEN i.context_turns > 0
+        [
+            r#"WITH noise AS MATERIALIZED (
+             SELECT i.id, CASE WHEN i.transcript_id IS NULL"#,
+            {
+                sqlite: r#"
+                    THEN json_extract(i.context_json, '$[#-1].asr_noise')"#,
+                postgres: r#"
+                    THEN CAST(CAST(i.context_json AS json) -> -1 ->> 'asr_noise' AS BOOLEAN)"#,
+            },
+            r#"
+                    WHEN i.context_turns > 0"#,
+            {
+                sqlite: r#"
                     THEN (SELECT json_extract(t.turns_json,
-                                 '$[' || (i.context_turns - 1) || '].asr_noise')
-                          FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
-             FROM items i WHERE i.study_id = $1)
-           SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
-                  i.fold, i.subset, o.system, o.judge_label,
-                  a.label, a.error_category, a.comment, a.created_at, a.updated_at,
-                  n.asr_noise AS "asr_noise?: bool"
-           FROM adjudications a
-           JOIN outputs o ON o.id = a.output_id
-           JOIN items i ON i.id = o.item_id
-           JOIN noise n ON n.id = i.id
-           WHERE i.study_id = $1
-           ORDER BY i.position, o.system"#,
-            postgres: r#"WITH noise AS MATERIALIZED (
-             SELECT i.id, CASE WHEN i.transcript_id IS NULL
-                    THEN CAST(CAST(i.context_json AS json) -> -1 ->> 'asr_noise' AS BOOLEAN)
-                    WHEN i.context_turns > 0
+                                 '$[' || (i.context_turns - 1) || '].asr_noise')"#,
+                postgres: r#"
                     THEN (SELECT CAST(CAST(t.turns_json AS json)
                                         -> CAST(i.context_turns - 1 AS INTEGER) ->> 'asr_noise'
-                                      AS BOOLEAN)
+                                      AS BOOLEAN)"#,
+            },
+            r#"
                           FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
              FROM items i WHERE i.study_id = $1)
            SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
@@ -123,7 +118,7 @@ async fn adjudications(pool: &crate::store::Db, study: i64) -> Result<Vec<Stored
            JOIN noise n ON n.id = i.id
            WHERE i.study_id = $1
            ORDER BY i.position, o.system"#,
-        },
+        ],
         study,
     )?;
     Ok(rows
@@ -212,34 +207,27 @@ async fn rater_labels(pool: &crate::store::Db, study: i64) -> Result<Vec<StoredL
     let rows = crate::sql!(
         pool,
         all as RaterRow,
-        {
-            sqlite: r#"WITH noise AS MATERIALIZED (
-             SELECT i.id, CASE WHEN i.transcript_id IS NULL
-                    THEN json_extract(i.context_json, '$[#-1].asr_noise')
-                    WHEN i.context_turns > 0
+        [
+            r#"WITH noise AS MATERIALIZED (
+             SELECT i.id, CASE WHEN i.transcript_id IS NULL"#,
+            {
+                sqlite: r#"
+                    THEN json_extract(i.context_json, '$[#-1].asr_noise')"#,
+                postgres: r#"
+                    THEN CAST(CAST(i.context_json AS json) -> -1 ->> 'asr_noise' AS BOOLEAN)"#,
+            },
+            r#"
+                    WHEN i.context_turns > 0"#,
+            {
+                sqlite: r#"
                     THEN (SELECT json_extract(t.turns_json,
-                                 '$[' || (i.context_turns - 1) || '].asr_noise')
-                          FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
-             FROM items i WHERE i.study_id = $1)
-           SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
-                  i.fold, i.subset, n.asr_noise AS "asr_noise?: bool",
-                  o.system, o.judge_label,
-                  l.display_position, u.name AS evaluator, l.label, l.error_category, l.comment,
-                  l.created_at, l.updated_at, l.duration_ms
-           FROM labels l
-           JOIN outputs o ON o.id = l.output_id
-           JOIN items i ON i.id = o.item_id
-           JOIN noise n ON n.id = i.id
-           JOIN users u ON u.id = l.evaluator_id
-           WHERE i.study_id = $1
-           ORDER BY i.position, o.system, u.name"#,
-            postgres: r#"WITH noise AS MATERIALIZED (
-             SELECT i.id, CASE WHEN i.transcript_id IS NULL
-                    THEN CAST(CAST(i.context_json AS json) -> -1 ->> 'asr_noise' AS BOOLEAN)
-                    WHEN i.context_turns > 0
+                                 '$[' || (i.context_turns - 1) || '].asr_noise')"#,
+                postgres: r#"
                     THEN (SELECT CAST(CAST(t.turns_json AS json)
                                         -> CAST(i.context_turns - 1 AS INTEGER) ->> 'asr_noise'
-                                      AS BOOLEAN)
+                                      AS BOOLEAN)"#,
+            },
+            r#"
                           FROM transcripts t WHERE t.id = i.transcript_id) END AS asr_noise
              FROM items i WHERE i.study_id = $1)
            SELECT i.id AS "item_id!: i64", i.position, i.interaction_id, i.turn, i.database_id,
@@ -254,7 +242,7 @@ async fn rater_labels(pool: &crate::store::Db, study: i64) -> Result<Vec<StoredL
            JOIN users u ON u.id = l.evaluator_id
            WHERE i.study_id = $1
            ORDER BY i.position, o.system, u.name"#,
-        },
+        ],
         study,
     )?;
     rows.into_iter()
