@@ -13,14 +13,14 @@
 //! `postgres://` URL names a server on which a fresh database is created; `sqlite` (the
 //! default) is a WAL file shared by the processes.
 
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::support::{Percentiles, percentiles, sign_in};
+use crate::support::{Percentiles, Servers, label_form, percentiles, save_until_stored, sign_in};
 
 #[derive(Serialize)]
 pub struct Report {
@@ -40,22 +40,6 @@ pub struct Report {
     duplicates: i64,
     /// Acknowledged labels missing from the store.
     lost: usize,
-}
-
-/// The workbench processes; killed when dropped.
-struct Servers(Vec<Child>);
-
-impl Drop for Servers {
-    fn drop(&mut self) {
-        for child in &mut self.0 {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-    }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").expect("a port").local_addr().unwrap().port()
 }
 
 /// A private PostgreSQL server for the run (scripts/postgres.sh), stopped when dropped.
@@ -119,35 +103,13 @@ pub async fn run(
     }
     pool.close().await;
 
-    let mut bases = Vec::new();
-    let mut children = Vec::new();
-    for _ in 0..processes {
-        let addr = format!("127.0.0.1:{}", free_port());
-        let child = Command::new(env!("CARGO_BIN_EXE_shopkeeper"))
-            .args(["serve", "--addr", &addr, "--database", &url, "--sign-in-attempts", "1000"])
-            .arg("--site-root")
-            .arg(folder.path())
-            .env("RUST_LOG", "error")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("shopkeeper serve");
-        children.push(child);
-        bases.push(format!("http://{addr}"));
-    }
-    let mut servers = Servers(children);
+    let mut servers = Servers::start(processes, &url, folder.path()).await;
     let client = reqwest::Client::builder()
         .pool_max_idle_per_host(evaluators)
         .timeout(Duration::from_secs(30))
         .build()
         .expect("client");
-    for base in &bases {
-        let up = Instant::now();
-        while client.get(format!("{base}/")).send().await.is_err() {
-            assert!(up.elapsed() < Duration::from_secs(60), "{base} did not start");
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-    }
+    let bases = servers.bases.clone();
     let mut sessions = Vec::new();
     for (e, (name, study)) in studies.iter().enumerate() {
         let (cookie, csrf) = sign_in(&client, &bases[e % processes], name).await;
@@ -168,44 +130,13 @@ pub async fn run(
                     (Vec::new(), Vec::new(), 0, 0);
                 for unit in 0..labels_each {
                     let (position, display) = (unit / 3, unit % 3 + 1);
-                    let form = [
-                        ("csrf", csrf.clone()),
-                        ("study", study.to_string()),
-                        ("position", position.to_string()),
-                        ("display", display.to_string()),
-                        ("client_id", format!("processes-{e}-{unit}")),
-                        ("revision", "1".to_owned()),
-                        ("label", "correct".to_owned()),
-                        ("comment", String::new()),
-                        ("duration_ms", "3000".to_owned()),
-                    ];
+                    let client_id = format!("processes-{e}-{unit}");
+                    let form = label_form(&csrf, study, position, display, client_id, 3000);
                     let t = Instant::now();
-                    let mut stored = false;
-                    // Each process in turn, starting from this unit's; a retry is the same
-                    // submit (same client id and revision), which the store recognises.
-                    for attempt in 0..2 * bases.len() {
-                        let base = &bases[(e + unit + attempt) % bases.len()];
-                        let answer = client
-                            .post(format!("{base}/api/save_label"))
-                            .header("cookie", &cookie)
-                            .header("accept", "application/json")
-                            .form(&form)
-                            .send()
-                            .await;
-                        let body = match answer {
-                            Ok(r) if r.status().is_success() => {
-                                r.json::<serde_json::Value>().await.ok()
-                            }
-                            _ => None,
-                        };
-                        if body.as_ref().is_some_and(|b| b.get("Stored").is_some()) {
-                            stored = true;
-                            break;
-                        }
-                        retries += 1;
-                        tokio::time::sleep(Duration::from_millis(20)).await;
-                    }
-                    if stored {
+                    let (stored, resent) =
+                        save_until_stored(&client, &bases, e + unit, &cookie, &form).await;
+                    retries += resent;
+                    if stored.is_some() {
                         submits.push(t.elapsed().as_secs_f64() * 1e3);
                         acks.push((position as i64, display as i64));
                         acknowledged.fetch_add(1, Ordering::Relaxed);
@@ -222,7 +153,7 @@ pub async fn run(
         while acknowledged.load(Ordering::Relaxed) < total / 3 {
             tokio::time::sleep(Duration::from_millis(5)).await;
         }
-        servers.0[0].kill().expect("SIGKILL the first process");
+        servers.children[0].kill().expect("SIGKILL the first process");
     }
     let (mut submits, mut retries, mut errors, mut lost) = (Vec::new(), 0, 0, 0);
     let check = server::db::connect(&url).await.expect("a reading connection");

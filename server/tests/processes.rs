@@ -10,28 +10,24 @@
 //! without it the test says it was skipped.
 
 use std::io::Write;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
+// Starting the processes, signing in and the submit that goes to the next process on failure
+// are the load benchmark's own (`benches/support.rs`); the percentiles are not used here.
+#[allow(dead_code)]
+#[path = "../benches/support.rs"]
+mod support;
+
+use support::{PASSWORD, Servers, label_form, save_until_stored, sign_in};
+
 const BIN: &str = env!("CARGO_BIN_EXE_shopkeeper");
-const PASSWORD: &str = "processes-password";
 const EVALUATORS: usize = 6;
 /// Items of `fixtures/studies/e2e-40.json` and outputs per item.
 const ITEMS: usize = 40;
 const OUTPUTS: usize = 3;
-
-struct Servers(Vec<Child>);
-
-impl Drop for Servers {
-    fn drop(&mut self) {
-        for child in &mut self.0 {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-    }
-}
 
 fn shopkeeper(args: &[&str], stdin: Option<&str>) {
     let mut child = Command::new(BIN)
@@ -54,34 +50,6 @@ async fn fresh_database(server: &str) -> String {
     sqlx::query(&format!("CREATE DATABASE {name}")).execute(&admin).await.unwrap();
     admin.close().await;
     format!("{}/{name}", server.rsplit_once('/').expect("a database in the URL").0)
-}
-
-async fn sign_in(client: &reqwest::Client, base: &str, name: &str) -> (String, String) {
-    let response = client
-        .post(format!("{base}/api/login"))
-        .header("accept", "application/json")
-        .form(&[("name", name), ("password", PASSWORD)])
-        .send()
-        .await
-        .unwrap();
-    let cookie = response
-        .headers()
-        .get_all("set-cookie")
-        .iter()
-        .filter_map(|v| v.to_str().ok())
-        .find(|v| v.starts_with("shopkeeper_session="))
-        .map(|v| v.split(';').next().unwrap().to_owned())
-        .expect("a session cookie");
-    let me: serde_json::Value = client
-        .post(format!("{base}/api/me"))
-        .header("cookie", &cookie)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    (cookie, me["csrf"].as_str().unwrap().to_owned())
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -108,33 +76,9 @@ async fn killing_one_of_two_processes_loses_no_acknowledged_label() {
         );
     }
     let site = tempfile::tempdir().unwrap();
-    let mut bases = Vec::new();
-    let mut children = Vec::new();
-    for _ in 0..2 {
-        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-        let addr = format!("127.0.0.1:{port}");
-        children.push(
-            Command::new(BIN)
-                .args(["serve", "--addr", &addr, "--database", &url, "--sign-in-attempts", "100"])
-                .arg("--site-root")
-                .arg(site.path())
-                .env("RUST_LOG", "error")
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .unwrap(),
-        );
-        bases.push(format!("http://{addr}"));
-    }
-    let mut servers = Servers(children);
+    let mut servers = Servers::start(2, &url, site.path()).await;
+    let bases = servers.bases.clone();
     let client = reqwest::Client::builder().timeout(Duration::from_secs(30)).build().unwrap();
-    for base in &bases {
-        let up = Instant::now();
-        while client.get(format!("{base}/healthz")).send().await.is_err() {
-            assert!(up.elapsed() < Duration::from_secs(60), "{base} did not start");
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-    }
     let mut sessions = Vec::new();
     for e in 0..EVALUATORS {
         // Signed in on either process: the session is the store's.
@@ -159,37 +103,11 @@ async fn killing_one_of_two_processes_loses_no_acknowledged_label() {
                 let (mut acks, mut failed, mut resent) = (Vec::new(), 0, 0);
                 for unit in 0..ITEMS * OUTPUTS {
                     let (position, display) = (unit / OUTPUTS, unit % OUTPUTS + 1);
-                    let form = [
-                        ("csrf", csrf.clone()),
-                        ("study", study.to_string()),
-                        ("position", position.to_string()),
-                        ("display", display.to_string()),
-                        ("client_id", format!("kill-{e}-{unit}")),
-                        ("revision", "1".to_owned()),
-                        ("label", "correct".to_owned()),
-                        ("comment", String::new()),
-                        ("duration_ms", "2500".to_owned()),
-                    ];
-                    let mut stored = None;
-                    for attempt in 0..4 {
-                        let base = &bases[(unit + attempt) % 2];
-                        let answer = client
-                            .post(format!("{base}/api/save_label"))
-                            .header("cookie", &cookie)
-                            .header("accept", "application/json")
-                            .form(&form)
-                            .send()
-                            .await;
-                        if let Ok(r) = answer
-                            && r.status().is_success()
-                            && let Ok(body) = r.json::<serde_json::Value>().await
-                            && let Some(revision) = body.get("Stored").and_then(|r| r.as_i64())
-                        {
-                            stored = Some(revision);
-                            break;
-                        }
-                        resent += 1;
-                    }
+                    let client_id = format!("kill-{e}-{unit}");
+                    let form = label_form(&csrf, study, position, display, client_id, 2500);
+                    let (stored, again) =
+                        save_until_stored(&client, &bases, unit, &cookie, &form).await;
+                    resent += again;
                     match stored {
                         Some(_) => {
                             acks.push((position as i64, display as i64));
@@ -208,8 +126,8 @@ async fn killing_one_of_two_processes_loses_no_acknowledged_label() {
         assert!(waiting.elapsed() < Duration::from_secs(120), "labeling stalled");
         tokio::time::sleep(Duration::from_millis(2)).await;
     }
-    servers.0[0].kill().expect("SIGKILL");
-    servers.0[0].wait().unwrap();
+    servers.children[0].kill().expect("SIGKILL");
+    servers.children[0].wait().unwrap();
 
     let pool = sqlx::PgPool::connect(&url).await.unwrap();
     let mut resent_total = 0;
