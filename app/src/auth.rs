@@ -374,6 +374,12 @@ pub mod ssr {
         session_token_in(&parts.headers)
     }
 
+    /// The stored hash of the request's session token, for queries that look the session up
+    /// together with what the request asks for.
+    pub fn session_hash() -> Option<String> {
+        session_token().map(|token| token_hash(&token))
+    }
+
     /// The session token in a request's `Cookie` headers.
     pub fn session_token_in(headers: &http::HeaderMap) -> Option<String> {
         headers

@@ -9,6 +9,12 @@
 //!     cargo bench -p server --bench workbench -- processes [EVALUATORS LABELS PROCESSES]
 //!         [--database sqlite|postgres|postgres://…] [kill]
 //!
+//! `SHOPKEEPER_LABEL_THINK_MS` (default 0) is how long each evaluator pauses before each
+//! submit (± half, varied per evaluator so they do not march in step), as a person reading the
+//! next output does; 0 sends the next submit as soon as the last is answered — the saturating
+//! load, whose latencies measure the machine's throughput (Little's law: EVALUATORS requests
+//! always in flight) more than what one evaluator waits.
+//!
 //! `--database postgres` starts a private PostgreSQL server (scripts/postgres.sh); a
 //! `postgres://` URL names a server on which a fresh database is created; `sqlite` (the
 //! default) is a WAL file shared by the processes.
@@ -29,6 +35,8 @@ pub struct Report {
     evaluators: usize,
     labels_each: usize,
     killed: bool,
+    /// Each evaluator's pause before a submit (ms, ± half); 0 = none.
+    think_ms: u64,
     seconds: f64,
     label_submit: Percentiles,
     /// Submits that had to be sent again (to the next process) before they were stored.
@@ -116,6 +124,10 @@ pub async fn run(
         sessions.push((cookie, csrf, *study));
     }
 
+    let think = std::env::var("SHOPKEEPER_LABEL_THINK_MS")
+        .ok()
+        .map(|v| v.parse::<u64>().expect("SHOPKEEPER_LABEL_THINK_MS: milliseconds"))
+        .unwrap_or(0);
     let acknowledged = Arc::new(AtomicUsize::new(0));
     let bases = Arc::new(bases);
     let start = Instant::now();
@@ -129,6 +141,11 @@ pub async fn run(
                 let (mut submits, mut acks, mut retries, mut errors) =
                     (Vec::new(), Vec::new(), 0, 0);
                 for unit in 0..labels_each {
+                    if think > 0 {
+                        let spread = (e as u64 * 7919 + unit as u64 * 104_729) % 1000;
+                        let ms = think / 2 + think * spread / 1000;
+                        tokio::time::sleep(Duration::from_millis(ms)).await;
+                    }
                     let (position, display) = (unit / 3, unit % 3 + 1);
                     let client_id = format!("processes-{e}-{unit}");
                     let form = label_form(&csrf, study, position, display, client_id, 3000);
@@ -195,6 +212,7 @@ pub async fn run(
         evaluators,
         labels_each,
         killed: kill,
+        think_ms: think,
         seconds,
         label_submit: percentiles(submits),
         retries,

@@ -305,8 +305,13 @@ impl LabelingTarget {
 }
 
 struct Target {
+    user: i64,
+    name: String,
+    user_role: String,
+    csrf_token: String,
+    study: Option<i64>,
     order_key: Option<Vec<u8>>,
-    error_categories: String,
+    error_categories: Option<String>,
     role: Option<String>,
     archived: bool,
     item: Option<i64>,
@@ -314,20 +319,27 @@ struct Target {
     outputs: Option<String>,
 }
 
-/// The item at `position` if it is in the evaluator's queue, the study's error categories and
-/// the item's outputs in the evaluator's order. Errors as [`access`] and [`queued_item`] give
-/// them.
-pub async fn labeling_target(
+/// The evaluator signed in with the session whose token hashes to `session`, once `csrf` is
+/// that session's, and what their change to the item at `position` of `study` needs: the item
+/// if it is in their queue, the study's error categories and the item's outputs in their
+/// order. One query — the session, the account, the study, the assignment and the item — since
+/// every label submit asks it. Errors: no live session → unauthorized; not an evaluator,
+/// or not assigned → forbidden; a wrong CSRF token → bad request; no such study or item, or
+/// an item outside a second evaluator's overlap → not found; an archived study → bad request.
+pub async fn evaluator_target(
     pool: &crate::store::Db,
-    viewer: &Viewer,
+    session: &str,
+    csrf: &str,
     study: i64,
     position: i64,
-) -> Result<LabelingTarget, AppError> {
+) -> Result<(Viewer, LabelingTarget), AppError> {
     let row = crate::sql!(
         pool,
         optional as Target,
         [
-            r#"SELECT s.order_key, s.error_categories, a.role AS "role?: String",
+            r#"SELECT u.id AS "user!: i64", u.name, u.role AS user_role, se.csrf_token,
+                  s.id AS "study?: i64", s.order_key AS "order_key?: Vec<u8>",
+                  s.error_categories AS "error_categories?: String", a.role AS "role?: String",
                   s.archived_at IS NOT NULL AS "archived!: bool",
                   i.id AS "item?: i64", i.overlap AS "overlap?: i64","#,
             {
@@ -338,16 +350,36 @@ pub async fn labeling_target(
             },
             r#"
                     AS "outputs?: String"
-           FROM studies s
-           LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = $2
-           LEFT JOIN items i ON i.study_id = s.id AND i.position = $3
-           WHERE s.id = $1"#,
+           FROM sessions se
+           JOIN users u ON u.id = se.user_id
+           LEFT JOIN studies s ON s.id = $2
+           LEFT JOIN assignments a ON a.study_id = s.id AND a.user_id = u.id
+           LEFT JOIN items i ON i.study_id = s.id AND i.position = $3"#,
+            {
+                sqlite: r#"
+           WHERE se.token_hash = $1 AND se.expires_at > strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"#,
+                postgres: r#"
+           WHERE se.token_hash = $1 AND se.expires_at > shopkeeper_now()"#,
+            },
+            r#"
+             AND u.deactivated_at IS NULL"#,
         ],
+        session,
         study,
-        viewer.id,
         position,
     )?
-    .ok_or(AppError::NotFound)?;
+    .ok_or(AppError::Unauthorized)?;
+    let role = Role::from_code(&row.user_role)
+        .ok_or_else(|| AppError::internal("role", &row.user_role))?;
+    let viewer = Viewer { id: row.user, name: row.name, role, csrf: row.csrf_token };
+    if viewer.role != Role::Evaluator {
+        return Err(AppError::Forbidden);
+    }
+    crate::auth::ssr::check_csrf(&viewer, csrf)?;
+    let categories = match (row.study, row.error_categories) {
+        (Some(_), Some(categories)) => categories,
+        _ => return Err(AppError::NotFound),
+    };
     let access = match row.role.as_deref() {
         Some("primary") => Access::Primary,
         Some("second") => Access::Second,
@@ -360,7 +392,7 @@ pub async fn labeling_target(
         (Some(id), Some(overlap)) if access != Access::Second || overlap == 1 => id,
         _ => return Err(AppError::NotFound),
     };
-    let categories = serde_json::from_str(&row.error_categories)
+    let categories = serde_json::from_str(&categories)
         .map_err(|e| AppError::internal("stored error categories", e))?;
     let ids = row
         .outputs
@@ -372,5 +404,5 @@ pub async fn labeling_target(
         .collect::<Result<Vec<_>, _>>()?;
     let item = QueuedItem { id, order_key: order_key(row.order_key)? };
     let order = shuffled(ids, &item, viewer.id);
-    Ok(LabelingTarget { item, categories, order })
+    Ok((viewer, LabelingTarget { item, categories, order }))
 }

@@ -17,9 +17,9 @@ pub async fn flag_item(
     note: String,
 ) -> Result<(), AppError> {
     let state = expect_context::<crate::state::AppState>();
-    let viewer = crate::auth::ssr::require(Some(crate::auth::Role::Evaluator)).await?;
-    crate::auth::ssr::check_csrf(&viewer, &csrf)?;
-    let target = super::access::labeling_target(&state.pool, &viewer, study, position).await?;
+    let session = crate::auth::ssr::session_hash().ok_or(AppError::Unauthorized)?;
+    let (viewer, target) =
+        super::access::evaluator_target(&state.pool, &session, &csrf, study, position).await?;
     let note = note.trim();
     if note.chars().count() > super::store::MAX_COMMENT {
         return Err(AppError::BadRequest(format!(

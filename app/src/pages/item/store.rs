@@ -5,7 +5,7 @@
 
 use super::access::{self, LabelingTarget};
 use super::labeling::{LabelState, SaveAnswer};
-use crate::auth::{Role, Viewer, ssr as auth};
+use crate::auth::{Viewer, ssr as auth};
 use crate::error::AppError;
 use crate::state::AppState;
 
@@ -32,9 +32,9 @@ async fn labeler(
     position: i64,
 ) -> Result<(AppState, Viewer, LabelingTarget), AppError> {
     let state = leptos::prelude::expect_context::<AppState>();
-    let viewer = auth::require(Some(Role::Evaluator)).await?;
-    auth::check_csrf(&viewer, csrf)?;
-    let target = access::labeling_target(&state.pool, &viewer, study, position).await?;
+    let session = auth::session_hash().ok_or(AppError::Unauthorized)?;
+    let (viewer, target) =
+        access::evaluator_target(&state.pool, &session, csrf, study, position).await?;
     Ok((state, viewer, target))
 }
 
