@@ -199,8 +199,8 @@ fn clustering_refuses_what_would_not_fit_in_memory_and_says_how_much_it_needs() 
     // 300 utterances, 120 distinct: the full matrix plus the distinct one kept through linkage.
     assert_eq!(memory_needed(300, 120), (300 * 299 / 2 + 120 * 119 / 2) * 4);
     assert_eq!(memory_needed(300, 200), 300 * 299 / 2 * 4, "the distinct matrix is not kept");
-    // Over distinct vectors (issue 24): only their matrix and the linkage's copy of it.
-    assert_eq!(learn::clustering::memory_needed_distinct(120), 2 * (120 * 119 / 2) * 4);
+    // Over distinct vectors (issue 24): only their matrix and the linkage's square copy of it.
+    assert_eq!(learn::clustering::memory_needed_distinct(120), (120 * 119 / 2 + 120 * 120) * 4);
     let refused = cluster_utterances_within(&utterances, &config, &(), Some(1 << 16)).unwrap_err();
     assert!(matches!(refused, ClusteringError::Memory { utterances: 300, .. }), "{refused:?}");
     let text = refused.to_string();
@@ -227,8 +227,8 @@ fn labels_both_ways(utterances: &[&str], config: &ClusteringConfig) -> (Vec<usiz
     let mut full = distances.expand(&|_| {}).unwrap();
     let every = average_linkage(&mut full, utterances.len()).unwrap();
     drop(full);
-    let mut scratch = distances.distinct_values().to_vec();
-    let grouped = average_linkage_of_groups(&mut scratch, distances.of_utterance()).unwrap();
+    let grouped =
+        average_linkage_of_groups(distances.distinct_values(), distances.of_utterance()).unwrap();
     let before = cutree_hybrid(&every, &distances, &config.tree_cut).unwrap();
     let now = cutree_hybrid(&grouped, &distances, &config.tree_cut).unwrap();
     (before, now)

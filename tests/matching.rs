@@ -68,6 +68,55 @@ fn search_matches_fuzzysearch_on_the_fixtures() {
     assert!(ties > 50 && crashes >= 1, "the fixture covers ties and fuzzysearch's crash");
 }
 
+/// Every text field of the authors' CSV files (utterances, templates, predictions, database
+/// cells), tokenised the three ways the project does — as given, for the string search, for
+/// the bag of words — gives the same tokens with the Treebank rules' byte skip as with every
+/// rule searched (issue 24: the skip is what makes matching ≤ 10 µs an utterance).
+#[test]
+fn tokeniser_skip_changes_no_token_of_the_authors_texts() {
+    use learn::text::{normalize_for_matching, words, words_every_rule};
+    let Some(original) = original() else { return };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&original)
+        .expect("original folder")
+        .chain(std::fs::read_dir(original.join("databases")).expect("databases folder"))
+        .map(|entry| entry.expect("entry").path())
+        .filter(|path| path.extension().is_some_and(|e| e == "csv"))
+        .collect();
+    files.sort();
+    let (mut texts, mut fields) = (std::collections::BTreeSet::new(), 0);
+    for file in &files {
+        let mut reader = csv::ReaderBuilder::new()
+            .flexible(true)
+            .from_path(file)
+            .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        for record in reader.byte_records() {
+            let record = record.unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            for field in &record {
+                let text = String::from_utf8_lossy(field);
+                if text.chars().any(char::is_alphabetic) {
+                    fields += 1;
+                    texts.insert(text.into_owned());
+                }
+            }
+        }
+    }
+    // Every utterance, template and database cell (the 24,709 + 2,026 + 1,628 utterances
+    // alone are 28,363 fields), 23,132 distinct texts.
+    assert!(fields > 28_363 && texts.len() > 23_000, "{fields} fields, {} texts", texts.len());
+    for text in &texts {
+        let bag: String = text.chars().filter(|c| !c.is_ascii_punctuation()).collect();
+        let search = normalize_for_matching(text);
+        for form in [text.as_str(), &search, &bag] {
+            assert_eq!(words(form), words_every_rule(form), "{form:?}");
+        }
+    }
+    println!(
+        "{} distinct texts ({fields} fields) of {} files tokenised alike",
+        texts.len(),
+        files.len()
+    );
+}
+
 /// One test turn of `predictions-458.csv`.
 struct Turn {
     row: usize,

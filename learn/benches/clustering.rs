@@ -3,12 +3,18 @@
 //! authors' 24,709 utterances with and without symbols, compared with their clusters.
 //!
 //!     cargo bench -p learn --bench clustering            (add `-- 30000` for another size)
+//!
+//! Each set also times the linkage over its distinct vectors alone (issue 24) against Python's
+//! fastcluster 1.x (`fastcluster.linkage(d, method="average")`, Müllner's nearest-neighbour
+//! chain in C++) on the same condensed matrix, when `python3` has `fastcluster` and `numpy`
+//! (`pip install fastcluster`); otherwise it says it skipped that.
 
 use std::path::Path;
 use std::time::Instant;
 
 use learn::clustering::files::{ClusterRow, read_clusters};
 use learn::clustering::selection::summarize;
+use learn::clustering::weighted::weighted_average_steps;
 use learn::clustering::{
     Clustering, ClusteringConfig, UtteranceDistances, adjusted_rand_index, cluster_utterances,
     vectorize,
@@ -132,12 +138,65 @@ fn report(name: &str, utterances: &[&str], config: &ClusteringConfig) -> Cluster
     c
 }
 
+/// Times our weighted linkage over the distinct vectors of `utterances` (with their
+/// multiplicities, as clustering runs it, and with unit sizes, fastcluster's problem) and
+/// fastcluster's average linkage on the same condensed matrix; best of three each.
+fn against_fastcluster(utterances: &[&str], config: &ClusteringConfig) {
+    const SCRIPT: &str = "import sys, time, numpy, fastcluster\n\
+        d = numpy.fromfile(sys.argv[1], dtype=numpy.float64)\n\
+        best = float('inf')\n\
+        for _ in range(3):\n\
+        \x20   t = time.perf_counter(); fastcluster.linkage(d, method='average', preserve_input=True)\n\
+        \x20   best = min(best, time.perf_counter() - t)\n\
+        print(best)\n";
+    let vectors = vectorize(utterances, &config.vectors);
+    let distances = UtteranceDistances::compute(&vectors, &|_| {}).expect("distances");
+    let mut sizes = vec![0; distances.distinct()];
+    for &d in distances.of_utterance() {
+        sizes[d as usize] += 1;
+    }
+    let time = |sizes: &[usize]| {
+        (0..3)
+            .map(|_| {
+                let start = Instant::now();
+                weighted_average_steps(distances.distinct_values(), sizes).expect("linkage");
+                start.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (weighted, unit) = (time(&sizes), time(&vec![1; sizes.len()]));
+    let file = std::env::temp_dir().join(format!("clustering-bench-{}.f64", std::process::id()));
+    let bytes: Vec<u8> =
+        distances.distinct_values().iter().flat_map(|&v| f64::from(v).to_le_bytes()).collect();
+    std::fs::write(&file, bytes).expect("the condensed matrix for fastcluster");
+    let python = std::process::Command::new("python3").arg("-c").arg(SCRIPT).arg(&file).output();
+    let _ = std::fs::remove_file(&file);
+    let fastcluster = match python {
+        Ok(out) if out.status.success() => {
+            String::from_utf8_lossy(&out.stdout).trim().parse::<f64>().ok()
+        }
+        _ => None,
+    };
+    print!(
+        "  linkage over the {} distinct vectors alone: ours {weighted:.3} s (multiplicities), \
+         {unit:.3} s (unit sizes)",
+        sizes.len()
+    );
+    match fastcluster {
+        Some(f) => {
+            println!("; fastcluster {f:.3} s; ours (unit sizes) ÷ fastcluster {:.2}", unit / f)
+        }
+        None => println!("; fastcluster skipped: python3 with fastcluster and numpy not found"),
+    }
+}
+
 fn main() {
     let n = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(20_000);
     println!("rayon threads: {}", rayon::current_num_threads());
     let lines = synthetic(n, 2021);
     let utterances: Vec<&str> = lines.iter().map(String::as_str).collect();
     report("synthetic", &utterances, &ClusteringConfig::default());
+    against_fastcluster(&utterances, &ClusteringConfig::default());
 
     let original = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/original");
     if !original.is_dir() {
@@ -151,6 +210,7 @@ fn main() {
         let rows = read_clusters(&original.join(file)).expect("the authors' clusters");
         let utterances: Vec<&str> = rows.iter().map(|r| r.utterance.as_str()).collect();
         let ours = report(file, &utterances, &config);
+        against_fastcluster(&utterances, &config);
         let theirs: Vec<&str> = rows.iter().map(|r| r.cluster_id.as_str()).collect();
         let ari = adjusted_rand_index(&theirs, &ours.labels).expect("same length");
         let ids = |labels: &[&str]| labels.iter().collect::<std::collections::HashSet<_>>().len();

@@ -234,9 +234,10 @@ pub fn memory_needed(n: usize, u: usize) -> u64 {
     condensed_bytes(n) + kept
 }
 
-/// The same with [`Linkage::Distinct`]: the distinct matrix and the linkage's copy of it.
+/// The same with [`Linkage::Distinct`]: the distinct matrix and the linkage's square copy of
+/// it (u² f32, [`weighted::weighted_average_steps`]).
 pub fn memory_needed_distinct(u: usize) -> u64 {
-    2 * condensed_bytes(u)
+    condensed_bytes(u) + (u as u64) * (u as u64) * 4
 }
 
 fn condensed_bytes(m: usize) -> u64 {
@@ -306,15 +307,16 @@ pub fn cluster_utterances_within(
         (vec![0; n], distances)
     } else {
         let (tree, distances) = if distinct_only {
-            // Only the distinct vectors' matrix is ever built: the linkage runs on a copy of it
-            // with each vector's multiplicity, the tree cut reads it through the utterances' map.
+            // Only the distinct vectors' matrix is ever built: the linkage runs on a square copy
+            // of it with each vector's multiplicity, the tree cut reads it through the utterances' map.
             progress.stage(Stage::Distances, distances::condensed_len(u) as u64);
             let distances = UtteranceDistances::compute(&vectors, &advance)?;
             timings.distances = lap();
             progress.stage(Stage::Linkage, 0);
-            let mut scratch = distances.distinct_values().to_vec();
-            let tree = weighted::average_linkage_of_groups(&mut scratch, distances.of_utterance())?;
-            drop(scratch);
+            let tree = weighted::average_linkage_of_groups(
+                distances.distinct_values(),
+                distances.of_utterance(),
+            )?;
             timings.linkage = lap();
             (tree, distances)
         } else {

@@ -30,6 +30,9 @@ pub struct CorpusReport {
     /// Wall-clock and (Linux) thread CPU seconds of each phase: the CPU
     /// figures compare fairly on a machine shared with other work.
     pub tokenize: Seconds,
+    /// The same tokens with every Treebank rule searched (none skipped: the tokeniser before
+    /// issue 24's byte skip), for the ratio in one run.
+    pub tokenize_every_rule: Seconds,
     /// All pairs through fuzzysearch's algorithm, one call per pair.
     pub search_every_pair: Seconds,
     /// The same, skipping values none of whose first k + 1 tokens occur.
@@ -81,6 +84,13 @@ pub fn run(databases: &[crate::shop::Database], utterances: &[String]) -> Corpus
     let timer = Timer::start();
     let tokens: Vec<Vec<String>> = utterances.iter().map(|u| match_tokens(u)).collect();
     let tokenize = timer.stop();
+    let timer = Timer::start();
+    let reference: Vec<Vec<String>> = utterances
+        .iter()
+        .map(|u| crate::text::words_every_rule(&crate::text::normalize_for_matching(u)))
+        .collect();
+    let tokenize_every_rule = timer.stop();
+    assert_eq!(reference, tokens, "the byte skip changed a token");
     let encoded: Vec<Vec<u32>> =
         tokens.iter().enumerate().map(|(i, t)| matchers[i % matchers.len()].encode(t)).collect();
 
@@ -142,6 +152,7 @@ pub fn run(databases: &[crate::shop::Database], utterances: &[String]) -> Corpus
         mentions,
         digest: format!("{:016x}", digest.0),
         tokenize,
+        tokenize_every_rule,
         search_every_pair,
         search,
         find_and_replace,

@@ -47,6 +47,15 @@ pub fn words(text: &str) -> Vec<String> {
     punkt::sentences(&lower).into_iter().flat_map(treebank::words).collect()
 }
 
+/// [`words`] with every Treebank rule searched, none skipped: the reference the
+/// tokeniser's skip is tested against (`tests/matching.rs`, every text of the
+/// authors' files).
+#[doc(hidden)]
+pub fn words_every_rule(text: &str) -> Vec<String> {
+    let lower = text.to_lowercase();
+    punkt::sentences(&lower).into_iter().flat_map(treebank::words_every_rule).collect()
+}
+
 /// The authors' normalisation before the string search: lower-case, strip
 /// [`MATCH_STRIPPED`], turn `-` into a space.
 pub fn normalize_for_matching(text: &str) -> String {

@@ -350,6 +350,24 @@ pub fn paired_benchmark(
     })
 }
 
+/// One training epoch of the proposed network on fold 0 of `dataset`, its clusters built with
+/// `linkage` (`shopkeeper bench --scale`, issue 24): the seconds to prepare the fold (matching,
+/// clustering, vectorising) and the seconds of one epoch after a warm-up epoch.
+pub fn epoch_at_scale(
+    dataset: &Dataset,
+    linkage: Linkage,
+    workers: usize,
+    device: &Device,
+) -> Result<(f64, f64), TrainError> {
+    let clock = Instant::now();
+    let fold = Fold::new(0, dataset.databases.len())?;
+    let prepared = prepare(dataset, System::Proposed, fold, None, linkage, &())?;
+    let prepare_seconds = clock.elapsed().as_secs_f64();
+    let config = TrainConfig { epochs: 2, workers, ..TrainConfig::default() };
+    let (_, _, epoch_seconds) = timed_fit(System::Proposed, &prepared, &config, device)?;
+    Ok((prepare_seconds, epoch_seconds))
+}
+
 /// Times `epochs` training epochs (plus one warm-up) of the proposed network on `fold` of
 /// `dataset`, then `turns` single-turn predictions on the fold's test interactions.
 /// `workers`: threads per batch; `cache`: a clusters file to reuse (see `prepare`).

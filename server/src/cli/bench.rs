@@ -42,25 +42,29 @@ pub struct BenchArgs {
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     if args.scale {
+        // The epoch timed at each size trains as `shopkeeper train` does.
+        super::train::single_threaded_matrix_products();
         let rows = super::scale::measure(args.scale_up_to)?;
         super::scale::write_svg(&args.chart, &rows)?;
         if args.json {
             println!("{}", serde_json::to_string_pretty(&rows)?);
         } else {
             println!(
-                "| interactions | utterances | distinct vectors | matching µs/utterance | clustering s | peak GiB | speech clusters |"
+                "| interactions | utterances | distinct vectors | matching µs/utterance | clustering s | peak GiB | speech clusters | fold 0 prepared s | epoch s |"
             );
-            println!("|---:|---:|---:|---:|---:|---:|---:|");
+            println!("|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
             for r in &rows {
                 let peak = r.clustering_peak_gib.map_or("–".to_owned(), |g| format!("{g:.2}"));
                 println!(
-                    "| {} | {} | {} | {:.1} | {:.1} | {peak} | {} |",
+                    "| {} | {} | {} | {:.1} | {:.1} | {peak} | {} | {:.1} | {:.1} |",
                     r.interactions,
                     r.utterances,
                     r.distinct_vectors,
                     r.matching_us_per_utterance,
                     r.clustering_seconds,
-                    r.speech_clusters
+                    r.speech_clusters,
+                    r.prepare_seconds,
+                    r.train_epoch_seconds
                 );
             }
             println!("chart: {}", args.chart.display());

@@ -3,8 +3,10 @@
 //! every shopkeeper utterance against its database (symbols for values, as training does) and
 //! clusters the symbolised utterances over distinct vectors (`--linkage distinct`); it reports
 //! utterances, distinct vectors, matching µs per utterance, clustering wall time and the
-//! process's peak memory during clustering (Linux `VmHWM`, reset before each size), as JSON
-//! and as a log-log SVG of time and memory against utterances.
+//! process's peak memory during clustering (Linux `VmHWM`, reset before each size), and one
+//! training epoch of the proposed network on fold 0 of that data (after a warm-up epoch; the
+//! fold prepared with the same linkage), as JSON and as a log-log SVG of time and memory
+//! against utterances.
 
 use std::path::Path;
 use std::time::Instant;
@@ -12,7 +14,9 @@ use std::time::Instant;
 use anyhow::Context;
 use learn::clustering::{ClusteringConfig, Linkage, cluster_utterances};
 use learn::matching::Matcher;
-use learn::sim::{SimConfig, fixtures, simulate};
+use learn::nets::default_device;
+use learn::sim::{Dataset, SimConfig, fixtures, simulate};
+use learn::train::bench::epoch_at_scale;
 use serde::Serialize;
 
 /// Interactions per database of each size: 200 is the paper's 2,200 interactions.
@@ -27,6 +31,11 @@ pub struct ScaleRow {
     pub clustering_seconds: f64,
     pub clustering_peak_gib: Option<f64>,
     pub speech_clusters: usize,
+    /// Preparing fold 0 for training (matching, clustering, vectorising its 9 training and
+    /// 2 other databases' interactions).
+    pub prepare_seconds: f64,
+    /// One training epoch of the proposed network on fold 0 (training batches + validation).
+    pub train_epoch_seconds: f64,
 }
 
 /// Resets the process's peak resident memory (Linux: `clear_refs` 5), so the next read of
@@ -74,14 +83,35 @@ pub fn measure(largest: usize) -> anyhow::Result<Vec<ScaleRow>> {
         let start = Instant::now();
         let clusters = cluster_utterances(&refs, &clustering, &())?;
         let seconds = start.elapsed().as_secs_f64();
+        let peak = peak_gib();
+        let (utterances, distinct) = (said.len(), clusters.distinct_vectors);
+        let speech_clusters = clusters.clusters.iter().filter(|c| !c.junk).count();
+        // Free this size's utterances before the interactions move into the training data.
+        drop(clusters);
+        drop(refs);
+        drop(symbolised);
+        drop(said);
+        eprintln!("[scale] one training epoch of the proposed network on fold 0");
+        let dataset = Dataset::new(
+            databases.clone(),
+            interactions,
+            config,
+            fixtures::DATABASES_DIR,
+            fixtures::UTTERANCES_DIR,
+        );
+        let workers = learn::train::TrainConfig::default().workers;
+        let (prepare_seconds, train_epoch_seconds) =
+            epoch_at_scale(&dataset, Linkage::Distinct, workers, &default_device())?;
         rows.push(ScaleRow {
             interactions: per * databases.len(),
-            utterances: said.len(),
-            distinct_vectors: clusters.distinct_vectors,
+            utterances,
+            distinct_vectors: distinct,
             matching_us_per_utterance: matching,
             clustering_seconds: seconds,
-            clustering_peak_gib: peak_gib(),
-            speech_clusters: clusters.clusters.iter().filter(|c| !c.junk).count(),
+            clustering_peak_gib: peak,
+            speech_clusters,
+            prepare_seconds,
+            train_epoch_seconds,
         });
     }
     Ok(rows)
@@ -186,6 +216,8 @@ mod tests {
             clustering_seconds: seconds,
             clustering_peak_gib: Some(gib),
             speech_clusters: 300,
+            prepare_seconds: 1.0,
+            train_epoch_seconds: 2.0,
         };
         let svg = svg(&[row(25_000, 0.5, 0.09), row(250_000, 3.2, 0.37)]);
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
