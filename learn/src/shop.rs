@@ -306,6 +306,27 @@ impl Database {
     }
 }
 
+/// A database whose first camera has `cells` (attribute index, value) and whose other cells
+/// are empty, for the networks' tests.
+#[cfg(test)]
+pub(crate) fn first_camera_database(cells: &[(usize, &str)]) -> Database {
+    let header = Attribute::ALL.map(|a| a.column()).join(",");
+    let mut rows = String::new();
+    for camera in 0..CAMERAS {
+        let mut row: Vec<String> = vec![String::new(); ATTRIBUTES];
+        row[0] = format!("CAMERA_{}", camera + 1);
+        if camera == 0 {
+            for &(a, v) in cells {
+                row[a] = v.to_owned();
+            }
+        }
+        rows.push_str(&row.join(","));
+        rows.push('\n');
+    }
+    Database::from_csv_str(&format!("{header}\n{rows}"), std::path::Path::new("d.csv"))
+        .expect("a well-formed test database")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,12 +10,48 @@ use super::NetConfig;
 use super::dense::{dense, dense_leaky};
 use crate::text::{LOCATIONS, SPATIAL_FORMATIONS, STATE_TARGETS};
 
-/// Weights under `location.*`, `formation.*`, `target.*` and `speech.*`.
+/// Weights under `location.*`, `formation.*` and `target.*`: the three heads every system puts
+/// on its input encoding (both COREQAs have only these; the speech is their decoder's).
 #[derive(Clone, Debug)]
-pub struct ActionHeads {
+pub struct MovementHeads {
     location: Linear,
     formation: Linear,
     target: Linear,
+    slope: f64,
+}
+
+/// The movement heads' leaky-ReLU activations (the softmax inputs), one row per input row.
+#[derive(Clone, Debug)]
+pub struct Movement {
+    pub location: Tensor,
+    pub formation: Tensor,
+    pub target: Tensor,
+}
+
+impl MovementHeads {
+    /// Heads from an encoding `width` wide, leaky ReLU with `slope`.
+    pub fn new(width: usize, slope: f64, vb: &VarBuilder) -> Result<MovementHeads> {
+        Ok(MovementHeads {
+            location: dense(width, LOCATIONS, vb.pp("location"))?,
+            formation: dense(width, SPATIAL_FORMATIONS, vb.pp("formation"))?,
+            target: dense(width, STATE_TARGETS, vb.pp("target"))?,
+            slope,
+        })
+    }
+
+    pub fn forward(&self, encoding: &Tensor) -> Result<Movement> {
+        Ok(Movement {
+            location: dense_leaky(&self.location, encoding, self.slope)?,
+            formation: dense_leaky(&self.formation, encoding, self.slope)?,
+            target: dense_leaky(&self.target, encoding, self.slope)?,
+        })
+    }
+}
+
+/// Weights under `location.*`, `formation.*`, `target.*` and `speech.*`.
+#[derive(Clone, Debug)]
+pub struct ActionHeads {
+    movement: MovementHeads,
     speech: Linear,
     slope: f64,
 }
@@ -34,9 +70,7 @@ impl ActionHeads {
     pub fn new(config: &NetConfig, speech_extra: usize, vb: VarBuilder) -> Result<ActionHeads> {
         let enc = config.encoding_dim();
         Ok(ActionHeads {
-            location: dense(enc, LOCATIONS, vb.pp("location"))?,
-            formation: dense(enc, SPATIAL_FORMATIONS, vb.pp("formation"))?,
-            target: dense(enc, STATE_TARGETS, vb.pp("target"))?,
+            movement: MovementHeads::new(enc, config.leaky_slope, &vb)?,
             speech: dense(enc + speech_extra, config.speech_classes, vb.pp("speech"))?,
             slope: config.leaky_slope,
         })
@@ -44,10 +78,11 @@ impl ActionHeads {
 
     /// `speech_input` is the encoding, or the encoding with the extra inputs after it.
     pub fn forward(&self, encoding: &Tensor, speech_input: &Tensor) -> Result<HeadOutputs> {
+        let Movement { location, formation, target } = self.movement.forward(encoding)?;
         Ok(HeadOutputs {
-            location: dense_leaky(&self.location, encoding, self.slope)?,
-            formation: dense_leaky(&self.formation, encoding, self.slope)?,
-            target: dense_leaky(&self.target, encoding, self.slope)?,
+            location,
+            formation,
+            target,
             speech: dense_leaky(&self.speech, speech_input, self.slope)?,
         })
     }

@@ -18,12 +18,12 @@ use super::retrieve::Retrieve;
 use super::words::Words;
 use crate::nets::NetConfig;
 use crate::nets::affine::linear;
-use crate::nets::dense::{dense, dense_leaky};
+use crate::nets::dense::dense;
 use crate::nets::encoder::Encoder;
 use crate::nets::gru::{Gru, gru};
+use crate::nets::heads::{Movement, MovementHeads};
 use crate::nets::init::he_normal;
 use crate::nets::input::InputBatch;
-use crate::text::{LOCATIONS, SPATIAL_FORMATIONS, STATE_TARGETS};
 
 /// A score no candidate reaches: what padded candidates get.
 pub const MASKED: f32 = -1e9;
@@ -38,11 +38,8 @@ pub struct Coreqa {
     pub(super) retrieve: Retrieve,
     pub(super) decoder: Gru,
     pub(super) generate: Linear,
-    location: Linear,
-    formation: Linear,
-    target: Linear,
+    movement: MovementHeads,
     pub(super) config: CoreqaConfig,
-    slope: f64,
 }
 
 /// What a batch decodes: the rows of `input` to decode, each with its database.
@@ -56,13 +53,8 @@ pub struct CoreqaBatch<'a> {
     pub row_database: Vec<usize>,
 }
 
-/// The heads' leaky-ReLU activations for every input row.
-#[derive(Clone, Debug)]
-pub struct Heads {
-    pub location: Tensor,
-    pub formation: Tensor,
-    pub target: Tensor,
-}
+/// The movement heads' leaky-ReLU activations for every input row.
+pub type Heads = Movement;
 
 /// One entry of a selective read: decoder input `position` reads candidate slot `slot` with
 /// `weight`.
@@ -110,11 +102,8 @@ impl Coreqa {
             retrieve: Retrieve::new(2 * f, enc, h, vb.pp("retrieve"))?,
             decoder: gru(config.embedding + 2 * f + enc, h, 0, vb.pp("decoder"))?,
             generate: dense(h, config.words, vb.pp("generate"))?,
-            location: dense(enc, LOCATIONS, vb.pp("location"))?,
-            formation: dense(enc, SPATIAL_FORMATIONS, vb.pp("formation"))?,
-            target: dense(enc, STATE_TARGETS, vb.pp("target"))?,
+            movement: MovementHeads::new(enc, net.leaky_slope, &vb)?,
             config: *config,
-            slope: net.leaky_slope,
         })
     }
 
@@ -125,11 +114,7 @@ impl Coreqa {
     /// The input encoding of every row and the heads on it.
     pub(super) fn encode(&self, input: &InputBatch) -> Result<(Tensor, Heads)> {
         let encoding = self.encoder.forward(input)?;
-        let heads = Heads {
-            location: dense_leaky(&self.location, &encoding, self.slope)?,
-            formation: dense_leaky(&self.formation, &encoding, self.slope)?,
-            target: dense_leaky(&self.target, &encoding, self.slope)?,
-        };
+        let heads = self.movement.forward(&encoding)?;
         Ok((encoding, heads))
     }
 
@@ -328,7 +313,6 @@ pub(super) fn allowed(facts: &DatabaseFacts, words: &Words, word: &str) -> Vec<u
 
 #[cfg(test)]
 mod tests {
-    use std::path::Path;
 
     use candle_core::Device;
     use candle_nn::Module;
@@ -337,24 +321,9 @@ mod tests {
     use super::*;
     use crate::nets::SeededInit;
     use crate::nets::input::Sequence;
-    use crate::shop::{ATTRIBUTES, Attribute, CAMERAS, Database};
+    use crate::shop::{ATTRIBUTES, Attribute, CAMERAS};
 
-    fn database(cells: &[(usize, &str)]) -> Database {
-        let header = Attribute::ALL.map(|a| a.column()).join(",");
-        let mut rows = String::new();
-        for camera in 0..CAMERAS {
-            let mut row: Vec<String> = vec![String::new(); ATTRIBUTES];
-            row[0] = format!("CAMERA_{}", camera + 1);
-            if camera == 0 {
-                for &(a, v) in cells {
-                    row[a] = v.to_owned();
-                }
-            }
-            rows.push_str(&row.join(","));
-            rows.push('\n');
-        }
-        Database::from_csv_str(&format!("{header}\n{rows}"), Path::new("d.csv")).unwrap()
-    }
+    use crate::shop::first_camera_database as database;
 
     fn strings(words: &[&str]) -> Vec<String> {
         words.iter().map(|w| w.to_string()).collect()

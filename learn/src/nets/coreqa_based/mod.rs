@@ -54,11 +54,11 @@ use candle_nn::{Linear, VarBuilder};
 
 use super::NetConfig;
 use super::coreqa::CoreqaConfig;
-use super::dense::{dense, dense_leaky};
+use super::dense::dense;
 use super::encoder::Encoder;
 use super::gru::{Gru, gru};
+use super::heads::MovementHeads;
 use super::init::{glorot_normal, he_normal};
-use crate::text::{LOCATIONS, SPATIAL_FORMATIONS, STATE_TARGETS};
 pub use facts::{EncodedFacts, FactEncoder, FactIds};
 
 /// The first decoder input, a vocabulary entry of its own (never a target).
@@ -75,13 +75,10 @@ pub struct CoreqaBased {
     copy: Tensor,
     decoder: Gru,
     projection: Tensor,
-    location: Linear,
-    formation: Linear,
-    target: Linear,
+    movement: MovementHeads,
     config: CoreqaConfig,
     /// The decoder's width: the input encoding's.
     width: usize,
-    slope: f64,
 }
 
 impl CoreqaBased {
@@ -104,13 +101,10 @@ impl CoreqaBased {
                 "projection.weight",
                 glorot_normal(d + f, v),
             )?,
-            location: dense(d, LOCATIONS, vb.pp("location"))?,
-            formation: dense(d, SPATIAL_FORMATIONS, vb.pp("formation"))?,
-            target: dense(d, STATE_TARGETS, vb.pp("target"))?,
+            movement: MovementHeads::new(d, net.leaky_slope, &vb)?,
             facts,
             config: *config,
             width: d,
-            slope: net.leaky_slope,
         })
     }
 
@@ -121,11 +115,7 @@ impl CoreqaBased {
     /// The input encoding of every row and the heads on it.
     fn encode(&self, input: &super::input::InputBatch) -> Result<(Tensor, super::coreqa::Heads)> {
         let encoding = self.encoder.forward(input)?;
-        let heads = super::coreqa::Heads {
-            location: dense_leaky(&self.location, &encoding, self.slope)?,
-            formation: dense_leaky(&self.formation, &encoding, self.slope)?,
-            target: dense_leaky(&self.target, &encoding, self.slope)?,
-        };
+        let heads = self.movement.forward(&encoding)?;
         Ok((encoding, heads))
     }
 }

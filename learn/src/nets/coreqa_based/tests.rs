@@ -3,8 +3,6 @@
 //! with the finished rows masked, no product taken ahead — what the fast path must equal in
 //! loss and in every gradient.
 
-use std::path::Path;
-
 use candle_core::{D, Device, Module, Tensor};
 
 use super::facts::{EncodedFacts, FactIds};
@@ -12,24 +10,9 @@ use super::{CoreqaBased, GO};
 use crate::nets::coreqa::words::Words;
 use crate::nets::coreqa::{CoreqaBatch, CoreqaConfig, DatabaseFacts, FACTS};
 use crate::nets::{Encoding, InputBatch, NetConfig, SeededInit, Sequence};
-use crate::shop::{ATTRIBUTES, Attribute, CAMERAS, Database};
+use crate::shop::{ATTRIBUTES, Attribute, CAMERAS};
 
-fn database(cells: &[(usize, &str)]) -> Database {
-    let header = Attribute::ALL.map(|a| a.column()).join(",");
-    let mut rows = String::new();
-    for camera in 0..CAMERAS {
-        let mut row: Vec<String> = vec![String::new(); ATTRIBUTES];
-        row[0] = format!("CAMERA_{}", camera + 1);
-        if camera == 0 {
-            for &(a, v) in cells {
-                row[a] = v.to_owned();
-            }
-        }
-        rows.push_str(&row.join(","));
-        rows.push('\n');
-    }
-    Database::from_csv_str(&format!("{header}\n{rows}"), Path::new("d.csv")).unwrap()
-}
+use crate::shop::first_camera_database as database;
 
 /// `CopyNetWrapper4` for one row, as written in `copynet.py`.
 fn reference_row(
