@@ -4,9 +4,11 @@
 //! and the thread's CPU time). Steadier on a shared machine than `shopkeeper bench`'s
 //! one-epoch figure: compare two builds by it.
 //!
-//!     cargo bench -p learn --bench coreqa          (`-- BATCHES REPEATS`, default 40 5)
+//!     cargo bench -p learn --bench coreqa          (`-- BATCHES REPEATS [SYSTEM]`, default
+//!                                                   40 5 coreqa-retrieve; `coreqa` for the
+//!                                                   authors' network)
 
-use learn::nets::default_device;
+use learn::nets::{System, default_device};
 // As the `shopkeeper` binary trains.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
@@ -19,8 +21,15 @@ fn main() {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let batches = args.first().copied().unwrap_or(40);
     let repeats = args.get(1).copied().unwrap_or(5);
+    let system = match std::env::args().skip(1).find(|a| a.parse::<usize>().is_err()) {
+        Some(name) => name.parse::<System>().unwrap_or_else(|e| {
+            eprintln!("error: {e}");
+            std::process::exit(2)
+        }),
+        None => System::CoreqaRetrieve,
+    };
     let dataset = default_dataset().expect("the default simulation runs");
-    let report = coreqa_batch_benchmark(&dataset, 0, batches, repeats, &default_device())
+    let report = coreqa_batch_benchmark(&dataset, system, 0, batches, repeats, &default_device())
         .expect("the benchmark runs");
     println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
 }

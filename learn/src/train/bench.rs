@@ -193,16 +193,19 @@ pub struct CoreqaBatchBenchmark {
     pub median_batch_cpu_ms: f64,
 }
 
-/// Times COREQA's training passes over the first `batches` batches of `fold`'s training
-/// interactions (in their order), `repeats` times, with freshly initialised weights.
+/// Times `system`'s (a COREQA's) training passes over the first `batches` batches of `fold`'s
+/// training interactions (in their order), `repeats` times, with freshly initialised weights.
 pub fn coreqa_batch_benchmark(
     dataset: &Dataset,
+    system: System,
     fold: usize,
     batches: usize,
     repeats: usize,
     device: &Device,
 ) -> Result<CoreqaBatchBenchmark, TrainError> {
-    let system = System::CoreqaRetrieve;
+    if !matches!(system, System::Coreqa | System::CoreqaRetrieve) {
+        return Err(TrainError::Data(format!("{system} is not a COREQA")));
+    }
     let fold = Fold::new(fold, dataset.databases.len())?;
     let prepared = prepare(dataset, system, fold, None, Linkage::Every, &())?;
     let net = net_config(&prepared, 100);
