@@ -83,6 +83,29 @@ fn square(condensed: &[f32], u: usize) -> Vec<f32> {
     m
 }
 
+/// Brings row `a` of the square copy up to date: each live row that changed after `a` was
+/// last made current holds the distance to `a` (a column entry) that `a`'s row lacks. `log[t]`
+/// is the row recomputed by merge t + 1, so the rows to read are the log since `synced[a]`,
+/// each at its latest change only.
+fn pull(
+    m: &mut [f32],
+    u: usize,
+    a: usize,
+    log: &[u32],
+    changed: &[u32],
+    synced: &mut [u32],
+    dead: &[f32],
+) {
+    let now = log.len() as u32;
+    for t in synced[a]..now {
+        let c = log[t as usize] as usize;
+        if changed[c] == t + 1 && dead[c] == 0.0 && c != a {
+            m[a * u + c] = m[c * u + a];
+        }
+    }
+    synced[a] = now;
+}
+
 /// Weighted average linkage (UPGMA) of `condensed` over `sizes.len()` clusters whose initial
 /// sizes are `sizes`. The steps in kodama's convention: sorted by height (stably), the lower
 /// label first, labels below `u` the initial clusters and `u + k` the cluster of step k.
@@ -90,8 +113,9 @@ fn square(condensed: &[f32], u: usize) -> Vec<f32> {
 /// Müllner's nearest-neighbour chain on a square copy of the matrix (u² f32, twice the
 /// condensed bytes; ∞ on the diagonal) and a row that is ∞ at merged-away slots: each
 /// nearest-neighbour search is one contiguous, vectorised pass over a row plus that mask, and
-/// each update one pass over two rows plus one write per live row to keep the copy symmetric
-/// — instead of a strided walk through the condensed matrix per search. The chain, its tie
+/// each update one pass over two rows — instead of a strided walk through the condensed
+/// matrix per search. The copy is kept symmetric lazily ([`pull`]): a row reads the column
+/// entries it lacks only when it is next read whole. The chain, its tie
 /// rule and the arithmetic are those of the plain condensed version (kept in the tests, which
 /// check both give the same steps).
 pub fn weighted_average_steps(
@@ -105,8 +129,15 @@ pub fn weighted_average_steps(
     let mut active = vec![true; u];
     // 0 for a live slot, ∞ for one merged away: added to a row, it hides the dead ones.
     let mut dead = vec![0.0_f32; u];
-    // The active slots in increasing order, for the column writes.
-    let mut live: Vec<usize> = (0..u).collect();
+    // The copy is kept symmetric lazily: entry (a, c) of row a is current when row a was
+    // recomputed or brought up to date after row c last changed. `changed[c]`: the merge
+    // count when row c was last recomputed (0: never); `synced[a]`: when row a was last made
+    // current. A row is brought up to date (`pull`) only when it is read whole — searched or
+    // merged — from the rows that changed since, one read each, instead of every merge writing
+    // its new distances into every live row's column.
+    let mut changed = vec![0_u32; u];
+    let mut synced = vec![0_u32; u];
+    let mut log: Vec<u32> = Vec::with_capacity(u);
     let mut steps: Vec<Step> = Vec::with_capacity(u.saturating_sub(1));
     let mut chain: Vec<usize> = Vec::new();
     let mut first_active = 0;
@@ -122,6 +153,7 @@ pub fn weighted_average_steps(
         // otherwise the lowest slot at the minimum.
         let (a, b, height) = loop {
             let a = chain[chain.len() - 1];
+            pull(&mut m, u, a, &log, &changed, &mut synced, &dead);
             let row = &m[a * u..(a + 1) * u];
             let min = row_min(row, &dead);
             let previous = (chain.len() >= 2).then(|| chain[chain.len() - 2]);
@@ -137,20 +169,19 @@ pub fn weighted_average_steps(
         // are hidden by the mask), mirrored into the live rows' columns.
         let (gone, keep) = if a < b { (a, b) } else { (b, a) };
         let (sg, sk) = (size[gone], size[keep]);
+        pull(&mut m, u, gone, &log, &changed, &mut synced, &dead);
+        pull(&mut m, u, keep, &log, &changed, &mut synced, &dead);
         let (low, high) = m.split_at_mut(keep * u);
         let (gone_row, keep_row) = (&low[gone * u..(gone + 1) * u], &mut high[..u]);
         for (k, &g) in keep_row.iter_mut().zip(gone_row) {
             *k = ((sg * f64::from(g) + sk * f64::from(*k)) / (sg + sk)) as f32;
         }
         keep_row[keep] = f32::INFINITY;
-        for &c in &live {
-            m[c * u + keep] = m[keep * u + c];
-        }
+        log.push(keep as u32);
+        let now = log.len() as u32;
+        (changed[keep], synced[keep]) = (now, now);
         dead[gone] = f32::INFINITY;
         active[gone] = false;
-        if let Ok(i) = live.binary_search(&gone) {
-            live.remove(i);
-        }
         size[keep] = sg + sk;
         steps.push(Step { a, b, height });
     }
