@@ -60,6 +60,7 @@ fn square(condensed: &[f32], u: usize) -> Vec<f32> {
     const BLOCK: usize = 64;
     let start = |i: usize| condensed_index(u, i, i + 1);
     let mut m = vec![0.0_f32; u * u];
+    prefer_huge_pages(&mut m);
     m.par_chunks_mut(BLOCK * u).enumerate().for_each(|(b, rows)| {
         let first = b * BLOCK;
         let count = rows.len() / u;
@@ -106,6 +107,29 @@ fn pull(
     synced[a] = now;
 }
 
+/// Asks Linux to back `buffer` — a fresh allocation, before its first write — with
+/// transparent huge pages where this machine leaves them to `madvise`: the square copy is
+/// hundreds of megabytes, and faulting it in 4 KiB pages was a third of the linkage's time.
+#[cfg(target_os = "linux")]
+fn prefer_huge_pages(buffer: &mut [f32]) {
+    const HUGE: usize = 2 << 20;
+    let start = buffer.as_mut_ptr() as usize;
+    let end = start + std::mem::size_of_val(buffer);
+    let aligned = start.next_multiple_of(HUGE);
+    let length = end.saturating_sub(aligned) / HUGE * HUGE;
+    if length > 0 {
+        // SAFETY: [aligned, aligned + length) lies inside `buffer`, which is borrowed mutably
+        // here; MADV_HUGEPAGE changes only how the kernel backs those pages, not their contents,
+        // and a refusal (an error return) leaves them as they were.
+        unsafe {
+            libc::madvise(aligned as *mut libc::c_void, length, libc::MADV_HUGEPAGE);
+        }
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn prefer_huge_pages(_: &mut [f32]) {}
+
 /// Weighted average linkage (UPGMA) of `condensed` over `sizes.len()` clusters whose initial
 /// sizes are `sizes`. The steps in kodama's convention: sorted by height (stably), the lower
 /// label first, labels below `u` the initial clusters and `u + k` the cluster of step k.
@@ -115,7 +139,7 @@ fn pull(
 /// nearest-neighbour search is one contiguous, vectorised pass over a row plus that mask, and
 /// each update one pass over two rows — instead of a strided walk through the condensed
 /// matrix per search. The copy is kept symmetric lazily ([`pull`]): a row reads the column
-/// entries it lacks only when it is next read whole. The chain, its tie
+/// entries it lacks only when it is next read whole; and it asks for huge pages. The chain, its tie
 /// rule and the arithmetic are those of the plain condensed version (kept in the tests, which
 /// check both give the same steps).
 pub fn weighted_average_steps(
