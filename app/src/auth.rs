@@ -417,11 +417,18 @@ pub mod ssr {
             hash
             => |r| (r.id, r.name, r.role, r.csrf_token)
         )?;
-        row.map(|(id, name, role, csrf)| {
-            let role = Role::from_code(&role).ok_or_else(|| AppError::internal("role", &role))?;
-            Ok(Viewer { id, name, role, csrf })
-        })
-        .transpose()
+        row.map(|(id, name, role, csrf)| stored_viewer(id, name, &role, csrf)).transpose()
+    }
+
+    /// A viewer from its stored fields (the role by its code).
+    pub fn stored_viewer(
+        id: i64,
+        name: String,
+        role: &str,
+        csrf: String,
+    ) -> Result<Viewer, AppError> {
+        let role = Role::from_code(role).ok_or_else(|| AppError::internal("role", role))?;
+        Ok(Viewer { id, name, role, csrf })
     }
 
     /// The signed-in account of the request being answered.

@@ -106,12 +106,14 @@ static AFTER_PADDING: LazyLock<Vec<Rule>> = LazyLock::new(|| {
     ]
 });
 
-fn apply(rules: &[Rule], mut text: String) -> String {
+/// The rules in order on `text`; with `skip`, a rule is searched only when the text holds a
+/// byte it needs, and with a capture-free search first (`replace_all` with `${n}` sets up
+/// capture groups before searching). Without it, every rule is searched: the reference the
+/// skip must never change.
+fn apply(rules: &[Rule], mut text: String, skip: bool) -> String {
     let mut present = Present::of(text.as_bytes());
     for rule in rules {
-        // `replace_all` with `${n}` sets up capture groups before searching; a plain search
-        // first is cheaper for the many rules that find nothing.
-        if !present.meets(rule.needs) || !rule.pattern.is_match(&text) {
+        if skip && (!present.meets(rule.needs) || !rule.pattern.is_match(&text)) {
             continue;
         }
         if let std::borrow::Cow::Owned(changed) = rule.pattern.replace_all(&text, rule.replacement)
@@ -123,29 +125,20 @@ fn apply(rules: &[Rule], mut text: String) -> String {
     text
 }
 
-/// [`apply`] searching every rule: what the skip must never change.
-fn apply_every_rule(rules: &[Rule], mut text: String) -> String {
-    for rule in rules {
-        if let std::borrow::Cow::Owned(changed) = rule.pattern.replace_all(&text, rule.replacement)
-        {
-            text = changed;
-        }
-    }
-    text
+fn words_with(sentence: &str, skip: bool) -> Vec<String> {
+    let text = apply(&BEFORE_PADDING, sentence.to_owned(), skip);
+    let text = apply(&AFTER_PADDING, format!(" {text} "), skip);
+    split_whitespace(&text).map(str::to_owned).collect()
 }
 
 /// The Treebank words of one sentence.
 pub fn words(sentence: &str) -> Vec<String> {
-    let text = apply(&BEFORE_PADDING, sentence.to_owned());
-    let text = apply(&AFTER_PADDING, format!(" {text} "));
-    split_whitespace(&text).map(str::to_owned).collect()
+    words_with(sentence, true)
 }
 
 /// [`words`] searching every rule, skipping none: the reference of the skip.
 pub fn words_every_rule(sentence: &str) -> Vec<String> {
-    let text = apply_every_rule(&BEFORE_PADDING, sentence.to_owned());
-    let text = apply_every_rule(&AFTER_PADDING, format!(" {text} "));
-    split_whitespace(&text).map(str::to_owned).collect()
+    words_with(sentence, false)
 }
 
 /// Whether every match of every rule, on `sentence` and on each text the rules before it

@@ -26,6 +26,15 @@ impl Access {
         self != Access::Preview
     }
 
+    /// An evaluator's access from their assignment's role; none is forbidden.
+    pub fn of_assignment(role: Option<&str>) -> Result<Access, AppError> {
+        match role {
+            Some("primary") => Ok(Access::Primary),
+            Some("second") => Ok(Access::Second),
+            _ => Err(AppError::Forbidden),
+        }
+    }
+
     /// 1 when only overlap items are in the queue, for SQL `(? = 0 OR overlap = 1)`.
     pub fn overlap_only(self) -> i64 {
         i64::from(self == Access::Second)
@@ -57,11 +66,7 @@ pub async fn access(
         study,
         viewer.id
     )?;
-    match role.as_deref() {
-        Some("primary") => Ok(Access::Primary),
-        Some("second") => Ok(Access::Second),
-        _ => Err(AppError::Forbidden),
-    }
+    Access::of_assignment(role.as_deref())
 }
 
 /// An item as the labeling code needs it.
@@ -369,9 +374,8 @@ pub async fn evaluator_target(
         position,
     )?
     .ok_or(AppError::Unauthorized)?;
-    let role = Role::from_code(&row.user_role)
-        .ok_or_else(|| AppError::internal("role", &row.user_role))?;
-    let viewer = Viewer { id: row.user, name: row.name, role, csrf: row.csrf_token };
+    let viewer =
+        crate::auth::ssr::stored_viewer(row.user, row.name, &row.user_role, row.csrf_token)?;
     if viewer.role != Role::Evaluator {
         return Err(AppError::Forbidden);
     }
@@ -380,11 +384,7 @@ pub async fn evaluator_target(
         (Some(_), Some(categories)) => categories,
         _ => return Err(AppError::NotFound),
     };
-    let access = match row.role.as_deref() {
-        Some("primary") => Access::Primary,
-        Some("second") => Access::Second,
-        _ => return Err(AppError::Forbidden),
-    };
+    let access = Access::of_assignment(row.role.as_deref())?;
     if row.archived {
         return Err(AppError::BadRequest("this study is archived and takes no more labels".into()));
     }

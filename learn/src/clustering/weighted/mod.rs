@@ -150,7 +150,6 @@ pub fn weighted_average_steps(
     check_matrix(condensed, u)?;
     let mut m = square(condensed, u);
     let mut size: Vec<f64> = sizes.iter().map(|&s| s as f64).collect();
-    let mut active = vec![true; u];
     // 0 for a live slot, ∞ for one merged away: added to a row, it hides the dead ones.
     let mut dead = vec![0.0_f32; u];
     // The copy is kept symmetric lazily: entry (a, c) of row a is current when row a was
@@ -167,7 +166,7 @@ pub fn weighted_average_steps(
     let mut first_active = 0;
     while steps.len() + 1 < u {
         if chain.is_empty() {
-            while !active[first_active] {
+            while dead[first_active] != 0.0 {
                 first_active += 1;
             }
             chain.push(first_active);
@@ -205,7 +204,6 @@ pub fn weighted_average_steps(
         let now = log.len() as u32;
         (changed[keep], synced[keep]) = (now, now);
         dead[gone] = f32::INFINITY;
-        active[gone] = false;
         size[keep] = sg + sk;
         steps.push(Step { a, b, height });
     }
