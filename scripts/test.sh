@@ -5,6 +5,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# A cold build of every target and test here needs about 20 GB of disk; say so
+# before compiling rather than fail half an hour in with "No space left on device".
+need_gb=20
+free_gb=$(df -Pk . | awk 'NR == 2 { print int($4 / 1048576) }')
+if [ ! -d target ] && [ "$free_gb" -lt "$need_gb" ]; then
+  echo "scripts/test.sh: only ${free_gb} GB free on $(df -P . | awk 'NR == 2 { print $6 }'); a cold build needs about ${need_gb} GB" >&2
+fi
+
 scripts/setup.sh --browser
 
 step() { printf '\n==> %s\n' "$*"; }

@@ -3,6 +3,7 @@
 //! authors' 24,709 utterances with and without symbols, compared with their clusters.
 //!
 //!     cargo bench -p learn --bench clustering            (add `-- 30000` for another size)
+//!     cargo bench -p learn --bench clustering -- --linkage-only   (the fastcluster comparison alone)
 //!
 //! Each set also times the linkage over its distinct vectors alone (issue 24) against Python's
 //! fastcluster 1.x (`fastcluster.linkage(d, method="average")`, Müllner's nearest-neighbour
@@ -192,10 +193,15 @@ fn against_fastcluster(utterances: &[&str], config: &ClusteringConfig) {
 
 fn main() {
     let n = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(20_000);
+    let linkage_only = std::env::args().any(|a| a == "--linkage-only");
     println!("rayon threads: {}", rayon::current_num_threads());
     let lines = synthetic(n, 2021);
     let utterances: Vec<&str> = lines.iter().map(String::as_str).collect();
-    report("synthetic", &utterances, &ClusteringConfig::default());
+    if !linkage_only {
+        report("synthetic", &utterances, &ClusteringConfig::default());
+    } else {
+        println!("synthetic: {n} utterances");
+    }
     against_fastcluster(&utterances, &ClusteringConfig::default());
 
     let original = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/original");
@@ -209,6 +215,11 @@ fn main() {
     ] {
         let rows = read_clusters(&original.join(file)).expect("the authors' clusters");
         let utterances: Vec<&str> = rows.iter().map(|r| r.utterance.as_str()).collect();
+        if linkage_only {
+            println!("{file}: {} utterances", utterances.len());
+            against_fastcluster(&utterances, &config);
+            continue;
+        }
         let ours = report(file, &utterances, &config);
         against_fastcluster(&utterances, &config);
         let theirs: Vec<&str> = rows.iter().map(|r| r.cluster_id.as_str()).collect();

@@ -1,6 +1,7 @@
 //! The weighted chain against kodama over every point and against the plain condensed chain.
 
 use super::*;
+use crate::clustering::distances::condensed_index;
 use crate::clustering::linkage::average_linkage;
 
 /// Points on a line with duplicates: the tree over groups equals kodama's over all points.
@@ -171,8 +172,8 @@ fn condensed_steps(condensed: &mut [f32], sizes: &[usize]) -> Vec<(usize, usize,
     named(steps, u)
 }
 
-/// The square version's merges (by slot, before naming) are the condensed version's on
-/// matrices full of ties (distances from a handful of values) and on tie-free ones.
+/// The square version's merges (by slot, before naming), compacted or not, are the condensed
+/// version's on matrices full of ties (distances from a handful of values) and on tie-free ones.
 #[test]
 fn the_square_chain_is_the_condensed_chain() {
     use rand::{Rng, SeedableRng};
@@ -187,9 +188,12 @@ fn the_square_chain_is_the_condensed_chain() {
         let bits = |steps: Vec<(usize, usize, f64)>| -> Vec<(usize, usize, u64)> {
             steps.into_iter().map(|(a, b, h)| (a, b, h.to_bits())).collect()
         };
+        let reference = bits(condensed_steps(&mut condensed.clone(), &sizes));
         let square = weighted_average_steps(&condensed, &sizes).unwrap();
-        let reference = condensed_steps(&mut condensed.clone(), &sizes);
-        assert_eq!(bits(square), bits(reference), "round {round}, u = {u}, levels {levels}");
+        assert_eq!(bits(square), reference, "round {round}, u = {u}, levels {levels}");
+        // Compacted whenever half the width has merged away, down to two slots.
+        let compacted = chain_steps(&condensed, &sizes, 2).unwrap();
+        assert_eq!(bits(compacted), reference, "compacted: round {round}, u = {u}");
     }
 }
 
