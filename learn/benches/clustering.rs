@@ -197,10 +197,10 @@ fn main() {
     println!("rayon threads: {}", rayon::current_num_threads());
     let lines = synthetic(n, 2021);
     let utterances: Vec<&str> = lines.iter().map(String::as_str).collect();
-    if !linkage_only {
-        report("synthetic", &utterances, &ClusteringConfig::default());
-    } else {
+    if linkage_only {
         println!("synthetic: {n} utterances");
+    } else {
+        report("synthetic", &utterances, &ClusteringConfig::default());
     }
     against_fastcluster(&utterances, &ClusteringConfig::default());
 

@@ -6,6 +6,8 @@
 
 use rayon::prelude::*;
 
+use crate::clustering::distances::condensed_index;
+
 /// Matrices narrower than this are not compacted (the copy costs more than it saves).
 pub(super) const COMPACT_FROM: usize = 1024;
 
@@ -20,6 +22,8 @@ pub(super) struct Square {
     /// 0 for a live index, ∞ for one merged away: added to a row, it hides the dead ones.
     dead: Vec<f32>,
     live: usize,
+    /// No index below it is live (indices only die until the next compaction).
+    first: usize,
     /// Entry (a, c) of row a is current when row a was recomputed or brought up to date after
     /// row c last changed. `changed[c]`: the merge count (since the last compaction) when row
     /// c was last recomputed (0: never); `synced[a]`: when row a was last made current;
@@ -39,6 +43,7 @@ impl Square {
             size: sizes.iter().map(|&s| s as f64).collect(),
             dead: vec![0.0; u],
             live: u,
+            first: 0,
             changed: vec![0; u],
             synced: vec![0; u],
             log: Vec::with_capacity(u),
@@ -49,8 +54,12 @@ impl Square {
         self.slots[a]
     }
 
-    pub(super) fn first_live(&self) -> usize {
-        self.dead.iter().position(|&d| d == 0.0).expect("a live cluster")
+    /// The lowest live index.
+    pub(super) fn first_live(&mut self) -> usize {
+        while self.dead[self.first] != 0.0 {
+            self.first += 1;
+        }
+        self.first
     }
 
     /// Row `a`, brought up to date, and the mask of dead indices.
@@ -127,6 +136,7 @@ impl Square {
         self.slots = keep.iter().map(|&a| self.slots[a]).collect();
         self.size = keep.iter().map(|&a| self.size[a]).collect();
         self.w = n;
+        self.first = 0;
         self.dead = vec![0.0; n];
         self.changed = vec![0; n];
         self.synced = vec![0; n];
@@ -143,16 +153,20 @@ impl Square {
 fn square(condensed: &[f32], u: usize) -> Vec<f32> {
     const BLOCK: usize = 64;
     const TILE: usize = 256;
-    // condensed[offset[i] + j] is the pair (i, j) for i < j.
-    let offset: Vec<usize> =
-        (0..u).map(|i| (i * (2 * u - i - 1) / 2).wrapping_sub(i + 1)).collect();
+    // condensed[offset[i] + j] is the pair (i, j) for i < j (wrapping: offset[0] is −1); the
+    // last row has no pairs after it.
+    let offset: Vec<usize> = (0..u.saturating_sub(1))
+        .map(|i| condensed_index(u, i, i + 1).wrapping_sub(i + 1))
+        .collect();
     let mut m = vec![0.0_f32; u * u];
     prefer_huge_pages(&mut m);
     m.par_chunks_mut(BLOCK * u).enumerate().for_each(|(b, rows)| {
         let first = b * BLOCK;
         let count = rows.len() / u;
-        for tile in (0..first + count).step_by(TILE) {
-            let offsets = &offset[tile..(tile + TILE).min(first + count)];
+        // Columns before the block's last row's diagonal.
+        let columns = first + count - 1;
+        for tile in (0..columns).step_by(TILE) {
+            let offsets = &offset[tile..(tile + TILE).min(columns)];
             for (r, row) in rows.chunks_exact_mut(u).enumerate() {
                 let j = first + r;
                 let below = &mut row[tile..(tile + offsets.len()).min(j.max(tile))];
