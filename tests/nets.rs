@@ -54,7 +54,16 @@ pub(crate) fn tiny(per: usize) -> Dataset {
 
 pub(crate) fn train(dataset: &Dataset, system: System, epochs: usize, out: &Path) -> Run {
     let config = TrainConfig { epochs, learning_rate: 3e-3, seed: 3, ..TrainConfig::default() };
-    let request = FoldRequest { dataset, data_dir: None, system, fold: 0, config, hidden: 32, out };
+    let request = FoldRequest {
+        dataset,
+        data_dir: None,
+        system,
+        fold: 0,
+        config,
+        hidden: 32,
+        out,
+        checkpoint_every: None,
+    };
     train_fold(&request, &Device::Cpu, &(), |_| {}).unwrap();
     Run::load(out, &Device::Cpu).unwrap()
 }

@@ -77,6 +77,7 @@ fn train_args(data: &Path, system: &str, fold: usize, out: &Path) -> TrainArgs {
         out: out.to_owned(),
         json: true,
         linkage: "every".to_owned(),
+        checkpoint_minutes: 10.0,
     }
 }
 

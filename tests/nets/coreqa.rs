@@ -29,6 +29,7 @@ fn coreqa_says_the_new_price_after_the_database_changes() {
         config,
         hidden: 32,
         out: &out,
+        checkpoint_every: None,
     };
     train_fold(&request, &Device::Cpu, &(), |_| {}).unwrap();
     let run = Run::load(&out, &Device::Cpu).unwrap();
@@ -99,6 +100,7 @@ fn the_authors_coreqa_trains_and_predicts_every_turn() {
         config,
         hidden: 16,
         out: &out,
+        checkpoint_every: None,
     };
     train_fold(&request, &Device::Cpu, &(), |_| {}).unwrap();
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();

@@ -6,7 +6,9 @@
 //! A key design decision is that the output folder is a cache that is safe to interrupt:
 //! every run directory and every fold's predictions file is written under a temporary name
 //! and renamed into place when complete, so a rerun skips what is finished and redoes only
-//! what was cut off. `settings.json` records the settings; a rerun with others is refused.
+//! what was cut off — a run cut off part way resumes from its last checkpoint, written at
+//! least every [`CHECKPOINT_EVERY`] (`train::checkpoint`). `settings.json` records the
+//! settings; a rerun with others is refused.
 //!
 //! Layout of `--out`: `settings.json`, `folds/fold-K/<system>/` (run directories),
 //! `folds/fold-K/predictions.csv`, `human-subset-predictions.csv`, `study.json` (the human
@@ -27,6 +29,7 @@ use crate::evalset::ours;
 use crate::judge::{JudgeReport, judge_report, judge_set};
 use crate::nets::System;
 use crate::sim::{Dataset, SimConfig, fixtures, simulate};
+use crate::train::checkpoint;
 use crate::train::error::RUN_FILES;
 use crate::train::{
     FoldRequest, Prediction, RunConfig, TrainConfig, TrainError, train_fold, write_predictions,
@@ -293,8 +296,13 @@ struct Job<'a> {
     jobs: usize,
 }
 
+/// How often a run of `reproduce` writes a checkpoint (a COREQA epoch of the authors' network
+/// takes ≈ 5 min here; the proposed network's 2 s epochs write one every ~300 epochs).
+pub const CHECKPOINT_EVERY: std::time::Duration = std::time::Duration::from_secs(10 * 60);
+
 /// Trains `system` (run `index` of the fold's) into `dir/<system>`: under a hidden name,
-/// never mistaken for a run, renamed when complete.
+/// never mistaken for a run, renamed when complete; resumed from the checkpoint a stopped
+/// run left there.
 fn train_run(
     job: &Job<'_>,
     dir: &Path,
@@ -305,7 +313,10 @@ fn train_run(
 ) -> Result<(), ReproduceError> {
     let run = dir.join(system.name());
     let partial = dir.join(format!(".{}.partial", system.name()));
-    let _ = std::fs::remove_dir_all(&partial);
+    // A run stopped part way resumes from its last checkpoint; anything else there is stale.
+    if !checkpoint::exists(&partial) {
+        let _ = std::fs::remove_dir_all(&partial);
+    }
     std::fs::create_dir_all(&partial).map_err(write_err(&partial))?;
     let request = FoldRequest {
         dataset: job.dataset,
@@ -315,6 +326,7 @@ fn train_run(
         config: job.settings.train_config(system),
         hidden: job.settings.hidden,
         out: &partial,
+        checkpoint_every: Some(CHECKPOINT_EVERY),
     };
     train_fold(&request, job.device, job.clustering, |train| {
         observe(Event::Training { system, fold, index, of: job.settings.systems.len(), train })

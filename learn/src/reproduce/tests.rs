@@ -135,3 +135,65 @@ fn reproduces_resumes_and_refuses_other_settings() {
     let far = Settings { folds: vec![7], ..settings() };
     assert!(run(&far).0.unwrap_err().to_string().contains("fold 7"));
 }
+
+/// A run stopped part way (its hidden folder holding the checkpoint of epoch 1, as a killed
+/// process leaves it) is resumed by the next `reproduce`, not started over, and ends with the
+/// weights of a run never stopped.
+#[test]
+fn a_run_stopped_part_way_resumes_from_its_checkpoint() {
+    let scratch = tempfile::tempdir().unwrap();
+    let root = scratch.path();
+    let (data, out, whole) = (root.join("data"), root.join("out"), root.join("whole"));
+    tiny(&data);
+    let settings = Settings {
+        systems: vec![System::Proposed],
+        train: TrainConfig { epochs: 3, ..settings().train },
+        ..settings()
+    };
+    let dataset = Dataset::load(&data).unwrap();
+    let partial = out.join("folds/fold-1/.proposed.partial");
+    let request = FoldRequest {
+        dataset: &dataset,
+        data_dir: Some(&data),
+        system: System::Proposed,
+        fold: 1,
+        config: settings.train_config(System::Proposed),
+        hidden: settings.hidden,
+        out: &whole,
+        checkpoint_every: Some(std::time::Duration::ZERO),
+    };
+    let mut first_seconds = None;
+    crate::train::train_fold(&request, &Device::Cpu, &(), |e| {
+        if let crate::train::Event::Epoch(r) = e
+            && r.epoch == 1
+        {
+            first_seconds = Some(r.seconds);
+            std::fs::create_dir_all(&partial).unwrap();
+            for entry in std::fs::read_dir(&whole).unwrap() {
+                let path = entry.unwrap().path();
+                std::fs::copy(&path, partial.join(path.file_name().unwrap())).unwrap();
+            }
+        }
+    })
+    .unwrap();
+    let mut epochs = Vec::new();
+    reproduce(&data, &out, &settings, &Device::Cpu, &(), 1, |e| {
+        if let Event::Training { train: crate::train::Event::Epoch(r), .. } = e {
+            epochs.push((r.epoch, r.seconds));
+        }
+    })
+    .unwrap();
+    assert_eq!(epochs.iter().map(|e| e.0).collect::<Vec<_>>(), [1, 2, 3]);
+    assert_eq!(Some(epochs[0].1), first_seconds, "epoch 1 restored, not trained again");
+    let run = out.join("folds/fold-1/proposed");
+    let load = |dir: &Path| {
+        candle_core::safetensors::load(dir.join("model.safetensors"), &Device::Cpu).unwrap()
+    };
+    let (a, b) = (load(&run), load(&whole));
+    assert_eq!(a.len(), b.len());
+    for (name, t) in &a {
+        let flat = |t: &candle_core::Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert_eq!(flat(t), flat(&b[name]), "{name}");
+    }
+    assert!(!partial.exists() && !checkpoint::exists(&run));
+}

@@ -129,7 +129,7 @@ pub fn coreqa_benchmark(
             weights,
             coreqa: coreqa_data(prepared, 100),
         };
-        Ok(fit(system, &net_config(prepared, 100), &config, &data, device, |_| {})?)
+        fit(system, &net_config(prepared, 100), &config, &data, device, None, |_| {})
     })?;
     let epoch_seconds = trained.iter().flat_map(|t| t.curve.iter().map(|r| r.seconds)).sum::<f64>()
         / trained.iter().map(|t| t.curve.len()).sum::<usize>().max(1) as f64;
@@ -304,7 +304,7 @@ fn timed_fit(
         weights: &weights,
         coreqa: None,
     };
-    let trained = fit(system, &net, config, &data, device, |_| {})?;
+    let trained = fit(system, &net, config, &data, device, None, |_| {})?;
     let timed = &trained.curve[1..];
     let seconds = timed.iter().map(|r| r.seconds).sum::<f64>() / timed.len().max(1) as f64;
     Ok((trained, net, seconds))

@@ -16,7 +16,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::batch::Batch;
+use super::checkpoint::{self, Best, Checkpoints, Identity, State};
 use super::coreqa::{CoreqaData, CoreqaNet, coreqa_loss};
+use super::error::TrainError;
 use super::examples::SequenceExample;
 use super::loss::{Hits, Loss, LossTerms, loss};
 use super::optim::ClippedAdam;
@@ -187,20 +189,24 @@ pub struct TrainingData<'a> {
 /// Windows per validation batch (32 interactions hold about as many turns).
 const VALIDATION_WINDOWS: usize = 512;
 
-/// Trains a fresh `system` network; `observe` sees every epoch as it ends.
+/// Trains a fresh `system` network; `observe` sees every epoch as it ends. With
+/// `checkpoints`, the run resumes from the checkpoint in that folder if there is one (its
+/// epochs are shown to `observe` first) and writes one there after an epoch once `every` has
+/// passed since the last (`checkpoint.rs`); the results are those of a run never stopped.
 pub fn fit(
     system: System,
     net: &NetConfig,
     config: &TrainConfig,
     data: &TrainingData<'_>,
     device: &Device,
+    checkpoints: Option<&Checkpoints<'_>>,
     mut observe: impl FnMut(&EpochReport),
-) -> Result<Trained> {
+) -> std::result::Result<Trained, TrainError> {
     if data.training.is_empty() {
-        candle_core::bail!("no training interactions");
+        return Err(TrainError::Data("no training interactions".into()));
     }
     if config.batch_size == 0 {
-        candle_core::bail!("the batch size must be at least 1");
+        return Err(TrainError::Data("the batch size must be at least 1".into()));
     }
     let init = SeededInit::new(config.seed);
     let coreqa = data.coreqa.as_ref();
@@ -221,8 +227,29 @@ pub fn fit(
         batches_with(&validation, validation_size, data.weights, coreqa, net.input_dim, device)?;
     let mut order: Vec<usize> = (0..training.len()).collect();
     let mut curve = Vec::with_capacity(config.epochs);
-    let mut best: Option<(f64, usize, HashMap<String, Tensor>)> = None;
-    for epoch in 1..=config.epochs {
+    let mut best: Best = None;
+    let total_turns: usize = training.iter().map(|s| s.counted()).sum();
+    let identity =
+        Identity::of(system, net, config, [training.len(), total_turns, validation.len()]);
+    let mut first = 1;
+    if let Some(c) = checkpoints
+        && let Some(resumed) =
+            checkpoint::load(c.dir, &identity, config.epochs, &init, &mut optimizer, device)?
+    {
+        if resumed.order.len() != order.len() {
+            return Err(TrainError::Data(format!(
+                "{}: the checkpoint orders {} interactions, the run has {}",
+                c.dir.join(checkpoint::MANIFEST).display(),
+                resumed.order.len(),
+                order.len()
+            )));
+        }
+        (order, best, curve, first) =
+            (resumed.order, resumed.best, resumed.curve, resumed.epoch + 1);
+        curve.iter().for_each(&mut observe);
+    }
+    let mut saved = Instant::now();
+    for epoch in first..=config.epochs {
         let clock = Instant::now();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         rng.set_stream(epoch as u64);
@@ -234,7 +261,6 @@ pub fn fit(
             Order::Fixed => order.chunks(config.batch_size).map(<[usize]>::to_vec).collect(),
         };
         let mut train = LossTerms::default();
-        let total_turns: usize = training.iter().map(|s| s.counted()).sum();
         for chunk in chunks {
             let sequences: Vec<&SequenceExample> = chunk.iter().map(|&i| training[i]).collect();
             let (grads, terms, turns) =
@@ -262,8 +288,23 @@ pub fn fit(
             seconds: clock.elapsed().as_secs_f64(),
             best: improved,
         };
-        observe(&report);
         curve.push(report);
+        if let Some(c) = checkpoints
+            && epoch < config.epochs
+            && saved.elapsed() >= c.every
+        {
+            let state = State {
+                epoch,
+                init: &init,
+                optimizer: &optimizer,
+                order: &order,
+                best: &best,
+                curve: &curve,
+            };
+            checkpoint::save(c.dir, &identity, &state)?;
+            saved = Instant::now();
+        }
+        observe(curve.last().expect("this epoch's report"));
     }
     let best_epoch = match (config.keep, best) {
         (Keep::Last, _) => config.epochs,

@@ -5,6 +5,7 @@
 
 pub mod batch;
 pub mod bench;
+pub mod checkpoint;
 pub mod clusters;
 pub mod coreqa;
 pub mod error;
@@ -21,6 +22,7 @@ pub mod run;
 pub mod weights;
 
 pub use batch::{Batch, TargetBatch};
+pub use checkpoint::Checkpoints;
 pub use clusters::{SpeechClass, SpeechClasses};
 pub use error::TrainError;
 pub use examples::{ActionTarget, SequenceExample, TurnExample};

@@ -9,7 +9,9 @@
 //! candle-nn's `AdamW` (weight decay 0) runs, after clipping the gradient store.
 
 use candle_core::backprop::GradStore;
-use candle_core::{DType, Result, Tensor, Var};
+use std::collections::HashMap;
+
+use candle_core::{DType, Result, Tensor, TensorId, Var};
 use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
 
 /// Adam over a fixed set of variables, with element-wise gradient clipping.
@@ -23,6 +25,12 @@ pub struct ClippedAdam {
     learning_rate: f64,
     clip: f32,
 }
+
+/// Every variable's first and second moments by tensor id, as a checkpoint holds them.
+pub type Moments = HashMap<TensorId, (Vec<f32>, Vec<f32>)>;
+
+/// One variable's first and second moments, borrowed.
+pub type MomentsOf<'a> = (&'a [f32], &'a [f32]);
 
 const BETA1: f64 = 0.9;
 const BETA2: f64 = 0.999;
@@ -108,6 +116,44 @@ impl ClippedAdam {
 
     pub fn learning_rate(&self) -> f64 {
         self.learning_rate
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> i32 {
+        self.steps
+    }
+
+    /// Each variable's first and second moments, by tensor id (for checkpoints; the CPU
+    /// update only: candle-nn's `AdamW` keeps its moments to itself).
+    pub fn moments(&self) -> Result<HashMap<TensorId, MomentsOf<'_>>> {
+        if self.device_adam.is_some() {
+            candle_core::bail!("checkpoints need the CPU optimiser (variables off the CPU)");
+        }
+        Ok(self
+            .vars
+            .iter()
+            .zip(self.first.iter().zip(&self.second))
+            .map(|(var, (m, v))| (var.as_tensor().id(), (m.as_slice(), v.as_slice())))
+            .collect())
+    }
+
+    /// Resumes from a checkpoint: the steps taken and every variable's moments by tensor id.
+    pub fn restore(&mut self, steps: i32, mut moments: Moments) -> Result<()> {
+        if self.device_adam.is_some() {
+            candle_core::bail!("checkpoints need the CPU optimiser (variables off the CPU)");
+        }
+        for (i, var) in self.vars.iter().enumerate() {
+            let Some((m, v)) = moments.remove(&var.as_tensor().id()) else {
+                candle_core::bail!("no optimiser moments for a variable of {:?}", var.dims());
+            };
+            if m.len() != var.elem_count() || v.len() != var.elem_count() {
+                candle_core::bail!("optimiser moments of the wrong size for {:?}", var.dims());
+            }
+            self.first[i] = m;
+            self.second[i] = v;
+        }
+        self.steps = steps;
+        Ok(())
     }
 }
 

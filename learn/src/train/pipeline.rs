@@ -4,10 +4,12 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Duration;
 
 use candle_core::Device;
 use serde::Serialize;
 
+use super::checkpoint::{self, Checkpoints};
 use super::coreqa::CoreqaData;
 use super::error::{RUN_FILES, TrainError};
 use super::fit::{EpochReport, TrainConfig, TrainingData, fit};
@@ -71,6 +73,9 @@ pub struct FoldRequest<'a> {
     /// Hidden units (100 in the paper).
     pub hidden: usize,
     pub out: &'a Path,
+    /// Checkpoints in `out` at least this often (`checkpoint.rs`), and a checkpoint found
+    /// there resumed; `None`: neither.
+    pub checkpoint_every: Option<Duration>,
 }
 
 /// The network shape of a prepared fold.
@@ -131,12 +136,21 @@ pub fn train_fold(
         TrainingData { training, validation: prepared.validation(), weights: &weights, coreqa };
     let mut curve = CurveWriter::create(request.out)?;
     let mut curve_error = None;
-    let trained = fit(request.system, &net, &request.config, &data, device, |report| {
-        if let Err(e) = curve.push(report) {
-            curve_error.get_or_insert(e);
-        }
-        observe(Event::Epoch(report));
-    })?;
+    let checkpoints = request.checkpoint_every.map(|every| Checkpoints { dir: request.out, every });
+    let trained = fit(
+        request.system,
+        &net,
+        &request.config,
+        &data,
+        device,
+        checkpoints.as_ref(),
+        |report| {
+            if let Err(e) = curve.push(report) {
+                curve_error.get_or_insert(e);
+            }
+            observe(Event::Epoch(report));
+        },
+    )?;
     if let Some(e) = curve_error {
         return Err(e);
     }
@@ -166,6 +180,7 @@ pub fn train_fold(
         &prepared.vocabularies,
         &prepared.speech,
     )?;
+    checkpoint::remove(request.out)?;
     Ok(config)
 }
 
@@ -249,7 +264,7 @@ pub fn predict_fold(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::clustering::Linkage;
     use crate::sim::{SimConfig, fixtures, simulate};
@@ -265,7 +280,7 @@ mod tests {
     }
 
     /// A path for a run directory that does not exist yet, inside a folder removed on drop.
-    fn scratch(name: &str) -> (tempfile::TempDir, PathBuf) {
+    pub(crate) fn scratch(name: &str) -> (tempfile::TempDir, PathBuf) {
         let folder = tempfile::tempdir().unwrap();
         let dir = folder.path().join(name);
         (folder, dir)
@@ -282,8 +297,16 @@ mod tests {
         config: TrainConfig,
         out: &Path,
     ) -> Vec<EpochReport> {
-        let request =
-            FoldRequest { dataset, data_dir: None, system, fold: 0, config, hidden: 32, out };
+        let request = FoldRequest {
+            dataset,
+            data_dir: None,
+            system,
+            fold: 0,
+            config,
+            hidden: 32,
+            out,
+            checkpoint_every: None,
+        };
         let mut curve = Vec::new();
         train_fold(&request, &Device::Cpu, &(), |e| {
             if let Event::Epoch(r) = e {

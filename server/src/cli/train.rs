@@ -28,7 +28,8 @@ pub const LONG_ABOUT: &str = "Train one of the paper's action predictors on one 
     settings (batch 8 interactions, Adam 3e-4, gradients clipped to ±1, 300 \
     epochs) and keeps the epoch with the lowest validation loss. Writes OUT/ \
     config.json, model.safetensors, vocabularies.json, speech_clusters.csv and \
-    curve.csv (one row per epoch).";
+    curve.csv (one row per epoch). A run stopped part way resumes from the checkpoint \
+    it left in OUT (written every 10 minutes) when the same command is run again.";
 
 #[derive(Debug, Args)]
 pub struct TrainArgs {
@@ -63,6 +64,11 @@ pub struct TrainArgs {
     /// clustering is cached beside the other as `speech_clusters_*_distinct.csv`).
     #[arg(long, default_value = "every", value_parser = ["every", "distinct"])]
     pub linkage: String,
+    /// Write a checkpoint into OUT at least every M minutes (0: after every epoch), and resume
+    /// from the one a stopped run left there: the same command continues where it stopped,
+    /// with the results of a run never stopped. Removed when the run completes.
+    #[arg(long, value_name = "M", default_value_t = 10.0)]
+    pub checkpoint_minutes: f64,
 }
 
 /// Shows the clustering stages on a spinner.
@@ -105,6 +111,11 @@ pub fn write(args: &TrainArgs, out: &mut impl Write) -> anyhow::Result<()> {
     config.seed = args.seed;
     config.linkage = learn::clustering::Linkage::from_name(&args.linkage)
         .ok_or_else(|| anyhow::anyhow!("--linkage: expected every or distinct"))?;
+    anyhow::ensure!(
+        args.checkpoint_minutes.is_finite() && args.checkpoint_minutes >= 0.0,
+        "--checkpoint-minutes must be a number of minutes, 0 or more (got {})",
+        args.checkpoint_minutes
+    );
     let request = FoldRequest {
         dataset: &dataset,
         data_dir: Some(&args.data),
@@ -113,6 +124,7 @@ pub fn write(args: &TrainArgs, out: &mut impl Write) -> anyhow::Result<()> {
         config,
         hidden: 100,
         out: &args.out,
+        checkpoint_every: Some(std::time::Duration::from_secs_f64(60.0 * args.checkpoint_minutes)),
     };
     let spinner = ProgressBar::new_spinner();
     spinner.set_message("preparing: string search and vocabularies");
