@@ -168,11 +168,7 @@ fn a_run_stopped_part_way_resumes_from_its_checkpoint() {
             && r.epoch == 1
         {
             first_seconds = Some(r.seconds);
-            std::fs::create_dir_all(&partial).unwrap();
-            for entry in std::fs::read_dir(&whole).unwrap() {
-                let path = entry.unwrap().path();
-                std::fs::copy(&path, partial.join(path.file_name().unwrap())).unwrap();
-            }
+            crate::train::checkpoint::tests::copy_dir(&whole, &partial);
         }
     })
     .unwrap();

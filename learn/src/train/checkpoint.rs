@@ -26,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use super::error::TrainError;
 use super::fit::{EpochReport, TrainConfig};
 use super::optim::ClippedAdam;
+use super::run::read_json;
 use crate::nets::{NetConfig, SeededInit, System};
 
 /// The manifest's name in the run directory.
@@ -219,13 +220,7 @@ pub fn load(
     if !path.is_file() {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(&path)
-        .map_err(|source| TrainError::Read { path: path.clone(), source })?;
-    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| TrainError::Format {
-        path: path.clone(),
-        line: e.line() as u64,
-        message: e.to_string(),
-    })?;
+    let manifest: Manifest = read_json(&path)?;
     let start_over = "remove the checkpoint (or the run directory) to train from the start";
     if manifest.format != FORMAT {
         return Err(incompatible(&path, format!("format {:?}, not {FORMAT}", manifest.format)));
@@ -236,6 +231,16 @@ pub fn load(
             format!(
                 "the checkpoint is of another run ({}); {start_over}",
                 differences(&manifest.identity, identity)
+            ),
+        ));
+    }
+    if manifest.order.len() != identity.examples[0] {
+        return Err(incompatible(
+            &path,
+            format!(
+                "the checkpoint orders {} interactions, the run has {}; {start_over}",
+                manifest.order.len(),
+                identity.examples[0]
             ),
         ));
     }
@@ -319,7 +324,7 @@ fn differences(found: &Identity, now: &Identity) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use std::time::Duration;
 
     use candle_core::Device;
@@ -382,7 +387,8 @@ mod tests {
             .collect()
     }
 
-    fn copy_dir(from: &Path, to: &Path) {
+    /// Copies the files of `from` into `to`, as a stopped run's folder is carried elsewhere.
+    pub(crate) fn copy_dir(from: &Path, to: &Path) {
         std::fs::create_dir_all(to).unwrap();
         for entry in std::fs::read_dir(from).unwrap() {
             let path = entry.unwrap().path();

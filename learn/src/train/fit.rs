@@ -236,14 +236,6 @@ pub fn fit(
         && let Some(resumed) =
             checkpoint::load(c.dir, &identity, config.epochs, &init, &mut optimizer, device)?
     {
-        if resumed.order.len() != order.len() {
-            return Err(TrainError::Data(format!(
-                "{}: the checkpoint orders {} interactions, the run has {}",
-                c.dir.join(checkpoint::MANIFEST).display(),
-                resumed.order.len(),
-                order.len()
-            )));
-        }
         (order, best, curve, first) =
             (resumed.order, resumed.best, resumed.curve, resumed.epoch + 1);
         curve.iter().for_each(&mut observe);

@@ -16,7 +16,7 @@ use super::fit::{EpochReport, TrainConfig, TrainingData, fit};
 use super::folds::Fold;
 use super::predict::{Prediction, predict};
 use super::prepare::{Prepared, cluster_cache, prepare};
-use super::run::{CurveWriter, FORMAT, Run, RunConfig, save_run};
+use super::run::{CurveWriter, FORMAT, Run, RunConfig, read_json, save_run};
 use super::weights::ClassWeights;
 use crate::clustering::Progress;
 use crate::nets::{CoreqaConfig, NetConfig, System};
@@ -193,13 +193,7 @@ pub fn find_runs(models: &Path, fold: usize) -> Result<Vec<PathBuf>, TrainError>
         if !path.is_file() {
             return Err(TrainError::MissingFile { dir: dir.to_owned(), file: RUN_FILES[0] });
         }
-        let text = std::fs::read_to_string(&path)
-            .map_err(|source| TrainError::Read { path: path.clone(), source })?;
-        let config: RunConfig = serde_json::from_str(&text).map_err(|e| TrainError::Format {
-            path: path.clone(),
-            line: e.line() as u64,
-            message: e.to_string(),
-        })?;
+        let config: RunConfig = read_json(&path)?;
         Ok(config.fold.index)
     };
     if is_run(models) {

@@ -88,7 +88,8 @@ fn to_json<T: Serialize>(value: &T) -> String {
     serde_json::to_string_pretty(value).expect("run files serialise") + "\n"
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, TrainError> {
+/// A JSON file read into `T`; errors name the file (and the line).
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, TrainError> {
     let text = std::fs::read_to_string(path)
         .map_err(|source| TrainError::Read { path: path.to_owned(), source })?;
     serde_json::from_str(&text).map_err(|e| TrainError::Format {
