@@ -270,6 +270,7 @@ fn claim(out: &Path, settings: &Settings) -> Result<(), ReproduceError> {
     let path = out.join("settings.json");
     // The folds requested may differ between runs; everything else must not.
     let key = |s: &Settings| Settings { folds: Vec::new(), systems: Vec::new(), ..s.clone() };
+    let mut folder = settings.clone();
     if path.is_file() {
         let text = std::fs::read_to_string(&path)
             .map_err(|source| ReproduceError::Read { path: path.clone(), source })?;
@@ -280,8 +281,18 @@ fn claim(out: &Path, settings: &Settings) -> Result<(), ReproduceError> {
                 found: text.trim().replace('\n', " "),
             });
         }
+        // The folder's settings name every fold and system it holds, this run's and earlier.
+        if let Some(found) = found {
+            folder.folds.extend(found.folds);
+            folder.folds.sort_unstable();
+            folder.folds.dedup();
+            folder.systems = System::ALL
+                .into_iter()
+                .filter(|s| folder.systems.contains(s) || found.systems.contains(s))
+                .collect();
+        }
     }
-    let json = serde_json::to_string_pretty(settings).expect("settings serialise");
+    let json = serde_json::to_string_pretty(&folder).expect("settings serialise");
     write_atomic(&path, &(json + "\n"))
 }
 
@@ -364,13 +375,15 @@ pub fn reproduce(
 
 /// `reproduce --report-only`: report.md / report.json (and the human subset's files) rebuilt
 /// from whatever folds of `out` have their `predictions.csv` — nothing is trained or predicted.
-/// The settings are the folder's own (`settings.json`); the folds asked for but not complete are
-/// returned and named in the report. Fold results need no model weights, so a folder of
-/// committed results (`results/…`) is enough.
+/// The settings are the folder's own (`settings.json`); the report covers `systems` (default:
+/// every system of the folder) on the folds whose predictions cover all of them; the folds
+/// asked for but not complete for them are returned and named in the report. Fold results
+/// need no model weights, so a folder of committed results (`results/…`) is enough.
 pub fn report_only(
     data: &Path,
     out: &Path,
     folds: Option<&[usize]>,
+    systems: Option<&[System]>,
     mut observe: impl FnMut(Event<'_>),
 ) -> Result<(Reproduction, Vec<usize>), ReproduceError> {
     let path = out.join("settings.json");
@@ -378,18 +391,29 @@ pub fn report_only(
         .map_err(|source| ReproduceError::Read { path: path.clone(), source })?;
     let mut settings: Settings = serde_json::from_str(&text)
         .map_err(|e| ReproduceError::OtherSettings { path: path.clone(), found: e.to_string() })?;
+    if let Some(systems) = systems {
+        settings.systems = systems.to_vec();
+    }
     let asked: Vec<usize> = folds.map_or_else(|| (0..11).collect(), <[usize]>::to_vec);
-    let file = |k: usize| out.join("folds").join(format!("fold-{k}")).join("predictions.csv");
-    let (complete, missing): (Vec<usize>, Vec<usize>) =
-        asked.iter().partition(|&&k| file(k).is_file());
+    let (mut files, mut complete, mut missing) = (Vec::new(), Vec::new(), Vec::new());
+    for k in asked {
+        let file = out.join("folds").join(format!("fold-{k}")).join("predictions.csv");
+        if !file.is_file() {
+            missing.push(k);
+            continue;
+        }
+        let rows = crate::train::read_predictions(&file)?;
+        if settings.systems.iter().all(|s| rows.iter().any(|p| p.system == *s)) {
+            complete.push(k);
+            files.push((file, rows));
+        } else {
+            missing.push(k);
+        }
+    }
     if complete.is_empty() {
         return Err(ReproduceError::NoFolds);
     }
     let dataset = dataset(data, &settings, &mut observe)?;
-    let files = complete
-        .iter()
-        .map(|&k| Ok((file(k), crate::train::read_predictions(&file(k))?)))
-        .collect::<Result<Vec<_>, ReproduceError>>()?;
     settings.folds = complete;
     observe(Event::Judging);
     let reproduction = write_report(data, out, &settings, &dataset, &files, &missing)?;
@@ -405,6 +429,15 @@ fn write_report(
     files: &[(PathBuf, Vec<Prediction>)],
     missing: &[usize],
 ) -> Result<Reproduction, ReproduceError> {
+    // The systems reported are the settings' (a fold may hold predictions of others).
+    let files: Vec<(PathBuf, Vec<Prediction>)> = files
+        .iter()
+        .map(|(path, rows)| {
+            let rows = rows.iter().filter(|p| settings.systems.contains(&p.system));
+            (path.clone(), rows.cloned().collect())
+        })
+        .collect();
+    let files = files.as_slice();
     let mut set = ours::build(dataset, files)?;
     judge_set(&mut set)?;
     let human = ours::first_interactions(&set, HUMAN_SUBSET_INTERACTIONS);

@@ -79,8 +79,8 @@ pub struct ErrorCost {
 pub struct Reproduction {
     pub data: String,
     pub settings: Settings,
-    /// Folds asked for whose predictions are not there yet (`--report-only`); the report
-    /// covers `settings.folds` only.
+    /// Folds asked for whose predictions of every system in `settings.systems` are not there
+    /// yet (`--report-only`); the report covers `settings.folds` only.
     #[serde(default)]
     pub missing_folds: Vec<usize>,
     pub prediction_files: Vec<PathBuf>,
@@ -269,9 +269,11 @@ impl Reproduction {
         if !self.missing_folds.is_empty() {
             let _ = writeln!(
                 md,
-                "**Incomplete:** folds {:?} have no predictions yet; this report covers folds \
-                 {:?} only.\n",
-                self.missing_folds, s.folds
+                "**Incomplete:** folds {:?} have no predictions yet of every system reported \
+                 ({}); this report covers folds {:?} only.\n",
+                self.missing_folds,
+                s.systems.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "),
+                s.folds
             );
         }
         table_4(&mut md, "All test turns of the folds", &self.all_turns);

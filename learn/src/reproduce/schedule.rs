@@ -17,7 +17,7 @@ use super::{
     Event, Job, ReproduceError, run_complete, train_run, write_err, write_predictions_atomic,
 };
 use crate::nets::System;
-use crate::train::{Prediction, predict_fold, read_predictions};
+use crate::train::{Prediction, predict_runs, read_predictions};
 
 /// One pending run: `system` (run `index` of the fold's) on the fold at `slot` of the request.
 struct Run {
@@ -54,17 +54,17 @@ pub(super) fn train_and_predict<O: FnMut(Event<'_>) + Send>(
         let file = dir.join("predictions.csv");
         let done = |s: System| run_complete(&dir.join(s.name()), s, fold);
         let systems = &job.settings.systems;
-        if file.is_file() && systems.iter().all(|&s| done(s)) {
-            observe(Event::Skipped { fold, what: "runs and predictions".to_owned() });
-            predictions[slot] = Some(read_predictions(&file)?);
-            continue;
-        }
         // Committed fold results hold predictions but no model weights: a fold whose
         // predictions cover every requested system is complete all the same.
         if file.is_file() {
             let found = read_predictions(&file)?;
             if systems.iter().all(|s| found.iter().any(|p| p.system == *s)) {
-                observe(Event::Skipped { fold, what: "predictions (fold results)".to_owned() });
+                let what = if systems.iter().all(|&s| done(s)) {
+                    "runs and predictions"
+                } else {
+                    "predictions (fold results)"
+                };
+                observe(Event::Skipped { fold, what: what.to_owned() });
                 predictions[slot] = Some(found);
                 continue;
             }
@@ -152,7 +152,11 @@ fn take_runs<O: FnMut(Event<'_>) + Send>(
     }
 }
 
-/// Predicts `fold`'s test interactions from its runs in `dir` into `dir/predictions.csv`.
+/// Predicts `fold`'s test interactions into `dir/predictions.csv` with every run of the fold
+/// that holds its weights. The rows of a system whose run holds none — committed fold results
+/// keep `config.json` and `curve.csv` only — are kept from the predictions already there, so a
+/// system can be added to a folder of committed results. Rows are grouped by run directory
+/// name, as `predict_fold` orders them, so a merged file is the file a fresh fold would give.
 fn predict(
     job: &Job<'_>,
     dir: &Path,
@@ -160,7 +164,24 @@ fn predict(
     observe: &mut impl FnMut(Event<'_>),
 ) -> Result<Vec<Prediction>, ReproduceError> {
     observe(Event::Predicting { fold });
-    let predicted = predict_fold(job.dataset, dir, fold, job.device)?;
-    write_predictions_atomic(&dir.join("predictions.csv"), &predicted)?;
+    let file = dir.join("predictions.csv");
+    let mut runs: Vec<(System, PathBuf)> = System::ALL
+        .iter()
+        .map(|&s| (s, dir.join(s.name())))
+        .filter(|(s, run)| run_complete(run, *s, fold))
+        .collect();
+    runs.sort_by(|a, b| a.1.cmp(&b.1));
+    let kept: Vec<Prediction> = if file.is_file() {
+        let predicted = |p: &Prediction| runs.iter().any(|(s, _)| *s == p.system);
+        read_predictions(&file)?.into_iter().filter(|p| !predicted(p)).collect()
+    } else {
+        Vec::new()
+    };
+    let paths: Vec<PathBuf> = runs.into_iter().map(|(_, run)| run).collect();
+    let mut predicted = predict_runs(job.dataset, &paths, job.device)?;
+    predicted.extend(kept);
+    // Stable: each system's rows stay in their order.
+    predicted.sort_by(|a, b| a.system.name().cmp(b.system.name()));
+    write_predictions_atomic(&file, &predicted)?;
     Ok(predicted)
 }

@@ -115,13 +115,16 @@ fn reproduces_resumes_and_refuses_other_settings() {
     for system in System::ALL {
         std::fs::remove_file(out.join(format!("folds/fold-1/{system}/model.safetensors"))).unwrap();
     }
-    let (rebuilt, missing) = report_only(&data, &out, Some(&[1, 2]), |_| {}).unwrap();
+    let (rebuilt, missing) = report_only(&data, &out, Some(&[1, 2]), None, |_| {}).unwrap();
     assert_eq!(missing, [2]);
     assert_eq!(rebuilt.all_turns, first.all_turns);
     assert_eq!(rebuilt.settings.folds, [1]);
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(md.contains("folds [2] have no predictions yet"), "{md}");
-    assert!(matches!(report_only(&data, &out, Some(&[3]), |_| {}), Err(ReproduceError::NoFolds)));
+    assert!(md.contains("folds [2] have no predictions yet of every system reported"), "{md}");
+    assert!(matches!(
+        report_only(&data, &out, Some(&[3]), None, |_| {}),
+        Err(ReproduceError::NoFolds)
+    ));
     // A rerun over such fold results resumes from them instead of training again.
     let (resumed, skipped) = run(&settings());
     assert_eq!(skipped, ["predictions (fold results)"]);
@@ -192,4 +195,58 @@ fn a_run_stopped_part_way_resumes_from_its_checkpoint() {
         assert_eq!(flat(t), flat(&b[name]), "{name}");
     }
     assert!(!partial.exists() && !checkpoint::exists(&run));
+}
+
+/// A system added to a folder of committed fold results (predictions, no model weights) is
+/// trained and predicted alone, its rows merged into the fold's predictions as a fresh run of
+/// both would have written them; the folder's settings name both; the report covers the
+/// systems asked for on the folds that have all of them.
+#[test]
+fn a_system_is_added_to_committed_fold_results() {
+    let scratch = tempfile::tempdir().unwrap();
+    let root = scratch.path();
+    let (data, out, fresh) = (root.join("data"), root.join("out"), root.join("fresh"));
+    tiny(&data);
+    let with = |systems: &[System], folds: &[usize]| Settings {
+        systems: systems.to_vec(),
+        folds: folds.to_vec(),
+        ..settings()
+    };
+    let (proposed, both) = ([System::Proposed], [System::Proposed, System::Baseline]);
+    let run = |out: &Path, settings: &Settings| {
+        reproduce(&data, out, settings, &Device::Cpu, &(), 1, |_| {}).unwrap()
+    };
+    run(&out, &with(&proposed, &[1, 2]));
+    // Committed: the runs keep config.json and curve.csv only.
+    for k in [1, 2] {
+        std::fs::remove_file(out.join(format!("folds/fold-{k}/proposed/model.safetensors")))
+            .unwrap();
+    }
+    let added = run(&out, &with(&[System::Baseline], &[1]));
+    assert_eq!(added.settings.systems, [System::Baseline]);
+    run(&fresh, &with(&both, &[1]));
+    let file = |dir: &Path| std::fs::read_to_string(dir.join("folds/fold-1/predictions.csv"));
+    assert_eq!(file(&out).unwrap(), file(&fresh).unwrap());
+    let folder: Settings =
+        serde_json::from_str(&std::fs::read_to_string(out.join("settings.json")).unwrap()).unwrap();
+    assert_eq!((folder.systems.as_slice(), folder.folds.as_slice()), (&both[..], &[1, 2][..]));
+
+    // Every system of the folder: fold 2 lacks the baseline's predictions.
+    let (report, missing) = report_only(&data, &out, Some(&[1, 2]), None, |_| {}).unwrap();
+    assert_eq!((report.settings.folds.as_slice(), missing.as_slice()), (&[1][..], &[2][..]));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("every system reported (proposed, baseline)"), "{md}");
+    let systems = |r: &Reproduction| {
+        let mut s: Vec<String> = r.all_turns.stats.rates.iter().map(|r| r.system.clone()).collect();
+        s.dedup();
+        s
+    };
+    assert_eq!(systems(&report), ["proposed", "baseline"]);
+    // The proposed system alone: both folds, the baseline's rows left out.
+    let (report, missing) =
+        report_only(&data, &out, Some(&[1, 2]), Some(&proposed), |_| {}).unwrap();
+    assert_eq!((report.settings.folds.as_slice(), missing.as_slice()), (&[1, 2][..], &[][..]));
+    assert_eq!(systems(&report), ["proposed"]);
+    let subset = read_predictions(&out.join("human-subset-predictions.csv")).unwrap();
+    assert!(!subset.is_empty() && subset.iter().all(|p| p.system == System::Proposed));
 }

@@ -30,7 +30,7 @@ pub use fit::{EpochReport, Keep, Order, TrainConfig, Trained, TrainingData, eval
 pub use folds::{Fold, FoldError};
 pub use loss::{Hits, Loss, LossTerms};
 pub use optim::ClippedAdam;
-pub use pipeline::{Event, FoldRequest, Shape, find_runs, predict_fold, train_fold};
+pub use pipeline::{Event, FoldRequest, Shape, find_runs, predict_fold, predict_runs, train_fold};
 pub use predict::{
     Indices, Prediction, predict, predict_last, read_predictions, write_predictions,
 };

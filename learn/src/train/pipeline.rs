@@ -237,9 +237,19 @@ pub fn predict_fold(
     device: &Device,
 ) -> Result<Vec<Prediction>, TrainError> {
     Fold::new(fold, dataset.databases.len())?;
+    predict_runs(dataset, &find_runs(models, fold)?, device)
+}
+
+/// Predicts the test interactions of each run directory of `runs`, in that order, with the
+/// databases of `dataset`.
+pub fn predict_runs(
+    dataset: &Dataset,
+    runs: &[PathBuf],
+    device: &Device,
+) -> Result<Vec<Prediction>, TrainError> {
     let mut out = Vec::new();
-    for dir in find_runs(models, fold)? {
-        let run = Run::load(&dir, device)?;
+    for dir in runs {
+        let run = Run::load(dir, device)?;
         let test: Vec<&Interaction> = dataset
             .interactions
             .iter()

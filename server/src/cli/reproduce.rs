@@ -100,7 +100,9 @@ pub struct ReproduceArgs {
     pub batch_size: Option<usize>,
     /// Rebuild report.md / report.json from the folds of --out that have predictions.csv
     /// (e.g. committed results, which hold no model weights): nothing is trained; the settings
-    /// are the folder's settings.json; missing folds are named.
+    /// are the folder's settings.json; with --systems, the report covers those systems only
+    /// (default: every system of the folder) on the folds that have predictions of all of
+    /// them; missing folds are named.
     #[arg(long)]
     pub report_only: bool,
     /// Print report.json instead of the summary.
@@ -214,12 +216,21 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
 /// Runs the subcommand, printing the summary to `out`.
 pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
     if args.report_only {
-        let (reproduction, missing) =
-            learn::reproduce::report_only(&args.data, &args.out, args.folds.as_deref(), |_| {})
-                .map_err(|e| anyhow::anyhow!("{e}"))
-                .with_context(|| format!("cannot report on {}", args.out.display()))?;
+        let (reproduction, missing) = learn::reproduce::report_only(
+            &args.data,
+            &args.out,
+            args.folds.as_deref(),
+            args.systems.as_deref(),
+            |_| {},
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .with_context(|| format!("cannot report on {}", args.out.display()))?;
         if !missing.is_empty() {
-            writeln!(out, "folds without predictions, left out of the report: {missing:?}")?;
+            writeln!(
+                out,
+                "folds without predictions of every system reported, left out of the report: \
+                 {missing:?}"
+            )?;
         }
         return summary(args, &reproduction, out);
     }
