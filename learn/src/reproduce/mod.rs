@@ -18,6 +18,7 @@ pub mod causes;
 pub mod protocol;
 pub mod report;
 mod schedule;
+pub mod timing;
 
 use std::path::{Path, PathBuf};
 
@@ -169,6 +170,8 @@ pub enum ReproduceError {
         "{path}: this folder was made with other settings ({found}); use another --out or remove it"
     )]
     OtherSettings { path: PathBuf, found: String },
+    #[error("{path}: not a training curve: {reason}")]
+    Curve { path: PathBuf, reason: String },
     #[error("no folds requested")]
     NoFolds,
     #[error("a training thread panicked")]
@@ -466,6 +469,13 @@ fn write_report(
         .collect::<Result<Vec<(usize, JudgeReport)>, _>>()?;
     let mut reproduction = Reproduction::new(data, settings, &set, &human, &per_fold, files)?;
     reproduction.missing_folds = missing.to_vec();
+    let dirs: Vec<(usize, PathBuf)> = settings
+        .folds
+        .iter()
+        .zip(files)
+        .filter_map(|(&k, (path, _))| Some((k, path.parent()?.to_owned())))
+        .collect();
+    reproduction.training = timing::read(&dirs, &settings.systems)?;
     let json = serde_json::to_string_pretty(&reproduction).expect("report serialises");
     write_atomic(&out.join("report.json"), &(json + "\n"))?;
     write_atomic(&out.join("report.md"), &reproduction.markdown())?;

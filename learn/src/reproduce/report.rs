@@ -93,6 +93,9 @@ pub struct Reproduction {
     /// The proposed system's information errors traced to their causes (`causes`).
     #[serde(default)]
     pub information_errors: Vec<InformationErrors>,
+    /// Each run's training time from its `curve.csv` (`timing`).
+    #[serde(default)]
+    pub training: Vec<super::timing::TrainingTime>,
 }
 
 fn costs(report: &JudgeReport) -> Vec<ErrorCost> {
@@ -225,6 +228,7 @@ impl Reproduction {
             spread: spread(&per_fold),
             has_information: has_information(set, &predictions),
             information_errors: information_errors(set, &predictions),
+            training: Vec::new(),
             all_turns,
             human_subset,
             per_fold,
@@ -355,6 +359,7 @@ impl Reproduction {
             );
         }
         super::causes::markdown(&mut md, &self.information_errors);
+        super::timing::markdown(&mut md, &self.training);
         md
     }
 }

@@ -247,6 +247,12 @@ fn a_system_is_added_to_committed_fold_results() {
         report_only(&data, &out, Some(&[1, 2]), Some(&proposed), |_| {}).unwrap();
     assert_eq!((report.settings.folds.as_slice(), missing.as_slice()), (&[1, 2][..], &[][..]));
     assert_eq!(systems(&report), ["proposed"]);
+    // Each run's training time, from the curves the fold results keep.
+    let times: Vec<(usize, &str, usize)> =
+        report.training.iter().map(|t| (t.fold, t.system.as_str(), t.epochs)).collect();
+    assert_eq!(times, [(1, "proposed", 1), (2, "proposed", 1)]);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Training time") && md.contains("over 2 folds"), "{md}");
     let subset = read_predictions(&out.join("human-subset-predictions.csv")).unwrap();
     assert!(!subset.is_empty() && subset.iter().all(|p| p.system == System::Proposed));
 }
