@@ -13,15 +13,16 @@
 //! | `coreqa-lr` | the retrieve extension at 3e-4 | 1e-4 (`CoreqaBased`'s Adam; the authors' COREQA always trains at it) |
 //! | `has-information` | Eq. (1), Σ cᵢ aⱼ Hᵢⱼ | the paper run's Σ aⱼ Hᵢⱼ (a bug fixed in c296750) |
 //! | `window` | the whole interaction so far, batches of 8 interactions | the last 10 turns, front-padded (`inputSeqLen = 10`), batches of 64 turns (the paper run's `batchSize`) |
+//! | `camera-target` | every camera the utterance mentions | the one mentioned most often (`datapreprocessing2_dbl.py`) |
 //!
-//! Not switchable yet (documented in the README's reproduction section): a single target
-//! camera, lemmas instead of stems, and vocabularies from all 11 databases. The authors'
+//! Not switchable yet (documented in the README's reproduction section): lemmas instead of
+//! stems, and vocabularies from all 11 databases. The authors'
 //! COREQA network is its own system (`coreqa`, `nets::coreqa_based`), beside the retrieve
 //! extension (`coreqa-retrieve`).
 
 use super::Settings;
 use crate::nets::{Encoding, HasInformation, System};
-use crate::train::{Keep, Order};
+use crate::train::{CameraTarget, Keep, Order};
 
 /// The authors' learning rate for COREQA.
 pub const AUTHORS_COREQA_LEARNING_RATE: f64 = 1e-4;
@@ -70,6 +71,8 @@ impl Protocol {
         settings.train.window = authors.then_some(AUTHORS_WINDOW);
         settings.train.batch_size =
             if authors { AUTHORS_BATCH_TURNS } else { OUR_BATCH_INTERACTIONS };
+        settings.train.camera_target =
+            if authors { CameraTarget::MostFrequent } else { CameraTarget::Every };
         let coreqa = System::Coreqa.name().to_owned();
         if authors {
             settings.learning_rate_of.insert(coreqa, AUTHORS_COREQA_LEARNING_RATE);
@@ -96,6 +99,9 @@ pub fn departures(settings: &Settings) -> Vec<String> {
     }
     if settings.learning_rate_of.get(System::Coreqa.name()) == Some(&AUTHORS_COREQA_LEARNING_RATE) {
         on.push("coreqa-lr=1e-4".to_owned());
+    }
+    if settings.train.camera_target == CameraTarget::MostFrequent {
+        on.push("camera-target=most-frequent".to_owned());
     }
     if let Some(w) = settings.train.window {
         on.push(format!("window={w} (batches of {} turns)", settings.train.batch_size));
@@ -144,6 +150,10 @@ mod tests {
         assert_eq!(authors.train_config(System::Proposed).keep, Keep::Last);
         assert_eq!(authors.train.has_information, HasInformation::Unweighted);
         assert_eq!((authors.train.window, authors.train.batch_size), (Some(10), 64));
+        assert_eq!(authors.train.camera_target, CameraTarget::MostFrequent);
+        let mut camera = Settings::paper();
+        camera.train.camera_target = CameraTarget::MostFrequent;
+        assert_eq!(camera.protocol(), "ours + camera-target=most-frequent");
         let mut window = Settings::paper();
         window.train.window = Some(10);
         window.train.batch_size = 64;

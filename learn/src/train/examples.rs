@@ -21,6 +21,61 @@ pub struct ActionTarget {
     pub attributes: [bool; ATTRIBUTES],
 }
 
+/// Which cameras a turn's camera-index target holds when its utterance mentions cells of
+/// several (a protocol switch, `reproduce::protocol`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraTarget {
+    /// Every camera the utterance mentions (multi-hot; ours).
+    #[default]
+    Every,
+    /// The one camera mentioned most often, ties to the lowest index: the authors'
+    /// `datapreprocessing2_dbl.py`, `max(set(allCamIndices), key=allCamIndices.count)` over
+    /// the utterance's symbol candidates (a set of small integers iterates in ascending order,
+    /// and `max` keeps the first of equals).
+    MostFrequent,
+}
+
+impl CameraTarget {
+    pub fn name(self) -> &'static str {
+        match self {
+            CameraTarget::Every => "every",
+            CameraTarget::MostFrequent => "most_frequent",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<CameraTarget> {
+        match name {
+            "every" => Some(CameraTarget::Every),
+            "most_frequent" | "most-frequent" => Some(CameraTarget::MostFrequent),
+            _ => None,
+        }
+    }
+
+    pub fn is_every(&self) -> bool {
+        *self == CameraTarget::Every
+    }
+
+    /// The target of an utterance whose mentions are of the cameras `mentioned` (one entry
+    /// per mention, repeats counted).
+    pub fn cameras(self, mentioned: &[usize]) -> [bool; CAMERAS] {
+        let mut target = [false; CAMERAS];
+        match self {
+            CameraTarget::Every => mentioned.iter().for_each(|&c| target[c] = true),
+            CameraTarget::MostFrequent => {
+                let mut counts = [0usize; CAMERAS];
+                mentioned.iter().for_each(|&c| counts[c] += 1);
+                // The first camera of the highest count (`max_by_key` would keep the last).
+                let best = (0..CAMERAS).fold(0, |b, c| if counts[c] > counts[b] { c } else { b });
+                if counts[best] > 0 {
+                    target[best] = true;
+                }
+            }
+        }
+        target
+    }
+}
+
 /// One turn: what the network reads and what it should output.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TurnExample {
@@ -120,6 +175,26 @@ mod tests {
                 cameras: [false; CAMERAS],
                 attributes: [false; ATTRIBUTES],
             },
+        }
+    }
+
+    #[test]
+    fn the_camera_target_is_every_camera_or_the_most_frequent() {
+        let check = |mentioned: &[usize], every: [bool; CAMERAS], most: [bool; CAMERAS]| {
+            assert_eq!(CameraTarget::Every.cameras(mentioned), every, "every {mentioned:?}");
+            let found = CameraTarget::MostFrequent.cameras(mentioned);
+            assert_eq!(found, most, "most frequent {mentioned:?}");
+        };
+        const NONE: [bool; CAMERAS] = [false; CAMERAS];
+        check(&[], NONE, NONE);
+        check(&[1], [false, true, false], [false, true, false]);
+        check(&[1, 1], [false, true, false], [false, true, false]);
+        check(&[2, 0, 2], [true, false, true], [false, false, true]);
+        // A tie goes to the lowest index, as Python's max over a set of small integers.
+        check(&[2, 0], [true, false, true], [true, false, false]);
+        check(&[2, 1, 1, 2], [false, true, true], [false, true, false]);
+        for target in [CameraTarget::Every, CameraTarget::MostFrequent] {
+            assert_eq!(CameraTarget::from_name(target.name()), Some(target));
         }
     }
 

@@ -19,7 +19,7 @@ use super::batch::Batch;
 use super::checkpoint::{self, Best, Checkpoints, Identity, State};
 use super::coreqa::{CoreqaData, CoreqaNet, coreqa_loss};
 use super::error::TrainError;
-use super::examples::SequenceExample;
+use super::examples::{CameraTarget, SequenceExample};
 use super::loss::{Hits, Loss, LossTerms, loss};
 use super::optim::ClippedAdam;
 use super::weights::ClassWeights;
@@ -61,6 +61,9 @@ pub struct TrainConfig {
     /// distance matrix fits in memory; issue 24).
     #[serde(default, skip_serializing_if = "Linkage::is_every")]
     pub linkage: Linkage,
+    /// Which cameras a camera-index target holds (`examples::CameraTarget`).
+    #[serde(default, skip_serializing_if = "CameraTarget::is_every")]
+    pub camera_target: CameraTarget,
 }
 
 /// Which epoch's weights a run keeps.
@@ -138,6 +141,7 @@ impl Default for TrainConfig {
             has_information: HasInformation::Equation1,
             window: None,
             linkage: Linkage::Every,
+            camera_target: CameraTarget::Every,
         }
     }
 }

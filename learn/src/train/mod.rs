@@ -25,7 +25,7 @@ pub use batch::{Batch, TargetBatch};
 pub use checkpoint::Checkpoints;
 pub use clusters::{SpeechClass, SpeechClasses};
 pub use error::TrainError;
-pub use examples::{ActionTarget, SequenceExample, TurnExample};
+pub use examples::{ActionTarget, CameraTarget, SequenceExample, TurnExample};
 pub use fit::{EpochReport, Keep, Order, TrainConfig, Trained, TrainingData, evaluate, fit};
 pub use folds::{Fold, FoldError};
 pub use loss::{Hits, Loss, LossTerms};
@@ -34,6 +34,6 @@ pub use pipeline::{Event, FoldRequest, Shape, find_runs, predict_fold, predict_r
 pub use predict::{
     Indices, Prediction, predict, predict_last, read_predictions, write_predictions,
 };
-pub use prepare::{Prepared, Vocabularies, prepare};
+pub use prepare::{Prepared, Targets, Vocabularies, prepare};
 pub use run::{Run, RunConfig};
 pub use weights::ClassWeights;

@@ -15,6 +15,7 @@ use super::error::{RUN_FILES, TrainError};
 use super::fit::{EpochReport, TrainConfig, TrainingData, fit};
 use super::folds::Fold;
 use super::predict::{Prediction, predict};
+use super::prepare::Targets;
 use super::prepare::{Prepared, cluster_cache, prepare};
 use super::run::{CurveWriter, FORMAT, Run, RunConfig, read_json, save_run};
 use super::weights::ClassWeights;
@@ -118,8 +119,14 @@ pub fn train_fold(
     let fold = Fold::new(request.fold, request.dataset.databases.len())?;
     let linkage = request.config.linkage;
     let cache = request.data_dir.map(|d| cluster_cache(d, request.system, linkage));
-    let prepared =
-        prepare(request.dataset, request.system, fold, cache.as_deref(), linkage, clustering)?;
+    let prepared = prepare(
+        request.dataset,
+        request.system,
+        fold,
+        cache.as_deref(),
+        Targets::of(&request.config),
+        clustering,
+    )?;
     let net = NetConfig {
         encoding: request.config.encoding,
         has_information: request.config.has_information,
@@ -270,7 +277,6 @@ pub fn predict_runs(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::clustering::Linkage;
     use crate::sim::{SimConfig, fixtures, simulate};
     use crate::train::fit::{batches, evaluate};
 
@@ -288,6 +294,35 @@ pub(crate) mod tests {
         let folder = tempfile::tempdir().unwrap();
         let dir = folder.path().join(name);
         (folder, dir)
+    }
+
+    /// The camera target the settings ask for reaches the training examples: where an
+    /// utterance mentions several cameras, the most frequent alone (one of those mentioned),
+    /// every other target unchanged.
+    #[test]
+    fn the_camera_target_reaches_the_examples() {
+        use crate::train::CameraTarget;
+        let dataset = tiny(40);
+        let of = |camera_target| {
+            let targets = Targets { camera_target, ..Targets::default() };
+            let fold = Fold::new(0, 4).unwrap();
+            let prepared = prepare(&dataset, System::Proposed, fold, None, targets, &()).unwrap();
+            let turns = prepared.sequences.into_iter().flat_map(|s| s.turns);
+            turns.map(|t| t.target.cameras).collect::<Vec<_>>()
+        };
+        let (every, most) = (of(CameraTarget::Every), of(CameraTarget::MostFrequent));
+        let on = |c: &[bool; crate::shop::CAMERAS]| c.iter().filter(|&&b| b).count();
+        let several = every.iter().filter(|c| on(c) > 1).count();
+        assert!(several > 0, "no utterance of the data mentions several cameras");
+        for (e, m) in every.iter().zip(&most) {
+            if on(e) <= 1 {
+                assert_eq!(e, m);
+            } else {
+                assert_eq!(on(m), 1, "{e:?} → {m:?}");
+                assert!(m.iter().zip(e).all(|(m, e)| !m || *e), "{e:?} → {m:?}");
+            }
+        }
+        eprintln!("{several} of {} turns mention several cameras", every.len());
     }
 
     fn config(epochs: usize, seed: u64) -> TrainConfig {
@@ -337,7 +372,7 @@ pub(crate) mod tests {
             assert_eq!(run.config.epochs_run, 30);
             assert!(curve[run.config.best_epoch - 1].best);
             let prepared =
-                prepare(&dataset, system, Fold::new(0, 4).unwrap(), None, Linkage::Every, &())
+                prepare(&dataset, system, Fold::new(0, 4).unwrap(), None, Targets::default(), &())
                     .unwrap();
             let training = prepared.training();
             let net = &run.config.net;
@@ -415,7 +450,7 @@ pub(crate) mod tests {
             System::Proposed,
             Fold::new(0, 4).unwrap(),
             None,
-            Linkage::Every,
+            Targets::default(),
             &(),
         )
         .unwrap();

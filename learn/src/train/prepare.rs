@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use super::clusters::{SpeechClass, SpeechClasses, detokenize};
 use super::error::TrainError;
-use super::examples::{ActionTarget, SequenceExample, TurnExample};
+use super::examples::{ActionTarget, CameraTarget, SequenceExample, TurnExample};
 use super::folds::Fold;
 use crate::clustering::files::{read_clusters, write_clusters};
 use crate::clustering::{ClusteringConfig, Linkage, Progress, cluster_utterances};
@@ -209,15 +209,30 @@ pub fn database_positions(dataset: &Dataset) -> Result<Vec<usize>, TrainError> {
         .collect()
 }
 
+/// How the training targets are formed: the speech clustering's linkage and the camera target.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Targets {
+    pub linkage: Linkage,
+    pub camera_target: CameraTarget,
+}
+
+impl Targets {
+    /// The targets `config` asks for.
+    pub fn of(config: &super::TrainConfig) -> Targets {
+        Targets { linkage: config.linkage, camera_target: config.camera_target }
+    }
+}
+
 /// Prepares `dataset` for `system` on `fold`. `cache`: a clusters file to reuse or write.
 pub fn prepare(
     dataset: &Dataset,
     system: System,
     fold: Fold,
     cache: Option<&Path>,
-    linkage: Linkage,
+    targets: Targets,
     progress: &dyn Progress,
 ) -> Result<Prepared, TrainError> {
+    let Targets { linkage, camera_target } = targets;
     let database_of = database_positions(dataset)?;
     let training: Vec<&Interaction> = dataset
         .interactions
@@ -307,8 +322,9 @@ pub fn prepare(
                 cameras: [false; CAMERAS],
                 attributes: [false; ATTRIBUTES],
             };
+            let cameras: Vec<usize> = cells.iter().map(|cell| cell.camera).collect();
+            target.cameras = camera_target.cameras(&cameras);
             for cell in cells {
-                target.cameras[cell.camera] = true;
                 target.attributes[cell.attribute.index()] = true;
             }
             turns.push(TurnExample { input, target });

@@ -63,7 +63,8 @@ pub struct ReproduceArgs {
     /// The protocol: `ours` (the paper's text, the lowest-validation-loss epoch kept) or
     /// `authors` (what the authors' code does: the last epoch kept, GRU layers summed,
     /// batches in a fixed order, COREQA at 1e-4, the has-information scalar as the paper run
-    /// computed it, 10-turn input windows in batches of 64 turns). The switches below
+    /// computed it, 10-turn input windows in batches of 64 turns, one target camera per
+    /// turn: the most frequently mentioned). The switches below
     /// override single departures, e.g. for an ablation.
     #[arg(long, value_name = "ours|authors", default_value = "ours", value_parser = parse_protocol)]
     pub protocol: learn::reproduce::Protocol,
@@ -95,6 +96,10 @@ pub struct ReproduceArgs {
     /// 10). With a window, --batch-size counts turns.
     #[arg(long, value_name = "whole|N", value_parser = parse_window)]
     pub window: Option<Window>,
+    /// Which cameras a turn's camera-index target holds when its utterance mentions several:
+    /// `every` one (ours) or the `most-frequent` (the authors' preprocessing).
+    #[arg(long, value_name = "every|most-frequent", value_parser = parse_camera_target)]
+    pub camera_target: Option<learn::train::CameraTarget>,
     /// Examples per batch: interactions (ours: 8), or with --window turns (the authors': 64).
     #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     pub batch_size: Option<usize>,
@@ -149,6 +154,12 @@ fn parse_has_information(text: &str) -> Result<learn::nets::HasInformation, Stri
     })
 }
 
+fn parse_camera_target(text: &str) -> Result<learn::train::CameraTarget, String> {
+    learn::train::CameraTarget::from_name(text).ok_or_else(|| {
+        format!("unknown --camera-target {text:?} (expected every or most-frequent)")
+    })
+}
+
 fn parse_order(text: &str) -> Result<learn::train::Order, String> {
     learn::train::Order::from_name(text)
         .ok_or_else(|| format!("unknown --order {text:?} (expected shuffled or fixed)"))
@@ -186,6 +197,9 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     }
     if let Some(has_information) = args.has_information {
         settings.train.has_information = has_information;
+    }
+    if let Some(target) = args.camera_target {
+        settings.train.camera_target = target;
     }
     if let Some(Window(window)) = args.window {
         settings.train.window = window;
