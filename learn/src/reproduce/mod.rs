@@ -376,19 +376,31 @@ pub fn reproduce(
     write_report(data, out, settings, &dataset, &files, &[])
 }
 
+/// What `reproduce --report-only` reports on, and where it writes.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ReportRequest<'a> {
+    /// The folds asked for (default: all 11).
+    pub folds: Option<&'a [usize]>,
+    /// The systems reported (default: every system of the folder).
+    pub systems: Option<&'a [System]>,
+    /// The folder the report files go to (default: the output folder itself), so one folder
+    /// of fold results can hold several reports (e.g. a system trained on fewer folds).
+    pub to: Option<&'a Path>,
+}
+
 /// `reproduce --report-only`: report.md / report.json (and the human subset's files) rebuilt
 /// from whatever folds of `out` have their `predictions.csv` — nothing is trained or predicted.
-/// The settings are the folder's own (`settings.json`); the report covers `systems` (default:
-/// every system of the folder) on the folds whose predictions cover all of them; the folds
-/// asked for but not complete for them are returned and named in the report. Fold results
-/// need no model weights, so a folder of committed results (`results/…`) is enough.
+/// The settings are the folder's own (`settings.json`); the report covers the request's
+/// systems on the folds whose predictions cover all of them; the folds asked for but not
+/// complete for them are returned and named in the report. Fold results need no model
+/// weights, so a folder of committed results (`results/…`) is enough.
 pub fn report_only(
     data: &Path,
     out: &Path,
-    folds: Option<&[usize]>,
-    systems: Option<&[System]>,
+    request: ReportRequest<'_>,
     mut observe: impl FnMut(Event<'_>),
 ) -> Result<(Reproduction, Vec<usize>), ReproduceError> {
+    let ReportRequest { folds, systems, to } = request;
     let path = out.join("settings.json");
     let text = std::fs::read_to_string(&path)
         .map_err(|source| ReproduceError::Read { path: path.clone(), source })?;
@@ -418,8 +430,10 @@ pub fn report_only(
     }
     let dataset = dataset(data, &settings, &mut observe)?;
     settings.folds = complete;
+    let to = to.unwrap_or(out);
+    std::fs::create_dir_all(to).map_err(write_err(to))?;
     observe(Event::Judging);
-    let reproduction = write_report(data, out, &settings, &dataset, &files, &missing)?;
+    let reproduction = write_report(data, to, &settings, &dataset, &files, &missing)?;
     Ok((reproduction, missing))
 }
 

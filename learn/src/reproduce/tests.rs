@@ -29,6 +29,11 @@ fn settings() -> Settings {
     }
 }
 
+/// A report request of `folds`, every system, into the output folder.
+fn folds(folds: &[usize]) -> ReportRequest<'_> {
+    ReportRequest { folds: Some(folds), ..ReportRequest::default() }
+}
+
 #[test]
 fn reproduces_resumes_and_refuses_other_settings() {
     let scratch = tempfile::tempdir().unwrap();
@@ -115,16 +120,13 @@ fn reproduces_resumes_and_refuses_other_settings() {
     for system in System::ALL {
         std::fs::remove_file(out.join(format!("folds/fold-1/{system}/model.safetensors"))).unwrap();
     }
-    let (rebuilt, missing) = report_only(&data, &out, Some(&[1, 2]), None, |_| {}).unwrap();
+    let (rebuilt, missing) = report_only(&data, &out, folds(&[1, 2]), |_| {}).unwrap();
     assert_eq!(missing, [2]);
     assert_eq!(rebuilt.all_turns, first.all_turns);
     assert_eq!(rebuilt.settings.folds, [1]);
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("folds [2] have no predictions yet of every system reported"), "{md}");
-    assert!(matches!(
-        report_only(&data, &out, Some(&[3]), None, |_| {}),
-        Err(ReproduceError::NoFolds)
-    ));
+    assert!(matches!(report_only(&data, &out, folds(&[3]), |_| {}), Err(ReproduceError::NoFolds)));
     // A rerun over such fold results resumes from them instead of training again.
     let (resumed, skipped) = run(&settings());
     assert_eq!(skipped, ["predictions (fold results)"]);
@@ -232,7 +234,7 @@ fn a_system_is_added_to_committed_fold_results() {
     assert_eq!((folder.systems.as_slice(), folder.folds.as_slice()), (&both[..], &[1, 2][..]));
 
     // Every system of the folder: fold 2 lacks the baseline's predictions.
-    let (report, missing) = report_only(&data, &out, Some(&[1, 2]), None, |_| {}).unwrap();
+    let (report, missing) = report_only(&data, &out, folds(&[1, 2]), |_| {}).unwrap();
     assert_eq!((report.settings.folds.as_slice(), missing.as_slice()), (&[1][..], &[2][..]));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("every system reported (proposed, baseline)"), "{md}");
@@ -243,16 +245,21 @@ fn a_system_is_added_to_committed_fold_results() {
     };
     assert_eq!(systems(&report), ["proposed", "baseline"]);
     // The proposed system alone: both folds, the baseline's rows left out.
-    let (report, missing) =
-        report_only(&data, &out, Some(&[1, 2]), Some(&proposed), |_| {}).unwrap();
+    let alone = root.join("proposed-report");
+    let request =
+        ReportRequest { folds: Some(&[1, 2]), systems: Some(&proposed), to: Some(&alone) };
+    let (report, missing) = report_only(&data, &out, request, |_| {}).unwrap();
     assert_eq!((report.settings.folds.as_slice(), missing.as_slice()), (&[1, 2][..], &[][..]));
     assert_eq!(systems(&report), ["proposed"]);
     // Each run's training time, from the curves the fold results keep.
     let times: Vec<(usize, &str, usize)> =
         report.training.iter().map(|t| (t.fold, t.system.as_str(), t.epochs)).collect();
     assert_eq!(times, [(1, "proposed", 1), (2, "proposed", 1)]);
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(md.contains("## Training time") && md.contains("over 2 folds"), "{md}");
-    let subset = read_predictions(&out.join("human-subset-predictions.csv")).unwrap();
+    let subset = read_predictions(&alone.join("human-subset-predictions.csv")).unwrap();
     assert!(!subset.is_empty() && subset.iter().all(|p| p.system == System::Proposed));
+    // Written to its own folder, beside the folder's report of both systems.
+    let md = std::fs::read_to_string(alone.join("report.md")).unwrap();
+    assert!(md.contains("## Training time") && md.contains("over 2 folds"), "{md}");
+    let both_md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(both_md.contains("| baseline |"), "{both_md}");
 }

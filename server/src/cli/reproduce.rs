@@ -110,6 +110,11 @@ pub struct ReproduceArgs {
     /// them; missing folds are named.
     #[arg(long)]
     pub report_only: bool,
+    /// With --report-only: write the report files (report.md, report.json, the human
+    /// subset's predictions, study.json) into DIR instead of --out, e.g. a second report of
+    /// the same fold results.
+    #[arg(long, value_name = "DIR", requires = "report_only")]
+    pub report_to: Option<PathBuf>,
     /// Print report.json instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -233,8 +238,11 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
         let (reproduction, missing) = learn::reproduce::report_only(
             &args.data,
             &args.out,
-            args.folds.as_deref(),
-            args.systems.as_deref(),
+            learn::reproduce::ReportRequest {
+                folds: args.folds.as_deref(),
+                systems: args.systems.as_deref(),
+                to: args.report_to.as_deref(),
+            },
             |_| {},
         )
         .map_err(|e| anyhow::anyhow!("{e}"))
@@ -332,7 +340,8 @@ fn summary(
         writeln!(out)?;
         return Ok(());
     }
-    writeln!(out, "report written to {}", args.out.join("report.md").display())?;
+    let dir = args.report_to.as_ref().unwrap_or(&args.out);
+    writeln!(out, "report written to {}", dir.join("report.md").display())?;
     for (title, report) in
         [("all test turns", &reproduction.all_turns), ("human subset", &reproduction.human_subset)]
     {
@@ -350,7 +359,7 @@ fn summary(
     writeln!(
         out,
         "human-subset predictions for the workbench: {}",
-        args.out.join("human-subset-predictions.csv").display()
+        dir.join("human-subset-predictions.csv").display()
     )?;
     Ok(())
 }
