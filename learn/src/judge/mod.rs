@@ -26,6 +26,9 @@
 //!    (other).
 //! 6. `not_sure`: "I don't have that information" is correct when the database lacks what the
 //!    customer asked; when it holds it → incorrect (incorrect information); elsewhere → other.
+//!    Read from a list of phrases plus "not … sure" with up to two words between ("I'm not
+//!    really sure about that." is the authors' simulator's NOT SURE: without it, every NOT
+//!    SURE of a simulation from their resources was judged *other*, its own truth included).
 //! 7. `information` (the utterance names attributes or states values, or has an empty slot):
 //!    when no information is due → incorrect (other). Otherwise, with C the camera of
 //!    conversation:

@@ -348,6 +348,17 @@ pub fn cues(tokens: &[String], mentions: &[Mention]) -> Vec<Attribute> {
         .collect()
 }
 
+/// "Not really sure", "not quite sure", "not 100 sure": "not" and "sure" with at most two
+/// words between them. The authors' simulator says NOT SURE as "I'm not really sure about
+/// that." (`shopkeeper_utterance_templates.csv`), and their crowd workers hedge the same way.
+fn hedged_sure(text: &str) -> bool {
+    let words: Vec<&str> = text.split(' ').collect();
+    words
+        .iter()
+        .enumerate()
+        .any(|(i, w)| *w == "not" && words.iter().skip(i + 1).take(3).any(|w| *w == "sure"))
+}
+
 /// Reads `utterance` against `database` (whose values the string matching looks for).
 pub fn read(utterance: &str, matcher: &Matcher) -> Reading {
     let tokens = match_tokens(utterance);
@@ -370,7 +381,7 @@ pub fn read(utterance: &str, matcher: &Matcher) -> Reading {
         SALUTATIONS.iter().any(|p| has_phrase(&tokens, p) && !(thanked && *p == "welcome"));
     let act = if tokens.iter().all(|t| is_punctuation(t)) {
         Act::Silent
-    } else if contains(&NOT_SURE) || has_phrase(&tokens, "n't have") {
+    } else if contains(&NOT_SURE) || has_phrase(&tokens, "n't have") || hedged_sure(&text) {
         Act::NotSure
     } else if !cues.is_empty() || !mentions.is_empty() {
         Act::Information

@@ -210,6 +210,14 @@ fn rule_6_not_sure_only_when_the_database_lacks_it() {
         ..Case::default()
     };
     check(gap(), "sorry i do not have that information.", ("not_sure", Correct, None));
+    // The authors' simulator's NOT SURE (`shopkeeper_utterance_templates.csv`), and hedges.
+    check(gap(), "I'm not really sure about that.", ("not_sure", Correct, None));
+    check(gap(), "i'm not 100% sure, sorry.", ("not_sure", Correct, None));
+    check(
+        Case::default(),
+        "i'm not really sure about that.",
+        ("not_sure", Incorrect, Some("incorrect_information")),
+    );
     check(
         Case::default(),
         "i don't have that information",
