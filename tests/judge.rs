@@ -52,7 +52,19 @@ fn ours(dir: &Path) -> (PathBuf, PathBuf) {
     let databases: Vec<Database> = fixtures::databases().unwrap().into_iter().take(4).collect();
     let bank = fixtures::utterances().unwrap();
     let config = SimConfig { interactions_per_database: 3, ..SimConfig::default() };
-    let interactions = simulate(&databases, &bank, &config, |_, _| {}).unwrap();
+    truth_as_predictions(dir, databases, &bank, config)
+}
+
+/// A data folder simulated from `databases` and `bank` under `dir`, and a predictions file in
+/// which system proposed says and does what the simulated shopkeeper did in the first
+/// database's interactions (baseline: silent there).
+fn truth_as_predictions(
+    dir: &Path,
+    databases: Vec<Database>,
+    bank: &learn::sim::UtteranceBank,
+    config: SimConfig,
+) -> (PathBuf, PathBuf) {
+    let interactions = simulate(&databases, bank, &config, |_, _| {}).unwrap();
     let data = Dataset::new(databases, interactions, config, "test", "test");
     let data_dir = dir.join("data");
     data.write(&data_dir).unwrap();
@@ -140,6 +152,36 @@ fn judges_our_data_and_predictions() {
     assert!(judged > 20 && oracle > 0.9, "{oracle} of {judged}");
     assert_eq!(rate(&json, "baseline", "provides_information").0, 0);
     assert!(json["asr_noise"].is_array());
+}
+
+/// On a simulation from the authors' own databases and utterances, the simulated
+/// shopkeeper's actions are judged correct: their NOT SURE ("I'm not really sure about
+/// that.") was judged *other* until the judge read "not … sure" (93 % of information turns).
+#[test]
+fn judges_the_simulated_truth_on_the_authors_resources() {
+    let Some(original) = original() else { return };
+    let scratch = scratch("authors-truth");
+    let databases = Database::load_dir(&original.join("databases")).unwrap();
+    let bank = learn::sim::UtteranceBank::load_dir(&original).unwrap().0;
+    let config = SimConfig {
+        interactions_per_database: 20,
+        asr: learn::sim::AsrModel::PERFECT,
+        ..SimConfig::default()
+    };
+    let (data, predictions) = truth_as_predictions(scratch.path(), databases, &bank, config);
+    let json: Value = serde_json::from_str(
+        &judge(&[
+            "--data",
+            data.to_str().unwrap(),
+            "--predictions",
+            predictions.to_str().unwrap(),
+            "--json",
+        ])
+        .unwrap(),
+    )
+    .unwrap();
+    let (correct, judged, rate) = rate(&json, "proposed", "provides_information");
+    assert!(judged > 100 && rate > 0.99, "{correct} of {judged} information turns");
 }
 
 #[test]
