@@ -130,22 +130,24 @@ fn judges_the_authors_458_turns_in_the_papers_order() {
     assert!(text.contains("458 items") && text.contains("provides_information"), "{text}");
 }
 
+/// `shopkeeper judge --data DATA --predictions PREDICTIONS --json`, parsed.
+fn judge_json(data: &Path, predictions: &Path) -> Value {
+    let args = [
+        "--data",
+        data.to_str().unwrap(),
+        "--predictions",
+        predictions.to_str().unwrap(),
+        "--json",
+    ];
+    serde_json::from_str(&judge(&args).unwrap()).unwrap()
+}
+
 #[test]
 fn judges_our_data_and_predictions() {
     let scratch = scratch("ours");
     let dir = scratch.path();
     let (data, predictions) = ours(dir);
-    let json: Value = serde_json::from_str(
-        &judge(&[
-            "--data",
-            data.to_str().unwrap(),
-            "--predictions",
-            predictions.to_str().unwrap(),
-            "--json",
-        ])
-        .unwrap(),
-    )
-    .unwrap();
+    let json = judge_json(&data, &predictions);
     // The simulated shopkeeper's own actions are nearly all correct (second greetings, the
     // simulator's artefact the paper describes, are not); silence never provides information.
     let (_, judged, oracle) = rate(&json, "proposed", "overall");
@@ -169,17 +171,7 @@ fn judges_the_simulated_truth_on_the_authors_resources() {
         ..SimConfig::default()
     };
     let (data, predictions) = truth_as_predictions(scratch.path(), databases, &bank, config);
-    let json: Value = serde_json::from_str(
-        &judge(&[
-            "--data",
-            data.to_str().unwrap(),
-            "--predictions",
-            predictions.to_str().unwrap(),
-            "--json",
-        ])
-        .unwrap(),
-    )
-    .unwrap();
+    let json = judge_json(&data, &predictions);
     let (correct, judged, rate) = rate(&json, "proposed", "provides_information");
     assert!(judged > 100 && rate > 0.99, "{correct} of {judged} information turns");
 }

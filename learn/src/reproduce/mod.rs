@@ -227,6 +227,12 @@ fn partial_name(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.partial"))
 }
 
+/// Whether `rows` hold predictions of every one of `systems` (a fold's results are complete
+/// for them).
+fn covers(rows: &[Prediction], systems: &[System]) -> bool {
+    systems.iter().all(|s| rows.iter().any(|p| p.system == *s))
+}
+
 /// Whether `dir` is a complete run directory of `system` on `fold`.
 fn run_complete(dir: &Path, system: System, fold: usize) -> bool {
     if !RUN_FILES.iter().all(|f| dir.join(f).is_file()) {
@@ -418,7 +424,7 @@ pub fn report_only(
             continue;
         }
         let rows = crate::train::read_predictions(&file)?;
-        if settings.systems.iter().all(|s| rows.iter().any(|p| p.system == *s)) {
+        if covers(&rows, &settings.systems) {
             complete.push(k);
             files.push((file, rows));
         } else {

@@ -14,7 +14,8 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::{
-    Event, Job, ReproduceError, run_complete, train_run, write_err, write_predictions_atomic,
+    Event, Job, ReproduceError, covers, run_complete, train_run, write_err,
+    write_predictions_atomic,
 };
 use crate::nets::System;
 use crate::train::{Prediction, predict_runs, read_predictions};
@@ -58,7 +59,7 @@ pub(super) fn train_and_predict<O: FnMut(Event<'_>) + Send>(
         // predictions cover every requested system is complete all the same.
         if file.is_file() {
             let found = read_predictions(&file)?;
-            if systems.iter().all(|s| found.iter().any(|p| p.system == *s)) {
+            if covers(&found, systems) {
                 let what = if systems.iter().all(|&s| done(s)) {
                     "runs and predictions"
                 } else {
@@ -165,12 +166,11 @@ fn predict(
 ) -> Result<Vec<Prediction>, ReproduceError> {
     observe(Event::Predicting { fold });
     let file = dir.join("predictions.csv");
-    let mut runs: Vec<(System, PathBuf)> = System::ALL
+    let runs: Vec<(System, PathBuf)> = System::ALL
         .iter()
         .map(|&s| (s, dir.join(s.name())))
         .filter(|(s, run)| run_complete(run, *s, fold))
         .collect();
-    runs.sort_by(|a, b| a.1.cmp(&b.1));
     let kept: Vec<Prediction> = if file.is_file() {
         let predicted = |p: &Prediction| runs.iter().any(|(s, _)| *s == p.system);
         read_predictions(&file)?.into_iter().filter(|p| !predicted(p)).collect()
@@ -180,7 +180,7 @@ fn predict(
     let paths: Vec<PathBuf> = runs.into_iter().map(|(_, run)| run).collect();
     let mut predicted = predict_runs(job.dataset, &paths, job.device)?;
     predicted.extend(kept);
-    // Stable: each system's rows stay in their order.
+    // By run name (stable: each system's rows stay in their order).
     predicted.sort_by(|a, b| a.system.name().cmp(b.system.name()));
     write_predictions_atomic(&file, &predicted)?;
     Ok(predicted)
