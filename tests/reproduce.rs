@@ -82,7 +82,7 @@ fn bad_arguments_are_one_line_errors() {
     tiny(&data);
     let out = dir.join("out");
     let base = ["--data", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 9] = [
         (&["--folds", "9", "--epochs", "1"], "fold 9 is outside 0–3"),
         (&["--epochs", "0"], "--epochs must be at least 1"),
         (&["--folds", "x"], "invalid value"),
@@ -90,6 +90,8 @@ fn bad_arguments_are_one_line_errors() {
         (&["--window", "0"], "unknown --window \"0\" (expected whole or 1 to 1000 turns)"),
         (&["--window", "ten"], "unknown --window \"ten\""),
         (&["--batch-size", "0"], "invalid value '0' for '--batch-size <N>'"),
+        (&["--vocabularies", "test"], "unknown --vocabularies \"test\" (expected training or all)"),
+        (&["--seed", "-1"], "--seed <N>"),
     ];
     for (extra, expect) in cases {
         let err = reproduce(&[&base[..], extra].concat()).unwrap_err();
@@ -117,4 +119,11 @@ fn the_authors_protocol_has_the_input_window() {
     assert!(!whole.protocol().contains("window"), "{}", whole.protocol());
     let window = parse(&["--window", "10", "--batch-size", "64"]);
     assert_eq!(window.protocol(), "ours + window=10 (batches of 64 turns)");
+    let training = parse(&["--protocol", "authors", "--vocabularies", "training"]);
+    assert!(training.protocol().starts_with("ours + "), "{}", training.protocol());
+    assert!(!training.protocol().contains("vocabularies"), "{}", training.protocol());
+    assert_eq!(parse(&["--vocabularies", "all"]).protocol(), "ours + vocabularies=all");
+    // Another seed is the same protocol retrained; it is recorded with the settings.
+    let seeded = parse(&["--seed", "3"]);
+    assert_eq!((seeded.train.seed, seeded.protocol()), (3, "ours".to_owned()));
 }

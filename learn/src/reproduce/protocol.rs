@@ -14,15 +14,16 @@
 //! | `has-information` | Eq. (1), Σ cᵢ aⱼ Hᵢⱼ | the paper run's Σ aⱼ Hᵢⱼ (a bug fixed in c296750) |
 //! | `window` | the whole interaction so far, batches of 8 interactions | the last 10 turns, front-padded (`inputSeqLen = 10`), batches of 64 turns (the paper run's `batchSize`) |
 //! | `camera-target` | every camera the utterance mentions | the one mentioned most often (`datapreprocessing2_dbl.py`) |
+//! | `vocabularies` | counted over the fold's training databases | over all 11 databases (`datapreprocessing2_dbl.py` vectorises before any fold is drawn) |
 //!
-//! Not switchable yet (documented in the README's reproduction section): lemmas instead of
-//! stems, and vocabularies from all 11 databases. The authors'
+//! Not switchable yet (documented in the README's reproduction section): WordNet lemmas
+//! instead of Snowball stems. The authors'
 //! COREQA network is its own system (`coreqa`, `nets::coreqa_based`), beside the retrieve
 //! extension (`coreqa-retrieve`).
 
 use super::Settings;
 use crate::nets::{Encoding, HasInformation, System};
-use crate::train::{CameraTarget, Keep, Order};
+use crate::train::{CameraTarget, Keep, Order, VocabularySource};
 
 /// The authors' learning rate for COREQA.
 pub const AUTHORS_COREQA_LEARNING_RATE: f64 = 1e-4;
@@ -73,6 +74,8 @@ impl Protocol {
             if authors { AUTHORS_BATCH_TURNS } else { OUR_BATCH_INTERACTIONS };
         settings.train.camera_target =
             if authors { CameraTarget::MostFrequent } else { CameraTarget::Every };
+        settings.train.vocabularies =
+            if authors { VocabularySource::All } else { VocabularySource::Training };
         let coreqa = System::Coreqa.name().to_owned();
         if authors {
             settings.learning_rate_of.insert(coreqa, AUTHORS_COREQA_LEARNING_RATE);
@@ -102,6 +105,9 @@ pub fn departures(settings: &Settings) -> Vec<String> {
     }
     if settings.train.camera_target == CameraTarget::MostFrequent {
         on.push("camera-target=most-frequent".to_owned());
+    }
+    if settings.train.vocabularies == VocabularySource::All {
+        on.push("vocabularies=all".to_owned());
     }
     if let Some(w) = settings.train.window {
         on.push(format!("window={w} (batches of {} turns)", settings.train.batch_size));
@@ -154,6 +160,10 @@ mod tests {
         let mut camera = Settings::paper();
         camera.train.camera_target = CameraTarget::MostFrequent;
         assert_eq!(camera.protocol(), "ours + camera-target=most-frequent");
+        assert_eq!(authors.train.vocabularies, VocabularySource::All);
+        let mut vocabularies = Settings::paper();
+        vocabularies.train.vocabularies = VocabularySource::All;
+        assert_eq!(vocabularies.protocol(), "ours + vocabularies=all");
         let mut window = Settings::paper();
         window.train.window = Some(10);
         window.train.batch_size = 64;

@@ -243,7 +243,7 @@ impl Reproduction {
         let _ = writeln!(
             md,
             "Data `{}`; protocol **{}**; folds {:?}; {} epochs{} at learning rate {}{}, batch {}, \
-             {} hidden units, GRU layers {}, batches {}, has-information {}, input {}, {} kept. Every label below is the \
+             {} hidden units, GRU layers {}, batches {}, has-information {}, input {}, {} kept{}. Every label below is the \
              automatic judge's (`learn::judge`), not a person's; the paper's figures are its \
              human evaluator's.\n",
             self.data,
@@ -268,6 +268,10 @@ impl Reproduction {
             match s.train.keep {
                 crate::train::Keep::LowestValidation => "lowest-validation-loss epoch",
                 crate::train::Keep::Last => "last epoch",
+            },
+            match s.train.seed {
+                0 => String::new(),
+                seed => format!(", training seed {seed}"),
             },
         );
         if !self.missing_folds.is_empty() {

@@ -21,7 +21,7 @@ use super::examples::SequenceExample;
 use super::fit::{TrainConfig, Trained, TrainingData, batch_loss, fit};
 use super::folds::Fold;
 use super::pipeline::{Shape, coreqa_data, net_config};
-use super::prepare::{Prepared, Targets, prepare};
+use super::prepare::{Prepared, Preprocessing, prepare};
 use super::weights::ClassWeights;
 use crate::nets::coreqa::CoreqaBatch;
 use crate::nets::input::Sequence;
@@ -113,7 +113,7 @@ pub fn coreqa_benchmark(
                 system,
                 Fold::new((fold + i) % folds, folds)?,
                 None,
-                Targets::default(),
+                Preprocessing::default(),
                 &(),
             )?;
             let weights =
@@ -207,7 +207,7 @@ pub fn coreqa_batch_benchmark(
         return Err(TrainError::Data(format!("{system} is not a COREQA")));
     }
     let fold = Fold::new(fold, dataset.databases.len())?;
-    let prepared = prepare(dataset, system, fold, None, Targets::default(), &())?;
+    let prepared = prepare(dataset, system, fold, None, Preprocessing::default(), &())?;
     let net = net_config(&prepared, 100);
     let config = TrainConfig::default();
     let training = prepared.training();
@@ -337,8 +337,10 @@ pub fn paired_benchmark(
     let config = TrainConfig { epochs: epochs + 1, workers, ..TrainConfig::default() };
     let mut prepared = Vec::new();
     for system in System::CLUSTERING {
-        prepared
-            .push((system, prepare(dataset, system, fold.clone(), None, Targets::default(), &())?));
+        prepared.push((
+            system,
+            prepare(dataset, system, fold.clone(), None, Preprocessing::default(), &())?,
+        ));
     }
     let seconds = side_by_side(&prepared, |(system, prepared)| {
         Ok(timed_fit(*system, prepared, &config, device)?.2)
@@ -370,7 +372,7 @@ pub fn epoch_at_scale(
         System::Proposed,
         fold,
         None,
-        Targets { linkage, ..Targets::default() },
+        Preprocessing { linkage, ..Preprocessing::default() },
         &(),
     )?;
     let prepare_seconds = clock.elapsed().as_secs_f64();
@@ -394,7 +396,7 @@ pub fn benchmark(
     let system = System::Proposed;
     let clock = Instant::now();
     let fold = Fold::new(fold, dataset.databases.len())?;
-    let prepared = prepare(dataset, system, fold, cache, Targets::default(), &())?;
+    let prepared = prepare(dataset, system, fold, cache, Preprocessing::default(), &())?;
     let prepare_seconds = clock.elapsed().as_secs_f64();
     let config = TrainConfig { epochs: epochs + 1, workers, ..TrainConfig::default() };
     let (trained, net, train_epoch_seconds) = timed_fit(system, &prepared, &config, device)?;

@@ -22,6 +22,7 @@ use super::error::TrainError;
 use super::examples::{CameraTarget, SequenceExample};
 use super::loss::{Hits, Loss, LossTerms, loss};
 use super::optim::ClippedAdam;
+use super::vocabularies::VocabularySource;
 use super::weights::ClassWeights;
 use crate::nets::{Encoding, HasInformation, NetConfig, Network, SeededInit, System};
 
@@ -64,6 +65,10 @@ pub struct TrainConfig {
     /// Which cameras a camera-index target holds (`examples::CameraTarget`).
     #[serde(default, skip_serializing_if = "CameraTarget::is_every")]
     pub camera_target: CameraTarget,
+    /// Over which databases' interactions the vocabularies are counted
+    /// (`vocabularies::VocabularySource`).
+    #[serde(default, skip_serializing_if = "VocabularySource::is_training")]
+    pub vocabularies: VocabularySource,
 }
 
 /// Which epoch's weights a run keeps.
@@ -142,6 +147,7 @@ impl Default for TrainConfig {
             window: None,
             linkage: Linkage::Every,
             camera_target: CameraTarget::Every,
+            vocabularies: VocabularySource::Training,
         }
     }
 }

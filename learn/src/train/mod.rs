@@ -19,6 +19,7 @@ pub mod predict;
 pub mod predictions;
 pub mod prepare;
 pub mod run;
+pub mod vocabularies;
 pub mod weights;
 
 pub use batch::{Batch, TargetBatch};
@@ -34,6 +35,7 @@ pub use pipeline::{Event, FoldRequest, Shape, find_runs, predict_fold, predict_r
 pub use predict::{
     Indices, Prediction, predict, predict_last, read_predictions, write_predictions,
 };
-pub use prepare::{Prepared, Targets, Vocabularies, prepare};
+pub use prepare::{Prepared, Preprocessing, prepare};
 pub use run::{Run, RunConfig};
+pub use vocabularies::{Vocabularies, VocabularySource};
 pub use weights::ClassWeights;

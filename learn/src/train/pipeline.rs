@@ -15,7 +15,7 @@ use super::error::{RUN_FILES, TrainError};
 use super::fit::{EpochReport, TrainConfig, TrainingData, fit};
 use super::folds::Fold;
 use super::predict::{Prediction, predict};
-use super::prepare::Targets;
+use super::prepare::Preprocessing;
 use super::prepare::{Prepared, cluster_cache, prepare};
 use super::run::{CurveWriter, FORMAT, Run, RunConfig, read_json, save_run};
 use super::weights::ClassWeights;
@@ -124,7 +124,7 @@ pub fn train_fold(
         request.system,
         fold,
         cache.as_deref(),
-        Targets::of(&request.config),
+        Preprocessing::of(&request.config),
         clustering,
     )?;
     let net = NetConfig {
@@ -304,7 +304,7 @@ pub(crate) mod tests {
         use crate::train::CameraTarget;
         let dataset = tiny(40);
         let of = |camera_target| {
-            let targets = Targets { camera_target, ..Targets::default() };
+            let targets = Preprocessing { camera_target, ..Preprocessing::default() };
             let fold = Fold::new(0, 4).unwrap();
             let prepared = prepare(&dataset, System::Proposed, fold, None, targets, &()).unwrap();
             let turns = prepared.sequences.into_iter().flat_map(|s| s.turns);
@@ -323,6 +323,47 @@ pub(crate) mod tests {
             }
         }
         eprintln!("{several} of {} turns mention several cameras", every.len());
+    }
+
+    /// `VocabularySource::All` counts the vocabularies over every database's interactions,
+    /// held-out ones included, for every system; `Training` over the fold's training
+    /// databases only. The held-out databases' shopkeepers say values of their own, so the two
+    /// differ on this data.
+    #[test]
+    fn the_vocabularies_are_counted_over_the_training_or_every_database() {
+        use crate::train::{Vocabularies, VocabularySource};
+        let dataset = tiny(40);
+        let fold = Fold::new(0, 4).unwrap();
+        let of = |system, vocabularies| {
+            let preprocessing = Preprocessing { vocabularies, ..Preprocessing::default() };
+            prepare(&dataset, system, fold.clone(), None, preprocessing, &()).unwrap().vocabularies
+        };
+        let positions = crate::train::prepare::database_positions(&dataset).unwrap();
+        let training: Vec<_> = dataset
+            .interactions
+            .iter()
+            .zip(&positions)
+            .filter(|(_, d)| fold.train.contains(d))
+            .map(|(i, _)| i)
+            .collect();
+        let every: Vec<_> = dataset.interactions.iter().collect();
+        assert!(training.len() < every.len());
+        let (ours, authors) = (
+            of(System::Proposed, VocabularySource::Training),
+            of(System::Proposed, VocabularySource::All),
+        );
+        assert_eq!(ours, Vocabularies::build(&training));
+        assert_eq!(authors, Vocabularies::build(&every));
+        assert_ne!(ours.shopkeeper, authors.shopkeeper);
+        let words = |v: Vocabularies| v.words.expect("COREQA has words");
+        assert_eq!(
+            words(of(System::CoreqaRetrieve, VocabularySource::All)),
+            words(Vocabularies::build_with_words(&every))
+        );
+        assert_eq!(
+            words(of(System::CoreqaRetrieve, VocabularySource::Training)),
+            words(Vocabularies::build_with_words(&training))
+        );
     }
 
     fn config(epochs: usize, seed: u64) -> TrainConfig {
@@ -371,9 +412,15 @@ pub(crate) mod tests {
             let run = Run::load(&out, &Device::Cpu).unwrap();
             assert_eq!(run.config.epochs_run, 30);
             assert!(curve[run.config.best_epoch - 1].best);
-            let prepared =
-                prepare(&dataset, system, Fold::new(0, 4).unwrap(), None, Targets::default(), &())
-                    .unwrap();
+            let prepared = prepare(
+                &dataset,
+                system,
+                Fold::new(0, 4).unwrap(),
+                None,
+                Preprocessing::default(),
+                &(),
+            )
+            .unwrap();
             let training = prepared.training();
             let net = &run.config.net;
             let b =
@@ -450,7 +497,7 @@ pub(crate) mod tests {
             System::Proposed,
             Fold::new(0, 4).unwrap(),
             None,
-            Targets::default(),
+            Preprocessing::default(),
             &(),
         )
         .unwrap();

@@ -1,5 +1,5 @@
 //! From a simulated dataset to the networks' examples (paper §4.2): the bag-of-words
-//! vocabularies of the fold's training databases, the string search that marks database
+//! vocabularies (`vocabularies.rs`), the string search that marks database
 //! contents with attribute symbols (proposed only), the speech clustering, and for every turn
 //! its sparse input vector and target action.
 //!
@@ -7,7 +7,7 @@
 //! - The speech clustering covers the shopkeeper utterances of *all* the dataset's databases, as
 //!   the authors' did (their clusters file holds all 24,709 simulated utterances), so every
 //!   validation and test turn has a target class; the vocabularies come from the training
-//!   databases only. The clustering does not depend on the fold, so it is kept beside the data
+//!   databases only unless `VocabularySource::All` asks for the authors' choice. The clustering does not depend on the fold, so it is kept beside the data
 //!   (`speech_clusters_symbols.csv` / `speech_clusters_no_symbols.csv`, the format of
 //!   `shopkeeper cluster --out`) and reused while its utterances match the data's row by row.
 //! - Turn t's input: the previous shopkeeper utterance and location (nothing at t = 0, the
@@ -17,130 +17,25 @@
 //! - COREQA is not clustered (it says words, not medoids): its speech classes are silence
 //!   alone, its targets' `speech` is unused, and each turn keeps its utterance's tokens and
 //!   the interaction its database position, whose facts `Prepared::facts` holds. Its output
-//!   vocabulary (`Vocabularies::words`) is every token of the training databases' shopkeeper
+//!   vocabulary (`Vocabularies::words`) is every token of the same databases' shopkeeper
 //!   utterances.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
 use super::clusters::{SpeechClass, SpeechClasses, detokenize};
 use super::error::TrainError;
 use super::examples::{ActionTarget, CameraTarget, SequenceExample, TurnExample};
 use super::folds::Fold;
+use super::vocabularies::{Vocabularies, VocabularySource};
 use crate::clustering::files::{read_clusters, write_clusters};
 use crate::clustering::{ClusteringConfig, Linkage, Progress, cluster_utterances};
 use crate::matching::Matcher;
 use crate::nets::System;
+use crate::nets::coreqa::DatabaseFacts;
 use crate::nets::coreqa::words::tokens;
-use crate::nets::coreqa::{DatabaseFacts, Words};
-use crate::shop::{ATTRIBUTES, Attribute, CAMERAS, Database};
+use crate::shop::{ATTRIBUTES, CAMERAS, Database};
 use crate::sim::{Dataset, Interaction};
-use crate::text::{SparseVector, TurnInput, TurnLayout, Vocabulary, VocabularyPreset};
-
-/// The two bag-of-words models (§4.2.2).
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Vocabularies {
-    pub customer: Vocabulary,
-    pub shopkeeper: Vocabulary,
-    /// COREQA's output vocabulary; absent for the other systems.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub words: Option<Words>,
-}
-
-impl Vocabularies {
-    /// Vocabularies of the given (training) interactions, with the authors' thresholds.
-    pub fn build(training: &[&Interaction]) -> Vocabularies {
-        let turns = || training.iter().flat_map(|i| &i.turns);
-        Vocabularies {
-            customer: Vocabulary::build_preset(
-                turns().map(|t| t.customer.utterance.as_str()),
-                VocabularyPreset::Customer,
-            ),
-            shopkeeper: Vocabulary::build_preset(
-                turns().map(|t| t.shopkeeper.utterance.as_str()),
-                VocabularyPreset::Shopkeeper,
-            ),
-            words: None,
-        }
-    }
-
-    /// [`Vocabularies::build`] plus COREQA's output vocabulary of the same interactions.
-    pub fn build_with_words(training: &[&Interaction]) -> Vocabularies {
-        let words = Words::build(
-            training.iter().flat_map(|i| &i.turns).map(|t| t.shopkeeper.utterance.as_str()),
-        );
-        Vocabularies { words: Some(words), ..Vocabularies::build(training) }
-    }
-
-    /// [`Vocabularies::build`] plus the authors' COREQA's one vocabulary
-    /// (`datapreprocessing2_dbl.py`): the training shopkeeper utterances' tokens, then every
-    /// value token of `facts` (all of the dataset's databases: a word must be in the vocabulary
-    /// to be copied), the attribute and camera tokens, and `<go>`.
-    pub fn build_with_authors_words(
-        training: &[&Interaction],
-        facts: &[DatabaseFacts],
-    ) -> Vocabularies {
-        use crate::nets::coreqa_based::facts::{attribute_token, camera_token};
-        let mut built = Vocabularies::build_with_words(training);
-        let words = built.words.take().expect("build_with_words builds words");
-        let values = facts.iter().flat_map(|f| f.values.iter().flatten().cloned());
-        let names = Attribute::ALL
-            .iter()
-            .map(|&a| attribute_token(a))
-            .chain((0..CAMERAS).map(camera_token));
-        let go = std::iter::once(crate::nets::coreqa_based::GO.to_owned());
-        built.words = Some(words.with_tokens(values.chain(names).chain(go)));
-        built
-    }
-
-    pub fn layout(&self) -> TurnLayout {
-        TurnLayout::new(&self.customer, &self.shopkeeper)
-    }
-
-    /// The set indices of every turn's input vector.
-    pub fn inputs(&self, interaction: &Interaction) -> Result<Vec<Vec<u32>>, TrainError> {
-        let layout = self.layout();
-        let empty = SparseVector::default();
-        let mut previous: Option<(SparseVector, usize)> = None;
-        let mut out = Vec::with_capacity(interaction.turns.len());
-        for turn in &interaction.turns {
-            let customer = self.customer.vectorize(&turn.customer.utterance);
-            let (speech, location) = match &previous {
-                Some((speech, location)) => (speech, *location),
-                None => (&empty, 0),
-            };
-            let input = TurnInput {
-                previous_shopkeeper_speech: speech,
-                previous_shopkeeper_location: location,
-                spatial_formation: turn.customer.formation.index(),
-                state_target: turn.customer.target.index(),
-                customer_speech: &customer,
-                customer_location: turn.customer.location.index(),
-            };
-            let encoded = layout.encode(&input).map_err(|e| {
-                TrainError::Data(format!(
-                    "interaction {}, turn {}: {e}",
-                    interaction.id, turn.index
-                ))
-            })?;
-            let mut indices = encoded.indices().to_vec();
-            if previous.is_none() {
-                // s₋₁ is all zeros: drop the placeholder location bit (the block after the
-                // shopkeeper words).
-                let placeholder = self.shopkeeper.len() as u32;
-                indices.retain(|&i| i != placeholder);
-            }
-            out.push(indices);
-            previous = Some((
-                self.shopkeeper.vectorize(&turn.shopkeeper.utterance),
-                turn.shopkeeper.location.index(),
-            ));
-        }
-        Ok(out)
-    }
-}
 
 /// Everything the networks learn from, for one system and fold.
 pub struct Prepared {
@@ -209,17 +104,23 @@ pub fn database_positions(dataset: &Dataset) -> Result<Vec<usize>, TrainError> {
         .collect()
 }
 
-/// How the training targets are formed: the speech clustering's linkage and the camera target.
+/// The preprocessing choices a run makes: the speech clustering's linkage, the camera target
+/// and over which databases the vocabularies are counted.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Targets {
+pub struct Preprocessing {
     pub linkage: Linkage,
     pub camera_target: CameraTarget,
+    pub vocabularies: VocabularySource,
 }
 
-impl Targets {
-    /// The targets `config` asks for.
-    pub fn of(config: &super::TrainConfig) -> Targets {
-        Targets { linkage: config.linkage, camera_target: config.camera_target }
+impl Preprocessing {
+    /// The preprocessing `config` asks for.
+    pub fn of(config: &super::TrainConfig) -> Preprocessing {
+        Preprocessing {
+            linkage: config.linkage,
+            camera_target: config.camera_target,
+            vocabularies: config.vocabularies,
+        }
     }
 }
 
@@ -229,10 +130,10 @@ pub fn prepare(
     system: System,
     fold: Fold,
     cache: Option<&Path>,
-    targets: Targets,
+    preprocessing: Preprocessing,
     progress: &dyn Progress,
 ) -> Result<Prepared, TrainError> {
-    let Targets { linkage, camera_target } = targets;
+    let Preprocessing { linkage, camera_target, vocabularies } = preprocessing;
     let database_of = database_positions(dataset)?;
     let training: Vec<&Interaction> = dataset
         .interactions
@@ -249,10 +150,14 @@ pub fn prepare(
     } else {
         Vec::new()
     };
+    let counted: Vec<&Interaction> = match vocabularies {
+        VocabularySource::Training => training.clone(),
+        VocabularySource::All => dataset.interactions.iter().collect(),
+    };
     let vocabularies = match system {
-        System::Coreqa => Vocabularies::build_with_authors_words(&training, &facts),
-        System::CoreqaRetrieve => Vocabularies::build_with_words(&training),
-        System::Proposed | System::Baseline => Vocabularies::build(&training),
+        System::Coreqa => Vocabularies::build_with_authors_words(&counted, &facts),
+        System::CoreqaRetrieve => Vocabularies::build_with_words(&counted),
+        System::Proposed | System::Baseline => Vocabularies::build(&counted),
     };
 
     // The string search (proposed) and the texts to cluster, one per spoken shopkeeper turn.

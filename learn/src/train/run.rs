@@ -14,7 +14,7 @@ use super::clusters::SpeechClasses;
 use super::error::{RUN_FILES, TrainError};
 use super::fit::{EpochReport, TrainConfig};
 use super::folds::Fold;
-use super::prepare::Vocabularies;
+use super::vocabularies::Vocabularies;
 use super::weights::ClassWeights;
 use crate::nets::{CoreqaConfig, NetConfig, Network, System};
 use crate::shop::Attribute;

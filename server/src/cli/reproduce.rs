@@ -64,8 +64,8 @@ pub struct ReproduceArgs {
     /// `authors` (what the authors' code does: the last epoch kept, GRU layers summed,
     /// batches in a fixed order, COREQA at 1e-4, the has-information scalar as the paper run
     /// computed it, 10-turn input windows in batches of 64 turns, one target camera per
-    /// turn: the most frequently mentioned). The switches below
-    /// override single departures, e.g. for an ablation.
+    /// turn: the most frequently mentioned, vocabularies counted over all 11 databases). The
+    /// switches below override single departures, e.g. for an ablation.
     #[arg(long, value_name = "ours|authors", default_value = "ours", value_parser = parse_protocol)]
     pub protocol: learn::reproduce::Protocol,
     /// Over what the speech clustering's average linkage runs: `every` utterance (the default,
@@ -100,6 +100,16 @@ pub struct ReproduceArgs {
     /// `every` one (ours) or the `most-frequent` (the authors' preprocessing).
     #[arg(long, value_name = "every|most-frequent", value_parser = parse_camera_target)]
     pub camera_target: Option<learn::train::CameraTarget>,
+    /// The training seed (default 0, every committed result): the initial weights and the
+    /// shuffled batch order of every run. Another seed retrains the same protocol, e.g. to
+    /// measure how far apart two runs of it land.
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Over which databases' interactions the bag-of-words vocabularies (and COREQA's output
+    /// vocabulary) are counted: the fold's `training` databases (ours) or `all` 11, held-out
+    /// ones included (the authors' preprocessing).
+    #[arg(long, value_name = "training|all", value_parser = parse_vocabularies)]
+    pub vocabularies: Option<learn::train::VocabularySource>,
     /// Examples per batch: interactions (ours: 8), or with --window turns (the authors': 64).
     #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     pub batch_size: Option<usize>,
@@ -165,6 +175,11 @@ fn parse_camera_target(text: &str) -> Result<learn::train::CameraTarget, String>
     })
 }
 
+fn parse_vocabularies(text: &str) -> Result<learn::train::VocabularySource, String> {
+    learn::train::VocabularySource::from_name(text)
+        .ok_or_else(|| format!("unknown --vocabularies {text:?} (expected training or all)"))
+}
+
 fn parse_order(text: &str) -> Result<learn::train::Order, String> {
     learn::train::Order::from_name(text)
         .ok_or_else(|| format!("unknown --order {text:?} (expected shuffled or fixed)"))
@@ -211,6 +226,12 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     }
     if let Some(size) = args.batch_size {
         settings.train.batch_size = size;
+    }
+    if let Some(source) = args.vocabularies {
+        settings.train.vocabularies = source;
+    }
+    if let Some(seed) = args.seed {
+        settings.train.seed = seed;
     }
     if let Some(rate) = args.coreqa_lr {
         anyhow::ensure!(rate > 0.0 && rate.is_finite(), "--coreqa-lr must be a positive number");
