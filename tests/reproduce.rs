@@ -91,7 +91,7 @@ fn bad_arguments_are_one_line_errors() {
         (&["--window", "ten"], "unknown --window \"ten\""),
         (&["--batch-size", "0"], "invalid value '0' for '--batch-size <N>'"),
         (&["--vocabularies", "test"], "unknown --vocabularies \"test\" (expected training or all)"),
-        (&["--seed", "-1"], "--seed <N>"),
+        (&["--seed", "x"], "invalid value 'x' for '--seed <N>'"),
     ];
     for (extra, expect) in cases {
         let err = reproduce(&[&base[..], extra].concat()).unwrap_err();
