@@ -385,7 +385,7 @@ pub fn reproduce(
 /// What `reproduce --report-only` reports on, and where it writes.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ReportRequest<'a> {
-    /// The folds asked for (default: all 11).
+    /// The folds asked for (default: the folds of the folder's `settings.json`).
     pub folds: Option<&'a [usize]>,
     /// The systems reported (default: every system of the folder).
     pub systems: Option<&'a [System]>,
@@ -415,7 +415,8 @@ pub fn report_only(
     if let Some(systems) = systems {
         settings.systems = systems.to_vec();
     }
-    let asked: Vec<usize> = folds.map_or_else(|| (0..11).collect(), <[usize]>::to_vec);
+    // The folds the folder was run for, unless others are asked for.
+    let asked: Vec<usize> = folds.map_or_else(|| settings.folds.clone(), <[usize]>::to_vec);
     let (mut files, mut complete, mut missing) = (Vec::new(), Vec::new(), Vec::new());
     for k in asked {
         let file = out.join("folds").join(format!("fold-{k}")).join("predictions.csv");

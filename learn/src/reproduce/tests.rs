@@ -126,6 +126,11 @@ fn reproduces_resumes_and_refuses_other_settings() {
     assert_eq!(rebuilt.settings.folds, [1]);
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("folds [2] have no predictions yet of every system reported"), "{md}");
+    // Without --folds, the folds of settings.json (fold 1 here), not all 11, none missing.
+    let (whole, missing) = report_only(&data, &out, ReportRequest::default(), |_| {}).unwrap();
+    assert_eq!((whole.settings.folds.as_slice(), missing.len()), (&[1][..], 0));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(!md.contains("Incomplete"), "{md}");
     assert!(matches!(report_only(&data, &out, folds(&[3]), |_| {}), Err(ReproduceError::NoFolds)));
     // A rerun over such fold results resumes from them instead of training again.
     let (resumed, skipped) = run(&settings());

@@ -42,7 +42,8 @@ pub struct ReproduceArgs {
     /// The output folder (runs, predictions, report); reused to resume.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// Comma-separated folds (default: all 11, or 0,1 with --quick).
+    /// Comma-separated folds (default: all 11, or 0,1 with --quick; with --report-only, the
+    /// folds of the folder's settings.json).
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub folds: Option<Vec<usize>>,
     /// Comma-separated systems to train (default: the paper's proposed,baseline,coreqa; the
