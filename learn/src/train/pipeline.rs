@@ -338,14 +338,9 @@ pub(crate) mod tests {
             let preprocessing = Preprocessing { vocabularies, ..Preprocessing::default() };
             prepare(&dataset, system, fold.clone(), None, preprocessing, &()).unwrap().vocabularies
         };
-        let positions = crate::train::prepare::database_positions(&dataset).unwrap();
-        let training: Vec<_> = dataset
-            .interactions
-            .iter()
-            .zip(&positions)
-            .filter(|(_, d)| fold.train.contains(d))
-            .map(|(i, _)| i)
-            .collect();
+        use crate::train::prepare::{database_positions, interactions_of};
+        let positions = database_positions(&dataset).unwrap();
+        let training = interactions_of(&dataset, &positions, &fold.train);
         let every: Vec<_> = dataset.interactions.iter().collect();
         assert!(training.len() < every.len());
         let (ours, authors) = (

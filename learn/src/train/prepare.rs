@@ -7,7 +7,8 @@
 //! - The speech clustering covers the shopkeeper utterances of *all* the dataset's databases, as
 //!   the authors' did (their clusters file holds all 24,709 simulated utterances), so every
 //!   validation and test turn has a target class; the vocabularies come from the training
-//!   databases only unless `VocabularySource::All` asks for the authors' choice. The clustering does not depend on the fold, so it is kept beside the data
+//!   databases only unless `VocabularySource::All` asks for the authors' choice. The
+//!   clustering does not depend on the fold, so it is kept beside the data
 //!   (`speech_clusters_symbols.csv` / `speech_clusters_no_symbols.csv`, the format of
 //!   `shopkeeper cluster --out`) and reused while its utterances match the data's row by row.
 //! - Turn t's input: the previous shopkeeper utterance and location (nothing at t = 0, the
@@ -104,6 +105,22 @@ pub fn database_positions(dataset: &Dataset) -> Result<Vec<usize>, TrainError> {
         .collect()
 }
 
+/// The interactions of `dataset` whose database is at one of `databases`; `positions` is
+/// [`database_positions`]'s answer.
+pub fn interactions_of<'a>(
+    dataset: &'a Dataset,
+    positions: &[usize],
+    databases: &[usize],
+) -> Vec<&'a Interaction> {
+    dataset
+        .interactions
+        .iter()
+        .zip(positions)
+        .filter(|(_, d)| databases.contains(d))
+        .map(|(i, _)| i)
+        .collect()
+}
+
 /// The preprocessing choices a run makes: the speech clustering's linkage, the camera target
 /// and over which databases the vocabularies are counted.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -135,13 +152,7 @@ pub fn prepare(
 ) -> Result<Prepared, TrainError> {
     let Preprocessing { linkage, camera_target, vocabularies } = preprocessing;
     let database_of = database_positions(dataset)?;
-    let training: Vec<&Interaction> = dataset
-        .interactions
-        .iter()
-        .zip(&database_of)
-        .filter(|(_, d)| fold.train.contains(d))
-        .map(|(i, _)| i)
-        .collect();
+    let training = interactions_of(dataset, &database_of, &fold.train);
     if training.is_empty() {
         return Err(TrainError::Data(format!("fold {} has no training interactions", fold.index)));
     }
