@@ -5,6 +5,8 @@
 #   - wasm-bindgen-cli, pinned to the wasm-bindgen crate's version
 #   - npm packages from package-lock.json (Playwright, binaryen's wasm-opt)
 #   - Debian's chromium for the browser tests (only with --browser)
+#   - Debian's wordnet-base: WordNet 3.0, read by `reproduce --words lemma` (the authors'
+#     lemmas) and by its tests
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -41,4 +43,12 @@ if $want_browser && [ ! -x /usr/bin/chromium ]; then
   [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
   $sudo_cmd apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq chromium >/dev/null
+fi
+
+if [ -z "${SHOPKEEPER_WORDNET:-}" ] && [ ! -f /usr/share/wordnet/index.noun ]; then
+  say "installing Debian's wordnet-base (WordNet 3.0, for the authors' lemmas)"
+  sudo_cmd=""
+  [ "$(id -u)" -eq 0 ] || sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq wordnet-base >/dev/null
 fi

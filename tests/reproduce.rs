@@ -82,7 +82,7 @@ fn bad_arguments_are_one_line_errors() {
     tiny(&data);
     let out = dir.join("out");
     let base = ["--data", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 10] = [
         (&["--folds", "9", "--epochs", "1"], "fold 9 is outside 0–3"),
         (&["--epochs", "0"], "--epochs must be at least 1"),
         (&["--folds", "x"], "invalid value"),
@@ -92,6 +92,7 @@ fn bad_arguments_are_one_line_errors() {
         (&["--batch-size", "0"], "invalid value '0' for '--batch-size <N>'"),
         (&["--vocabularies", "test"], "unknown --vocabularies \"test\" (expected training or all)"),
         (&["--seed", "x"], "invalid value 'x' for '--seed <N>'"),
+        (&["--words", "lemmas"], "unknown --words \"lemmas\" (expected stem or lemma)"),
     ];
     for (extra, expect) in cases {
         let err = reproduce(&[&base[..], extra].concat()).unwrap_err();
@@ -123,6 +124,10 @@ fn the_authors_protocol_has_the_input_window() {
     assert!(training.protocol().starts_with("ours + "), "{}", training.protocol());
     assert!(!training.protocol().contains("vocabularies"), "{}", training.protocol());
     assert_eq!(parse(&["--vocabularies", "all"]).protocol(), "ours + vocabularies=all");
+    assert_eq!(authors.train.words, learn::text::WordForm::Lemma);
+    let stems = parse(&["--protocol", "authors", "--words", "stem"]);
+    assert!(!stems.protocol().contains("words"), "{}", stems.protocol());
+    assert_eq!(parse(&["--words", "lemma"]).protocol(), "ours + words=lemma");
     // Another seed is the same protocol retrained; it is recorded with the settings.
     let seeded = parse(&["--seed", "3"]);
     assert_eq!((seeded.train.seed, seeded.protocol()), (3, "ours".to_owned()));

@@ -25,8 +25,9 @@
 //!
 //! - **Tokens**: lower-cased words; `<attribute>` symbols are single tokens; punctuation is dropped
 //!   (it records the typist, not the speech). Words are stemmed (Snowball English, as the
-//!   learner's bag of words, `crate::text::stem`) where the authors lemmatised with WordNet; on
-//!   their utterances this changes the agreement with their clusters by under 0.01 ARI.
+//!   learner's bag of words, `crate::text::stem`) where the authors lemmatised with WordNet
+//!   (`VectorConfig::words`, `reproduce --words lemma`); on their utterances this changes the
+//!   agreement with their clusters by under 0.01 ARI.
 //! - **Tree cut**: the README's deepSplit = 4, pamStage = TRUE, pamRespectsDendro = FALSE and
 //!   R's defaults for the rest (minClusterSize = 20, maxPamDist = cutHeight, small clusters
 //!   respected). The authors' committed R script differs (cosine distances, minClusterSize 5 or

@@ -7,7 +7,7 @@ use std::sync::LazyLock;
 
 use super::tokens::{Token, tokenize};
 use crate::shop::ATTRIBUTES;
-use crate::text::stem;
+use crate::text::{Reducer, stem};
 
 /// The weight of each feature group; a weight of 0 leaves the group out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,14 +33,19 @@ pub struct VectorConfig {
     /// authors' minCount = 2): a feature of one utterance alone cannot make two utterances alike,
     /// it only pushes that one away from all others.
     pub min_count: usize,
-    /// Replace words (not numbers) by their Snowball English stem ([`crate::text::stem`]), as
-    /// the learner's bag of words does; the authors lemmatised.
-    pub stem: bool,
+    /// Replace words (not numbers) by their reduced form, as the learner's bag of words does:
+    /// Snowball stems by default, the authors' WordNet lemmas under `--words lemma`
+    /// ([`crate::text::Reducer`]); `None` keeps the words as they are.
+    pub words: Option<Reducer>,
 }
 
 impl Default for VectorConfig {
     fn default() -> Self {
-        VectorConfig { weights: FeatureWeights::default(), min_count: 2, stem: true }
+        VectorConfig {
+            weights: FeatureWeights::default(),
+            min_count: 2,
+            words: Some(Reducer::Stem),
+        }
     }
 }
 
@@ -111,6 +116,18 @@ static STOP_WORDS: LazyLock<HashSet<String>> = LazyLock::new(|| {
     words.iter().map(|w| w.to_string()).chain(words.iter().map(|w| stem(w))).collect()
 });
 
+/// The stop words and their forms under `words`: stems unless words are lemmatised.
+fn stop_words(words: Option<Reducer>) -> std::borrow::Cow<'static, HashSet<String>> {
+    match words {
+        Some(reducer @ Reducer::Lemma(_)) => {
+            let list = stop_words::get("en");
+            let raw = list.iter().map(|w| w.to_string());
+            std::borrow::Cow::Owned(raw.chain(list.iter().map(|w| reducer.word(w))).collect())
+        }
+        Some(Reducer::Stem) | None => std::borrow::Cow::Borrowed(&STOP_WORDS),
+    }
+}
+
 /// Feature key before ids are assigned: which group, and the interned token ids it spans.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 enum Key {
@@ -147,11 +164,12 @@ pub fn vectorize(utterances: &[&str], config: &VectorConfig) -> UtteranceVectors
             None => {
                 let seq: Vec<u32> = tokenize(u)
                     .into_iter()
-                    .map(|t| match t {
-                        Token::Word(w) if config.stem && t.number().is_none() => {
-                            Token::Word(stem(&w))
-                        }
-                        t => t,
+                    .map(|t| match config.words {
+                        Some(reducer) if t.number().is_none() => match t {
+                            Token::Word(w) => Token::Word(reducer.word(&w)),
+                            symbol => symbol,
+                        },
+                        _ => t,
                     })
                     .map(&mut intern)
                     .collect();
@@ -167,9 +185,10 @@ pub fn vectorize(utterances: &[&str], config: &VectorConfig) -> UtteranceVectors
         utterance_sequence.push(id);
     }
     let token = |id: u32| -> Option<&Token> { words.get((id as usize).checked_sub(ATTRIBUTES)?) };
+    let stop = stop_words(config.words);
     let keyword = |id: u32| {
         token(id).is_some_and(|t| {
-            t.has_letter() && !matches!(t, Token::Word(w) if STOP_WORDS.contains(w.as_str()))
+            t.has_letter() && !matches!(t, Token::Word(w) if stop.contains(w.as_str()))
         })
     };
     let mut number_ids: HashMap<String, u32> = HashMap::new();
@@ -277,7 +296,7 @@ mod tests {
 
     #[test]
     fn squared_distances_follow_the_weights() {
-        let no_min = VectorConfig { min_count: 1, stem: false, ..VectorConfig::default() };
+        let no_min = VectorConfig { min_count: 1, words: None, ..VectorConfig::default() };
         // "it weighs <weight>" vs "it weighs 300 grams": n-grams {<weight>, weighs <weight>,
         // it weighs <weight>} vs {300, grams, weighs 300, 300 grams, it weighs 300,
         // weighs 300 grams}: 9 n-grams; keyword grams ×3 → 9; number 300 ×3 → 9; symbol ×9 → 81.
@@ -296,6 +315,14 @@ mod tests {
         check(&["it has modes", "it has mode"], stemmed, &[(0, 1, 0)]);
         let v = vectorize(&["does it", "it does"], &stemmed);
         assert_eq!(v.group_sizes[1], 0);
+        // The authors' WordNet lemmas: "has" becomes "ha" (NLTK's noun lemma), and "does"
+        // "doe", still a stop word's form.
+        let wordnet = crate::text::WordForm::Lemma.reducer().unwrap_or_else(|e| panic!("{e}"));
+        let lemmas = VectorConfig { min_count: 1, words: Some(wordnet), ..VectorConfig::default() };
+        check(&["it has modes", "it ha mode"], lemmas, &[(0, 1, 0)]);
+        let v = vectorize(&["it has", "it ha"], &stemmed);
+        assert_ne!(v.squared_distance(v.of_utterance[0] as usize, v.of_utterance[1] as usize), 0);
+        assert_eq!(vectorize(&["does it", "it does"], &lemmas).group_sizes[1], 0);
     }
 
     #[test]
@@ -303,13 +330,13 @@ mod tests {
         let only_symbols = VectorConfig {
             weights: FeatureWeights { ngram: 0, keyword: 0, number: 0, symbol: 9 },
             min_count: 1,
-            stem: true,
+            words: Some(Reducer::Stem),
         };
         check(&["it is <price>", "only <price> and <color>"], only_symbols, &[(0, 1, 81)]);
         let no_symbols = VectorConfig {
             weights: FeatureWeights { symbol: 0, ..FeatureWeights::default() },
             min_count: 1,
-            stem: true,
+            words: Some(Reducer::Stem),
         };
         // n-grams "<price>" vs "<color>": 2 unigrams differ.
         check(&["<price>", "<color>"], no_symbols, &[(0, 1, 2)]);

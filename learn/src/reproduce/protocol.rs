@@ -15,14 +15,14 @@
 //! | `window` | the whole interaction so far, batches of 8 interactions | the last 10 turns, front-padded (`inputSeqLen = 10`), batches of 64 turns (the paper run's `batchSize`) |
 //! | `camera-target` | every camera the utterance mentions | the one mentioned most often (`datapreprocessing2_dbl.py`) |
 //! | `vocabularies` | counted over the fold's training databases | over all 11 databases (`datapreprocessing2_dbl.py` vectorises before any fold is drawn) |
+//! | `words` | Snowball stems (the paper's "stemmed") | WordNet noun lemmas (`utterancevectorizer.py`: `WordNetLemmatizer().lemmatize(t)`), for the bag of words and the speech clustering |
 //!
-//! Not switchable yet (documented in the README's reproduction section): WordNet lemmas
-//! instead of Snowball stems. The authors'
-//! COREQA network is its own system (`coreqa`, `nets::coreqa_based`), beside the retrieve
-//! extension (`coreqa-retrieve`).
+//! The authors' COREQA network is its own system (`coreqa`, `nets::coreqa_based`), beside the
+//! retrieve extension (`coreqa-retrieve`).
 
 use super::Settings;
 use crate::nets::{Encoding, HasInformation, System};
+use crate::text::WordForm;
 use crate::train::{CameraTarget, Keep, Order, VocabularySource};
 
 /// The authors' learning rate for COREQA.
@@ -76,6 +76,7 @@ impl Protocol {
             if authors { CameraTarget::MostFrequent } else { CameraTarget::Every };
         settings.train.vocabularies =
             if authors { VocabularySource::All } else { VocabularySource::Training };
+        settings.train.words = if authors { WordForm::Lemma } else { WordForm::Stem };
         let coreqa = System::Coreqa.name().to_owned();
         if authors {
             settings.learning_rate_of.insert(coreqa, AUTHORS_COREQA_LEARNING_RATE);
@@ -108,6 +109,9 @@ pub fn departures(settings: &Settings) -> Vec<String> {
     }
     if settings.train.vocabularies == VocabularySource::All {
         on.push("vocabularies=all".to_owned());
+    }
+    if settings.train.words == WordForm::Lemma {
+        on.push("words=lemma".to_owned());
     }
     if let Some(w) = settings.train.window {
         on.push(format!("window={w} (batches of {} turns)", settings.train.batch_size));
@@ -164,6 +168,10 @@ mod tests {
         let mut vocabularies = Settings::paper();
         vocabularies.train.vocabularies = VocabularySource::All;
         assert_eq!(vocabularies.protocol(), "ours + vocabularies=all");
+        assert_eq!(authors.train.words, WordForm::Lemma);
+        let mut lemmas = Settings::paper();
+        lemmas.train.words = WordForm::Lemma;
+        assert_eq!(lemmas.protocol(), "ours + words=lemma");
         let mut window = Settings::paper();
         window.train.window = Some(10);
         window.train.batch_size = 64;

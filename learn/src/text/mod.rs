@@ -9,11 +9,13 @@
 //! project's fixtures and on the authors' own token lists. Only its output on
 //! lower-case text is promised, which is why [`words`] lower-cases first.
 //!
-//! Deviation: the authors' code lemmatised words (WordNet) for the bag of
-//! words; the paper says "stemmed", and so do we (Snowball English via
-//! `rust-stemmers`), because WordNet needs a data set this project cannot ship.
+//! Words are reduced before they are counted ([`WordForm`]): the paper says "stemmed", and by
+//! default so do we (Snowball English via `rust-stemmers`); the authors' code lemmatised
+//! (WordNet noun lemmas, [`lemma`]), a protocol switch (`--words lemma`) that needs WordNet's
+//! data files (Debian's `wordnet-base`).
 
 mod layout;
+pub mod lemma;
 mod punkt;
 mod punkt_annotation;
 mod punkt_english;
@@ -27,6 +29,7 @@ pub use layout::{
     LOCATION_NAMES, LOCATIONS, SPATIAL_FORMATION_NAMES, SPATIAL_FORMATIONS, STATE_TARGET_NAMES,
     STATE_TARGETS, TurnInput, TurnLayout, index_of,
 };
+pub use lemma::{Lemmatizer, WordNetError};
 pub use vocab::{SparseVector, Vocabulary, VocabularyPreset};
 
 /// ASCII punctuation the authors' string search strips from utterances and
@@ -88,7 +91,95 @@ pub fn stem(word: &str) -> String {
 
 /// The stemmed bag-of-words tokens of an utterance, in order.
 pub fn stems(text: &str) -> Vec<String> {
-    bag_tokens(text).iter().map(|w| stem(w)).collect()
+    Reducer::Stem.tokens(text)
+}
+
+/// How words are reduced before they are counted, as a setting (`config.json`,
+/// `settings.json`): Snowball stems (the paper's text, ours) or WordNet noun lemmas (the
+/// authors' code).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum WordForm {
+    #[default]
+    Stem,
+    Lemma,
+}
+
+impl WordForm {
+    pub fn name(self) -> &'static str {
+        match self {
+            WordForm::Stem => "stem",
+            WordForm::Lemma => "lemma",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<WordForm> {
+        match name {
+            "stem" => Some(WordForm::Stem),
+            "lemma" => Some(WordForm::Lemma),
+            _ => None,
+        }
+    }
+
+    pub fn is_stem(&self) -> bool {
+        *self == WordForm::Stem
+    }
+
+    /// The reducer of this form; lemmas read WordNet (once per process).
+    pub fn reducer(self) -> Result<Reducer, WordNetError> {
+        Ok(match self {
+            WordForm::Stem => Reducer::Stem,
+            WordForm::Lemma => Reducer::Lemma(lemma::wordnet()?),
+        })
+    }
+}
+
+/// A [`WordForm`] ready to use: lemmas carry the WordNet data they were read from, so a
+/// reducer exists only where the data does.
+#[derive(Clone, Copy, Default)]
+pub enum Reducer {
+    #[default]
+    Stem,
+    Lemma(&'static Lemmatizer),
+}
+
+impl PartialEq for Reducer {
+    fn eq(&self, other: &Reducer) -> bool {
+        self.form() == other.form()
+    }
+}
+
+impl Eq for Reducer {}
+
+/// The form's name only, not WordNet's 117,000 nouns.
+impl std::fmt::Debug for Reducer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.form().name())
+    }
+}
+
+impl Reducer {
+    pub fn form(&self) -> WordForm {
+        match self {
+            Reducer::Stem => WordForm::Stem,
+            Reducer::Lemma(_) => WordForm::Lemma,
+        }
+    }
+
+    /// One lower-case word reduced.
+    pub fn word(&self, word: &str) -> String {
+        match self {
+            Reducer::Stem => stem(word),
+            Reducer::Lemma(wordnet) => wordnet.lemma(word),
+        }
+    }
+
+    /// The reduced bag-of-words tokens of an utterance, in order.
+    pub fn tokens(&self, text: &str) -> Vec<String> {
+        bag_tokens(text).iter().map(|w| self.word(w)).collect()
+    }
 }
 
 #[cfg(test)]

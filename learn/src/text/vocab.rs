@@ -1,19 +1,51 @@
-//! Binary bag-of-words models (paper §4.2.2): a vocabulary of stems built from
-//! the training utterances only, and n-hot utterance vectors kept sparse as the
-//! sorted indices of the words present.
+//! Binary bag-of-words models (paper §4.2.2): a vocabulary of reduced words (stems, or the
+//! authors' WordNet lemmas: [`super::WordForm`]) built from the training utterances only, and
+//! n-hot utterance vectors kept sparse as the sorted indices of the words present.
 
 use std::collections::{BTreeMap, HashMap};
 
 use serde::{Deserialize, Serialize};
 
-use super::stems;
+use super::{Reducer, WordForm, WordNetError};
 
-/// The stems of one vocabulary, in index order (alphabetical).
+/// The reduced words of one vocabulary, in index order (alphabetical), and how words are
+/// reduced before they are looked up. Stored as the plain list of words for stems (every run
+/// directory made before lemmas existed), as `{"form": "lemma", "words": [...]}` otherwise;
+/// reading a lemma vocabulary reads WordNet, and fails where it is missing.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(from = "Vec<String>", into = "Vec<String>")]
+#[serde(try_from = "VocabularyFile", into = "VocabularyFile")]
 pub struct Vocabulary {
     words: Vec<String>,
     index: HashMap<String, u32>,
+    reducer: Reducer,
+}
+
+/// A vocabulary as `vocabularies.json` holds it.
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum VocabularyFile {
+    Stems(Vec<String>),
+    Reduced { form: WordForm, words: Vec<String> },
+}
+
+impl TryFrom<VocabularyFile> for Vocabulary {
+    type Error = WordNetError;
+
+    fn try_from(file: VocabularyFile) -> Result<Vocabulary, WordNetError> {
+        Ok(match file {
+            VocabularyFile::Stems(words) => Vocabulary::from(words),
+            VocabularyFile::Reduced { form, words } => Vocabulary::new(words, form.reducer()?),
+        })
+    }
+}
+
+impl From<Vocabulary> for VocabularyFile {
+    fn from(vocabulary: Vocabulary) -> VocabularyFile {
+        match vocabulary.reducer.form() {
+            WordForm::Stem => VocabularyFile::Stems(vocabulary.words),
+            form => VocabularyFile::Reduced { form, words: vocabulary.words },
+        }
+    }
 }
 
 /// The authors' thresholds (`datapreprocessing2_dbl.py`): customer words
@@ -25,7 +57,7 @@ pub enum VocabularyPreset {
 }
 
 impl VocabularyPreset {
-    /// Minimum number of occurrences (tokens, not utterances) of a stem.
+    /// Minimum number of occurrences (tokens, not utterances) of a word.
     pub fn min_count(self) -> usize {
         match self {
             VocabularyPreset::Customer => 2,
@@ -34,12 +66,10 @@ impl VocabularyPreset {
     }
 }
 
+/// A stem vocabulary of these words.
 impl From<Vec<String>> for Vocabulary {
-    fn from(mut words: Vec<String>) -> Vocabulary {
-        words.sort();
-        words.dedup();
-        let index = words.iter().enumerate().map(|(i, w)| (w.clone(), i as u32)).collect();
-        Vocabulary { words, index }
+    fn from(words: Vec<String>) -> Vocabulary {
+        Vocabulary::new(words, Reducer::Stem)
     }
 }
 
@@ -50,26 +80,49 @@ impl From<Vocabulary> for Vec<String> {
 }
 
 impl Vocabulary {
+    /// A vocabulary of `words` (sorted and deduplicated here) reduced by `reducer`.
+    pub fn new(mut words: Vec<String>, reducer: Reducer) -> Vocabulary {
+        words.sort();
+        words.dedup();
+        let index = words.iter().enumerate().map(|(i, w)| (w.clone(), i as u32)).collect();
+        Vocabulary { words, index, reducer }
+    }
+
     /// Counts the stems of `training` utterances and keeps those occurring at
     /// least `min_count` times. Nothing outside `training` can enter.
     pub fn build<'a>(training: impl IntoIterator<Item = &'a str>, min_count: usize) -> Vocabulary {
+        Vocabulary::build_reduced(training, min_count, Reducer::Stem)
+    }
+
+    /// [`Vocabulary::build`] with words reduced by `reducer`.
+    pub fn build_reduced<'a>(
+        training: impl IntoIterator<Item = &'a str>,
+        min_count: usize,
+        reducer: Reducer,
+    ) -> Vocabulary {
         let mut counts: BTreeMap<String, usize> = BTreeMap::new();
         for utterance in training {
-            for stem in stems(utterance) {
-                *counts.entry(stem).or_default() += 1;
+            for word in reducer.tokens(utterance) {
+                *counts.entry(word).or_default() += 1;
             }
         }
         let words: Vec<String> =
             counts.into_iter().filter(|&(_, n)| n >= min_count).map(|(w, _)| w).collect();
-        Vocabulary::from(words)
+        Vocabulary::new(words, reducer)
     }
 
-    /// [`Vocabulary::build`] with a preset's threshold.
+    /// [`Vocabulary::build_reduced`] with a preset's threshold.
     pub fn build_preset<'a>(
         training: impl IntoIterator<Item = &'a str>,
         preset: VocabularyPreset,
+        reducer: Reducer,
     ) -> Vocabulary {
-        Vocabulary::build(training, preset.min_count())
+        Vocabulary::build_reduced(training, preset.min_count(), reducer)
+    }
+
+    /// How this vocabulary's words are reduced.
+    pub fn form(&self) -> WordForm {
+        self.reducer.form()
     }
 
     /// Number of words, the width of the n-hot vector.
@@ -81,19 +134,21 @@ impl Vocabulary {
         self.words.is_empty()
     }
 
-    /// The stem at an index.
+    /// The word at an index.
     pub fn word(&self, index: u32) -> Option<&str> {
         self.words.get(index as usize).map(String::as_str)
     }
 
-    /// The index of a stem, if it is in the vocabulary.
-    pub fn index_of(&self, stem: &str) -> Option<u32> {
-        self.index.get(stem).copied()
+    /// The index of a reduced word, if it is in the vocabulary.
+    pub fn index_of(&self, word: &str) -> Option<u32> {
+        self.index.get(word).copied()
     }
 
-    /// The n-hot vector of an utterance; words outside the vocabulary vanish.
+    /// The n-hot vector of an utterance, its words reduced as the vocabulary's were; words
+    /// outside the vocabulary vanish.
     pub fn vectorize(&self, utterance: &str) -> SparseVector {
-        SparseVector::from_indices(stems(utterance).iter().filter_map(|s| self.index_of(s)))
+        let words = self.reducer.tokens(utterance);
+        SparseVector::from_indices(words.iter().filter_map(|w| self.index_of(w)))
     }
 }
 
@@ -157,12 +212,44 @@ mod tests {
 
     #[test]
     fn thresholds_count_tokens() {
-        let customer = Vocabulary::build_preset(["zoom zoom", "price"], VocabularyPreset::Customer);
+        let customer = Vocabulary::build_preset(
+            ["zoom zoom", "price"],
+            VocabularyPreset::Customer,
+            Reducer::Stem,
+        );
         assert_eq!(Vec::<String>::from(customer.clone()), ["zoom"]);
         let json = serde_json::to_string(&customer).unwrap();
         assert_eq!(json, r#"["zoom"]"#);
         let back: Vocabulary = serde_json::from_str(&json).unwrap();
         assert_eq!(back.index_of("zoom"), Some(0));
+    }
+
+    #[test]
+    fn lemma_vocabularies_reduce_as_the_authors_and_say_so_in_their_file() {
+        let lemmas = super::super::WordForm::Lemma.reducer().unwrap_or_else(|e| panic!("{e}"));
+        let training = ["The cameras has lenses", "it does zoom", "batteries"];
+        let vocab = Vocabulary::build_reduced(training, 1, lemmas);
+        let words: Vec<String> = vocab.clone().into();
+        assert_eq!(words, ["battery", "camera", "doe", "ha", "it", "lens", "the", "zoom"]);
+        let stems = Vocabulary::build(training, 1);
+        assert_eq!(
+            Vec::<String>::from(stems),
+            ["batteri", "camera", "doe", "has", "it", "lens", "the", "zoom"]
+        );
+        // Looked up as built: "lenses" finds "lens", "battery" itself too.
+        let v = vocab.vectorize("Lenses and battery");
+        assert_eq!(v.indices(), [0, 5]);
+        let json = serde_json::to_string(&vocab).unwrap();
+        assert_eq!(
+            json,
+            r#"{"form":"lemma","words":["battery","camera","doe","ha","it","lens","the","zoom"]}"#
+        );
+        let back: Vocabulary = serde_json::from_str(&json).unwrap();
+        assert_eq!(
+            (back.form(), back.vectorize("lenses")),
+            (WordForm::Lemma, vocab.vectorize("lens"))
+        );
+        assert_eq!(back, vocab);
     }
 
     #[test]

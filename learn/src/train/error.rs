@@ -25,6 +25,8 @@ pub enum TrainError {
     Clustering(#[from] ClusteringError),
     #[error(transparent)]
     Database(#[from] DatabaseError),
+    #[error(transparent)]
+    WordNet(#[from] crate::text::WordNetError),
     #[error("{path}: cannot read: {source}")]
     Read { path: PathBuf, source: std::io::Error },
     #[error("{path}: cannot write: {source}")]

@@ -25,6 +25,7 @@ use super::optim::ClippedAdam;
 use super::vocabularies::VocabularySource;
 use super::weights::ClassWeights;
 use crate::nets::{Encoding, HasInformation, NetConfig, Network, SeededInit, System};
+use crate::text::WordForm;
 
 /// How a network is trained.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -69,6 +70,10 @@ pub struct TrainConfig {
     /// (`vocabularies::VocabularySource`).
     #[serde(default, skip_serializing_if = "VocabularySource::is_training")]
     pub vocabularies: VocabularySource,
+    /// How words are reduced for the bag-of-words vocabularies and the speech clustering
+    /// (`text::WordForm`): Snowball stems or the authors' WordNet lemmas.
+    #[serde(default, skip_serializing_if = "WordForm::is_stem")]
+    pub words: WordForm,
 }
 
 /// Which epoch's weights a run keeps.
@@ -148,6 +153,7 @@ impl Default for TrainConfig {
             linkage: Linkage::Every,
             camera_target: CameraTarget::Every,
             vocabularies: VocabularySource::Training,
+            words: WordForm::Stem,
         }
     }
 }

@@ -118,7 +118,8 @@ pub fn train_fold(
 ) -> Result<RunConfig, TrainError> {
     let fold = Fold::new(request.fold, request.dataset.databases.len())?;
     let linkage = request.config.linkage;
-    let cache = request.data_dir.map(|d| cluster_cache(d, request.system, linkage));
+    let words = request.config.words;
+    let cache = request.data_dir.map(|d| cluster_cache(d, request.system, linkage, words));
     let prepared = prepare(
         request.dataset,
         request.system,
@@ -278,6 +279,7 @@ pub fn predict_runs(
 pub(crate) mod tests {
     use super::*;
     use crate::sim::{SimConfig, fixtures, simulate};
+    use crate::text::{Reducer, WordForm};
     use crate::train::fit::{batches, evaluate};
 
     /// Four of the project's databases, `per` interactions each.
@@ -347,18 +349,52 @@ pub(crate) mod tests {
             of(System::Proposed, VocabularySource::Training),
             of(System::Proposed, VocabularySource::All),
         );
-        assert_eq!(ours, Vocabularies::build(&training));
-        assert_eq!(authors, Vocabularies::build(&every));
+        assert_eq!(ours, Vocabularies::build(&training, Reducer::Stem));
+        assert_eq!(authors, Vocabularies::build(&every, Reducer::Stem));
         assert_ne!(ours.shopkeeper, authors.shopkeeper);
         let words = |v: Vocabularies| v.words.expect("COREQA has words");
         assert_eq!(
             words(of(System::CoreqaRetrieve, VocabularySource::All)),
-            words(Vocabularies::build_with_words(&every))
+            words(Vocabularies::build_with_words(&every, Reducer::Stem))
         );
         assert_eq!(
             words(of(System::CoreqaRetrieve, VocabularySource::Training)),
-            words(Vocabularies::build_with_words(&training))
+            words(Vocabularies::build_with_words(&training, Reducer::Stem))
         );
+    }
+
+    /// `WordForm::Lemma` reduces the words of the vocabularies and of the speech clustering
+    /// to the authors' WordNet lemmas, and keeps its clustering in a cache file of its own.
+    #[test]
+    fn the_word_form_reaches_the_vocabularies_and_the_clustering() {
+        use crate::train::Vocabularies;
+        use crate::train::prepare::{database_positions, interactions_of};
+        let dataset = tiny(40);
+        let fold = Fold::new(0, 4).unwrap();
+        let folder = tempfile::tempdir().unwrap();
+        let of = |words| {
+            let cache = cluster_cache(folder.path(), System::Proposed, Default::default(), words);
+            let preprocessing = Preprocessing { words, ..Preprocessing::default() };
+            let prepared =
+                prepare(&dataset, System::Proposed, fold.clone(), Some(&cache), preprocessing, &())
+                    .unwrap();
+            (prepared, cache)
+        };
+        let ((stems, stem_cache), (lemmas, lemma_cache)) =
+            (of(WordForm::Stem), of(WordForm::Lemma));
+        assert_eq!(stem_cache.file_name().unwrap(), "speech_clusters_symbols.csv");
+        assert_eq!(lemma_cache.file_name().unwrap(), "speech_clusters_symbols_lemmas.csv");
+        assert!(stem_cache.is_file() && lemma_cache.is_file());
+        let positions = database_positions(&dataset).unwrap();
+        let training = interactions_of(&dataset, &positions, &fold.train);
+        let wordnet = WordForm::Lemma.reducer().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(lemmas.vocabularies, Vocabularies::build(&training, wordnet));
+        assert_eq!(lemmas.vocabularies.customer.form(), WordForm::Lemma);
+        assert_ne!(lemmas.vocabularies.customer, stems.vocabularies.customer);
+        // The clustering read the lemmas too: its classes are not the stems' ones.
+        let medoids =
+            |p: &Prepared| p.speech.classes.iter().map(|c| c.medoid.clone()).collect::<Vec<_>>();
+        assert_ne!(medoids(&lemmas), medoids(&stems));
     }
 
     fn config(epochs: usize, seed: u64) -> TrainConfig {

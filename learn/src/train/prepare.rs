@@ -37,6 +37,7 @@ use crate::nets::coreqa::DatabaseFacts;
 use crate::nets::coreqa::words::tokens;
 use crate::shop::{ATTRIBUTES, CAMERAS, Database};
 use crate::sim::{Dataset, Interaction};
+use crate::text::{Reducer, WordForm};
 
 /// Everything the networks learn from, for one system and fold.
 pub struct Prepared {
@@ -76,17 +77,23 @@ impl Prepared {
     }
 }
 
-/// The cache file of a system's clustering in a data folder.
+/// The cache file of a system's clustering in a data folder (`_distinct` for the linkage over
+/// distinct vectors, `_lemmas` for words reduced to WordNet lemmas).
 /// COREQA is not clustered; its name is the baseline's file, which it never reads.
-pub fn cluster_cache(data: &Path, system: System, linkage: Linkage) -> PathBuf {
+pub fn cluster_cache(data: &Path, system: System, linkage: Linkage, words: WordForm) -> PathBuf {
     let symbols = match system {
         System::Proposed => "symbols",
         System::Baseline | System::Coreqa | System::CoreqaRetrieve => "no_symbols",
     };
-    data.join(match linkage {
-        Linkage::Every => format!("speech_clusters_{symbols}.csv"),
-        Linkage::Distinct => format!("speech_clusters_{symbols}_distinct.csv"),
-    })
+    let linkage = match linkage {
+        Linkage::Every => "",
+        Linkage::Distinct => "_distinct",
+    };
+    let words = match words {
+        WordForm::Stem => "",
+        WordForm::Lemma => "_lemmas",
+    };
+    data.join(format!("speech_clusters_{symbols}{linkage}{words}.csv"))
 }
 
 /// The database position of every interaction.
@@ -121,13 +128,14 @@ pub fn interactions_of<'a>(
         .collect()
 }
 
-/// The preprocessing choices a run makes: the speech clustering's linkage, the camera target
-/// and over which databases the vocabularies are counted.
+/// The preprocessing choices a run makes: the speech clustering's linkage, the camera target,
+/// over which databases the vocabularies are counted and how words are reduced.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Preprocessing {
     pub linkage: Linkage,
     pub camera_target: CameraTarget,
     pub vocabularies: VocabularySource,
+    pub words: WordForm,
 }
 
 impl Preprocessing {
@@ -137,6 +145,7 @@ impl Preprocessing {
             linkage: config.linkage,
             camera_target: config.camera_target,
             vocabularies: config.vocabularies,
+            words: config.words,
         }
     }
 }
@@ -150,7 +159,8 @@ pub fn prepare(
     preprocessing: Preprocessing,
     progress: &dyn Progress,
 ) -> Result<Prepared, TrainError> {
-    let Preprocessing { linkage, camera_target, vocabularies } = preprocessing;
+    let Preprocessing { linkage, camera_target, vocabularies, words } = preprocessing;
+    let reducer = words.reducer()?;
     let database_of = database_positions(dataset)?;
     let training = interactions_of(dataset, &database_of, &fold.train);
     if training.is_empty() {
@@ -166,9 +176,9 @@ pub fn prepare(
         VocabularySource::All => dataset.interactions.iter().collect(),
     };
     let vocabularies = match system {
-        System::Coreqa => Vocabularies::build_with_authors_words(&counted, &facts),
-        System::CoreqaRetrieve => Vocabularies::build_with_words(&counted),
-        System::Proposed | System::Baseline => Vocabularies::build(&counted),
+        System::Coreqa => Vocabularies::build_with_authors_words(&counted, &facts, reducer),
+        System::CoreqaRetrieve => Vocabularies::build_with_words(&counted, reducer),
+        System::Proposed | System::Baseline => Vocabularies::build(&counted, reducer),
     };
 
     // The string search (proposed) and the texts to cluster, one per spoken shopkeeper turn.
@@ -212,7 +222,8 @@ pub fn prepare(
             }]),
         }
     } else {
-        cluster_labels(&texts, &medoid_texts, silent, system, cache, linkage, progress)?
+        let how = Clustered { system, linkage, reducer };
+        cluster_labels(&texts, &medoid_texts, silent, how, cache, progress)?
     };
 
     let mut sequences = Vec::with_capacity(dataset.interactions.len());
@@ -276,15 +287,22 @@ struct Labels {
     classes: SpeechClasses,
 }
 
+/// What shapes a system's speech clustering.
+struct Clustered {
+    system: System,
+    linkage: Linkage,
+    reducer: Reducer,
+}
+
 fn cluster_labels(
     texts: &[String],
     medoid_texts: &[String],
     silent: usize,
-    system: System,
+    how: Clustered,
     cache: Option<&Path>,
-    linkage: Linkage,
     progress: &dyn Progress,
 ) -> Result<Labels, TrainError> {
+    let Clustered { system, linkage, reducer } = how;
     let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
     // A cache that cannot be read, or was made from other utterances, is recomputed.
     if let Some((path, rows)) =
@@ -300,7 +318,8 @@ fn cluster_labels(
             ClusteringConfig::without_symbols()
         }
     };
-    let config = ClusteringConfig { linkage, ..config };
+    let mut config = ClusteringConfig { linkage, ..config };
+    config.vectors.words = Some(reducer);
     // The clustering's own thread pool, as wide as the machine: training runs with
     // RAYON_NUM_THREADS=1 (see `fit`), which would otherwise make this single-threaded.
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());

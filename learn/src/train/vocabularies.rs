@@ -13,7 +13,7 @@ use super::error::TrainError;
 use crate::nets::coreqa::{DatabaseFacts, Words};
 use crate::shop::{Attribute, CAMERAS};
 use crate::sim::Interaction;
-use crate::text::{SparseVector, TurnInput, TurnLayout, Vocabulary, VocabularyPreset};
+use crate::text::{Reducer, SparseVector, TurnInput, TurnLayout, Vocabulary, VocabularyPreset};
 
 /// Over which interactions the vocabularies are counted (a protocol switch,
 /// `reproduce::protocol`).
@@ -59,28 +59,32 @@ pub struct Vocabularies {
 }
 
 impl Vocabularies {
-    /// Vocabularies of the given (training) interactions, with the authors' thresholds.
-    pub fn build(training: &[&Interaction]) -> Vocabularies {
+    /// Vocabularies of the given (training) interactions, with the authors' thresholds, their
+    /// words reduced by `reducer`.
+    pub fn build(training: &[&Interaction], reducer: Reducer) -> Vocabularies {
         let turns = || training.iter().flat_map(|i| &i.turns);
         Vocabularies {
             customer: Vocabulary::build_preset(
                 turns().map(|t| t.customer.utterance.as_str()),
                 VocabularyPreset::Customer,
+                reducer,
             ),
             shopkeeper: Vocabulary::build_preset(
                 turns().map(|t| t.shopkeeper.utterance.as_str()),
                 VocabularyPreset::Shopkeeper,
+                reducer,
             ),
             words: None,
         }
     }
 
-    /// [`Vocabularies::build`] plus COREQA's output vocabulary of the same interactions.
-    pub fn build_with_words(training: &[&Interaction]) -> Vocabularies {
+    /// [`Vocabularies::build`] plus COREQA's output vocabulary of the same interactions (its
+    /// words as said, never reduced).
+    pub fn build_with_words(training: &[&Interaction], reducer: Reducer) -> Vocabularies {
         let words = Words::build(
             training.iter().flat_map(|i| &i.turns).map(|t| t.shopkeeper.utterance.as_str()),
         );
-        Vocabularies { words: Some(words), ..Vocabularies::build(training) }
+        Vocabularies { words: Some(words), ..Vocabularies::build(training, reducer) }
     }
 
     /// [`Vocabularies::build`] plus the authors' COREQA's one vocabulary
@@ -90,9 +94,10 @@ impl Vocabularies {
     pub fn build_with_authors_words(
         training: &[&Interaction],
         facts: &[DatabaseFacts],
+        reducer: Reducer,
     ) -> Vocabularies {
         use crate::nets::coreqa_based::facts::{attribute_token, camera_token};
-        let mut built = Vocabularies::build_with_words(training);
+        let mut built = Vocabularies::build_with_words(training, reducer);
         let words = built.words.take().expect("build_with_words builds words");
         let values = facts.iter().flat_map(|f| f.values.iter().flatten().cloned());
         let names = Attribute::ALL

@@ -65,8 +65,9 @@ pub struct ReproduceArgs {
     /// `authors` (what the authors' code does: the last epoch kept, GRU layers summed,
     /// batches in a fixed order, COREQA at 1e-4, the has-information scalar as the paper run
     /// computed it, 10-turn input windows in batches of 64 turns, one target camera per
-    /// turn: the most frequently mentioned, vocabularies counted over all 11 databases). The
-    /// switches below override single departures, e.g. for an ablation.
+    /// turn: the most frequently mentioned, vocabularies counted over all 11 databases,
+    /// WordNet lemmas for stems). The switches below override single departures, e.g. for an
+    /// ablation.
     #[arg(long, value_name = "ours|authors", default_value = "ours", value_parser = parse_protocol)]
     pub protocol: learn::reproduce::Protocol,
     /// Over what the speech clustering's average linkage runs: `every` utterance (the default,
@@ -111,6 +112,12 @@ pub struct ReproduceArgs {
     /// ones included (the authors' preprocessing).
     #[arg(long, value_name = "training|all", value_parser = parse_vocabularies)]
     pub vocabularies: Option<learn::train::VocabularySource>,
+    /// How words are reduced for the bag-of-words vocabularies and the speech clustering:
+    /// Snowball `stem`s (the paper's text, ours) or WordNet noun `lemma`s (the authors' code;
+    /// reads WordNet 3.0 from /usr/share/wordnet, Debian's wordnet-base, or
+    /// $SHOPKEEPER_WORDNET).
+    #[arg(long, value_name = "stem|lemma", value_parser = parse_words)]
+    pub words: Option<learn::text::WordForm>,
     /// Examples per batch: interactions (ours: 8), or with --window turns (the authors': 64).
     #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     pub batch_size: Option<usize>,
@@ -181,6 +188,11 @@ fn parse_vocabularies(text: &str) -> Result<learn::train::VocabularySource, Stri
         .ok_or_else(|| format!("unknown --vocabularies {text:?} (expected training or all)"))
 }
 
+fn parse_words(text: &str) -> Result<learn::text::WordForm, String> {
+    learn::text::WordForm::from_name(text)
+        .ok_or_else(|| format!("unknown --words {text:?} (expected stem or lemma)"))
+}
+
 fn parse_order(text: &str) -> Result<learn::train::Order, String> {
     learn::train::Order::from_name(text)
         .ok_or_else(|| format!("unknown --order {text:?} (expected shuffled or fixed)"))
@@ -230,6 +242,13 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     }
     if let Some(source) = args.vocabularies {
         settings.train.vocabularies = source;
+    }
+    if let Some(words) = args.words {
+        settings.train.words = words;
+    }
+    if !args.report_only {
+        // Lemmas need WordNet's files: say so before anything is simulated or trained.
+        settings.train.words.reducer()?;
     }
     if let Some(seed) = args.seed {
         settings.train.seed = seed;
