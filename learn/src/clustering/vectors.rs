@@ -7,7 +7,7 @@ use std::sync::LazyLock;
 
 use super::tokens::{Token, tokenize};
 use crate::shop::ATTRIBUTES;
-use crate::text::{Reducer, stem};
+use crate::text::Reducer;
 
 /// The weight of each feature group; a weight of 0 leaves the group out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -109,21 +109,20 @@ impl UtteranceVectors {
     }
 }
 
-/// NLTK's English stop words (via the `stop-words` crate) and their stems: the tokens that are
-/// never keywords.
-static STOP_WORDS: LazyLock<HashSet<String>> = LazyLock::new(|| {
+/// NLTK's English stop words (via the `stop-words` crate) and their forms under `reducer`: the
+/// tokens that are never keywords.
+fn stop_words_reduced(reducer: Reducer) -> HashSet<String> {
     let words = stop_words::get("en");
-    words.iter().map(|w| w.to_string()).chain(words.iter().map(|w| stem(w))).collect()
-});
+    words.iter().map(|w| w.to_string()).chain(words.iter().map(|w| reducer.word(w))).collect()
+}
+
+/// [`stop_words_reduced`] with stems, built once.
+static STOP_WORDS: LazyLock<HashSet<String>> = LazyLock::new(|| stop_words_reduced(Reducer::Stem));
 
 /// The stop words and their forms under `words`: stems unless words are lemmatised.
 fn stop_words(words: Option<Reducer>) -> std::borrow::Cow<'static, HashSet<String>> {
     match words {
-        Some(reducer @ Reducer::Lemma(_)) => {
-            let list = stop_words::get("en");
-            let raw = list.iter().map(|w| w.to_string());
-            std::borrow::Cow::Owned(raw.chain(list.iter().map(|w| reducer.word(w))).collect())
-        }
+        Some(reducer @ Reducer::Lemma(_)) => std::borrow::Cow::Owned(stop_words_reduced(reducer)),
         Some(Reducer::Stem) | None => std::borrow::Cow::Borrowed(&STOP_WORDS),
     }
 }

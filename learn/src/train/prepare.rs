@@ -222,8 +222,8 @@ pub fn prepare(
             }]),
         }
     } else {
-        let how = Clustered { system, linkage, reducer };
-        cluster_labels(&texts, &medoid_texts, silent, how, cache, progress)?
+        let config = clustering_config(system, linkage, reducer);
+        cluster_labels(&texts, &medoid_texts, silent, config, cache, progress)?
     };
 
     let mut sequences = Vec::with_capacity(dataset.interactions.len());
@@ -287,22 +287,28 @@ struct Labels {
     classes: SpeechClasses,
 }
 
-/// What shapes a system's speech clustering.
-struct Clustered {
-    system: System,
-    linkage: Linkage,
-    reducer: Reducer,
+/// A system's speech clustering: with attribute symbols for proposed, without for the others
+/// (§5.1), over `linkage`, its words reduced by `reducer`.
+fn clustering_config(system: System, linkage: Linkage, reducer: Reducer) -> ClusteringConfig {
+    let mut config = match system {
+        System::Proposed => ClusteringConfig::default(),
+        System::Baseline | System::Coreqa | System::CoreqaRetrieve => {
+            ClusteringConfig::without_symbols()
+        }
+    };
+    config.linkage = linkage;
+    config.vectors.words = Some(reducer);
+    config
 }
 
 fn cluster_labels(
     texts: &[String],
     medoid_texts: &[String],
     silent: usize,
-    how: Clustered,
+    config: ClusteringConfig,
     cache: Option<&Path>,
     progress: &dyn Progress,
 ) -> Result<Labels, TrainError> {
-    let Clustered { system, linkage, reducer } = how;
     let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
     // A cache that cannot be read, or was made from other utterances, is recomputed.
     if let Some((path, rows)) =
@@ -312,14 +318,6 @@ fn cluster_labels(
     {
         return labels_from_rows(path, &rows, medoid_texts, silent);
     }
-    let config = match system {
-        System::Proposed => ClusteringConfig::default(),
-        System::Baseline | System::Coreqa | System::CoreqaRetrieve => {
-            ClusteringConfig::without_symbols()
-        }
-    };
-    let mut config = ClusteringConfig { linkage, ..config };
-    config.vectors.words = Some(reducer);
     // The clustering's own thread pool, as wide as the machine: training runs with
     // RAYON_NUM_THREADS=1 (see `fit`), which would otherwise make this single-threaded.
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
