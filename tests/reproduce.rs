@@ -82,7 +82,7 @@ fn bad_arguments_are_one_line_errors() {
     tiny(&data);
     let out = dir.join("out");
     let base = ["--data", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
-    let cases: [(&[&str], &str); 10] = [
+    let cases: [(&[&str], &str); 11] = [
         (&["--folds", "9", "--epochs", "1"], "fold 9 is outside 0–3"),
         (&["--epochs", "0"], "--epochs must be at least 1"),
         (&["--folds", "x"], "invalid value"),
@@ -93,6 +93,7 @@ fn bad_arguments_are_one_line_errors() {
         (&["--vocabularies", "test"], "unknown --vocabularies \"test\" (expected training or all)"),
         (&["--seed", "x"], "invalid value 'x' for '--seed <N>'"),
         (&["--words", "lemmas"], "unknown --words \"lemmas\" (expected stem or lemma)"),
+        (&["--gru", "keras"], "unknown --gru \"keras\" (expected torch or tensorflow)"),
     ];
     for (extra, expect) in cases {
         let err = reproduce(&[&base[..], extra].concat()).unwrap_err();
@@ -128,6 +129,10 @@ fn the_authors_protocol_has_the_input_window() {
     let stems = parse(&["--protocol", "authors", "--words", "stem"]);
     assert!(!stems.protocol().contains("words"), "{}", stems.protocol());
     assert_eq!(parse(&["--words", "lemma"]).protocol(), "ours + words=lemma");
+    assert_eq!(authors.train.gru, learn::nets::GruCell::TensorFlow);
+    let torch = parse(&["--protocol", "authors", "--gru", "torch"]);
+    assert!(!torch.protocol().contains("gru"), "{}", torch.protocol());
+    assert_eq!(parse(&["--gru", "tensorflow"]).protocol(), "ours + gru=tensorflow");
     // Another seed is the same protocol retrained; it is recorded with the settings.
     let seeded = parse(&["--seed", "3"]);
     assert_eq!((seeded.train.seed, seeded.protocol()), (3, "ours".to_owned()));

@@ -48,6 +48,7 @@ fn config(r: &Value) -> NetConfig {
         encoding: learn::nets::Encoding::Concatenate,
         has_information: learn::nets::HasInformation::Equation1,
         window: None,
+        gru: learn::nets::GruCell::Torch,
     }
 }
 

@@ -28,7 +28,7 @@ impl Encoder {
         Ok(Encoder {
             input: sparse_dense(config.input_dim, hidden, vb.pp("input"))?,
             dense: dense(hidden, hidden, vb.pp("dense"))?,
-            gru: GruStack::new(hidden, hidden, vb.pp("gru"))?,
+            gru: GruStack::new(hidden, hidden, config.gru, vb.pp("gru"))?,
             hidden,
             slope: config.leaky_slope,
             encoding: config.encoding,

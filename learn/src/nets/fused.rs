@@ -9,13 +9,16 @@
 //! stops at the last row still running, so padding costs little (nothing for callers that
 //! sort rows longest first); the gates of the forward pass are kept for the backward pass.
 //! Tests check values and gradients against the stepped tensor implementation in `gru.rs`,
-//! which is also what other devices use.
+//! which is also what other devices use. TensorFlow's cell ([`GruCell::TensorFlow`]), whose
+//! candidate needs a second product per step, has its own steps in `fused_tensorflow.rs`.
 
 use std::sync::Mutex;
 
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
 
 use super::cpu::{values, with_values};
+use super::fused_tensorflow as tensorflow;
+use super::gru::GruCell;
 use super::kernels::{self, View, product};
 
 /// One application of the recurrence (a fresh op per forward pass holds its gates).
@@ -26,39 +29,41 @@ pub struct Recurrence {
     /// Whether the input and output are packed (see [`Recurrence::packed`]) rather than
     /// padded `(steps, batch, ·)`.
     packed: bool,
-    /// `r, z, n, W_hn h + b_hn` of every running (step, row), `4H` each, from the forward
-    /// pass, packed as [`Slots`] says.
+    /// Which equations it runs.
+    cell: GruCell,
+    /// `r, z, n, W_hn h + b_hn` (TensorFlow's cell: `r, z, n, r ⊙ h`) of every running
+    /// (step, row), `4H` each, from the forward pass, packed as [`Slots`] says.
     gates: Mutex<Vec<f32>>,
 }
 
 impl Recurrence {
     /// Over `gi (steps, batch, 3H)`, returning `(steps, batch, H)`.
-    pub fn new(hidden: usize, lengths: Vec<usize>) -> Recurrence {
-        Recurrence { hidden, lengths, packed: false, gates: Mutex::new(Vec::new()) }
+    pub fn new(hidden: usize, lengths: Vec<usize>, cell: GruCell) -> Recurrence {
+        Recurrence { hidden, lengths, packed: false, cell, gates: Mutex::new(Vec::new()) }
     }
 
     /// Over packed inputs, PyTorch's `PackedSequence` layout: the rows sorted longest first,
     /// `gi (positions, 3H)` holds step 0 of every row, then step 1 of the rows still running,
     /// and so on; the states `(positions, H)` come out in the same order. No padding is
     /// stored, computed or given a gradient.
-    pub fn packed(hidden: usize, lengths: Vec<usize>) -> Result<Recurrence> {
+    pub fn packed(hidden: usize, lengths: Vec<usize>, cell: GruCell) -> Result<Recurrence> {
         if lengths.windows(2).any(|w| w[0] < w[1]) {
             candle_core::bail!("gru recurrence: packed rows must be sorted longest first");
         }
-        Ok(Recurrence { hidden, lengths, packed: true, gates: Mutex::new(Vec::new()) })
+        Ok(Recurrence { hidden, lengths, packed: true, cell, gates: Mutex::new(Vec::new()) })
     }
 }
 
 /// Where each (step, row) lives: rows past the last one still running at step t take no
 /// place in the gates (callers that sort their rows longest first have no padding there at
 /// all), and none in the input and output when packed.
-struct Slots {
-    batch: usize,
+pub(super) struct Slots {
+    pub(super) batch: usize,
     packed: bool,
     /// Rows up to the last one still running, per step.
-    active: Vec<usize>,
+    pub(super) active: Vec<usize>,
     /// `starts[t]`: the running (step, row) places before step t; `starts[steps]` in all.
-    starts: Vec<usize>,
+    pub(super) starts: Vec<usize>,
 }
 
 impl Slots {
@@ -74,17 +79,17 @@ impl Slots {
     }
 
     /// Place of (t, row) among the gates (row below `active[t]`).
-    fn gate(&self, t: usize, row: usize) -> usize {
+    pub(super) fn gate(&self, t: usize, row: usize) -> usize {
         self.starts[t] + row
     }
 
     /// Row of (t, row) in the input and output.
-    fn io(&self, t: usize, row: usize) -> usize {
+    pub(super) fn io(&self, t: usize, row: usize) -> usize {
         if self.packed { self.starts[t] + row } else { t * self.batch + row }
     }
 
     /// Rows of the input and output.
-    fn io_rows(&self) -> usize {
+    pub(super) fn io_rows(&self) -> usize {
         if self.packed { self.starts[self.active.len()] } else { self.active.len() * self.batch }
     }
 }
@@ -250,9 +255,15 @@ impl CustomOp3 for Recurrence {
                 w_t[k * 3 * h + j] = v;
             }
         }
-        let w_t = View::rows(&w_t, h, 3 * h);
         let mut out = vec![0f32; slots.io_rows() * h];
         let mut gates = vec![0f32; slots.starts[steps] * 4 * h];
+        if self.cell == GruCell::TensorFlow {
+            let step = tensorflow::Step { slots: &slots, lengths: &self.lengths, hidden: h };
+            step.forward(gi, &w_t, b, &mut out, &mut gates);
+            *self.gates.lock().expect("the gates lock is never poisoned") = gates;
+            return Ok((CpuStorage::F32(out), self.out_shape(&slots)));
+        }
+        let w_t = View::rows(&w_t, h, 3 * h);
         let mut gh = vec![0f32; slots.batch * 3 * h];
         let zeros = vec![0f32; h];
         for t in 0..steps {
@@ -296,8 +307,20 @@ impl CustomOp3 for Recurrence {
             candle_core::bail!("gru recurrence: backward without a forward pass");
         }
         let w = w_hh.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
-        let w = View::rows(&w, 3 * h, h);
         let d_out = grad_res.contiguous()?;
+        let device = gi.device();
+        if self.cell == GruCell::TensorFlow {
+            let step = tensorflow::Step { slots: &slots, lengths: &self.lengths, hidden: h };
+            let grads = with_values(res, |hs| {
+                with_values(&d_out, |d_out| Ok(step.backward(&gates, hs, d_out, &w)))
+            })?;
+            return Ok((
+                Some(Tensor::from_vec(grads.d_gi, gi.shape(), device)?),
+                Some(Tensor::from_vec(grads.d_w, (3 * h, h), device)?),
+                Some(Tensor::from_vec(grads.d_b, 3 * h, device)?),
+            ));
+        }
+        let w = View::rows(&w, 3 * h, h);
         let mut d_gi = vec![0f32; slots.io_rows() * 3 * h];
         // ∂/∂(W_hh h + b_hh) of every running (step, row), packed like the gates: the weight
         // gradient is one product afterwards.
@@ -341,7 +364,6 @@ impl CustomOp3 for Recurrence {
                 Ok(())
             })
         })?;
-        let device = gi.device();
         // ∂W_hh = Σ_t (∂ gh_t)ᵀ h_{t−1} over the running places from step 1 on.
         let (from, rows) =
             (slots.starts[1.min(steps)], slots.starts[steps] - slots.starts[1.min(steps)]);

@@ -28,6 +28,7 @@ pub mod decode;
 pub mod dense;
 pub mod encoder;
 pub mod fused;
+mod fused_tensorflow;
 pub mod gru;
 pub mod heads;
 pub mod init;
@@ -38,6 +39,8 @@ pub mod proposed;
 use candle_core::{Device, Tensor};
 use candle_nn::VarBuilder;
 use serde::{Deserialize, Serialize};
+
+pub use gru::GruCell;
 
 pub use baseline::Baseline;
 pub use coreqa::{Coreqa, CoreqaConfig};
@@ -200,6 +203,10 @@ pub struct NetConfig {
     /// interaction so far in one causal pass.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window: Option<usize>,
+    /// The equations and initialisation of every GRU of the network (run directories from
+    /// before this field used PyTorch's).
+    #[serde(default, skip_serializing_if = "GruCell::is_torch")]
+    pub gru: GruCell,
 }
 
 impl NetConfig {
@@ -213,6 +220,7 @@ impl NetConfig {
             encoding: Encoding::Concatenate,
             has_information: HasInformation::Equation1,
             window: None,
+            gru: GruCell::Torch,
         }
     }
 
@@ -253,7 +261,7 @@ pub struct Addressing {
 pub enum Network {
     Proposed(Proposed),
     Baseline(Baseline),
-    Coreqa(Coreqa),
+    Coreqa(Box<Coreqa>),
     CoreqaBased(Box<CoreqaBased>),
 }
 
@@ -275,7 +283,7 @@ impl Network {
             System::Proposed => Network::Proposed(Proposed::new(config, vb)?),
             System::Baseline => Network::Baseline(Baseline::new(config, vb)?),
             System::CoreqaRetrieve => match coreqa {
-                Some(c) => Network::Coreqa(Coreqa::new(config, c, vb)?),
+                Some(c) => Network::Coreqa(Box::new(Coreqa::new(config, c, vb)?)),
                 None => candle_core::bail!("coreqa-retrieve needs its decoder configuration"),
             },
             System::Coreqa => match coreqa {

@@ -16,12 +16,13 @@
 //! | `camera-target` | every camera the utterance mentions | the one mentioned most often (`datapreprocessing2_dbl.py`) |
 //! | `vocabularies` | counted over the fold's training databases | over all 11 databases (`datapreprocessing2_dbl.py` vectorises before any fold is drawn) |
 //! | `words` | Snowball stems (the paper's "stemmed") | WordNet noun lemmas (`utterancevectorizer.py`: `WordNetLemmatizer().lemmatize(t)`), for the bag of words and the speech clustering |
+//! | `gru` | PyTorch's GRU equations, Glorot per weight, zero biases | TensorFlow 1's `GRUCell`: reset before `W_hn`, gate biases starting at 1, Glorot over `[x; h]` kernels |
 //!
 //! The authors' COREQA network is its own system (`coreqa`, `nets::coreqa_based`), beside the
 //! retrieve extension (`coreqa-retrieve`).
 
 use super::Settings;
-use crate::nets::{Encoding, HasInformation, System};
+use crate::nets::{Encoding, GruCell, HasInformation, System};
 use crate::text::WordForm;
 use crate::train::{CameraTarget, Keep, Order, VocabularySource};
 
@@ -77,6 +78,7 @@ impl Protocol {
         settings.train.vocabularies =
             if authors { VocabularySource::All } else { VocabularySource::Training };
         settings.train.words = if authors { WordForm::Lemma } else { WordForm::Stem };
+        settings.train.gru = if authors { GruCell::TensorFlow } else { GruCell::Torch };
         let coreqa = System::Coreqa.name().to_owned();
         if authors {
             settings.learning_rate_of.insert(coreqa, AUTHORS_COREQA_LEARNING_RATE);
@@ -112,6 +114,9 @@ pub fn departures(settings: &Settings) -> Vec<String> {
     }
     if settings.train.words == WordForm::Lemma {
         on.push("words=lemma".to_owned());
+    }
+    if settings.train.gru == GruCell::TensorFlow {
+        on.push("gru=tensorflow".to_owned());
     }
     if let Some(w) = settings.train.window {
         on.push(format!("window={w} (batches of {} turns)", settings.train.batch_size));
@@ -172,6 +177,10 @@ mod tests {
         let mut lemmas = Settings::paper();
         lemmas.train.words = WordForm::Lemma;
         assert_eq!(lemmas.protocol(), "ours + words=lemma");
+        assert_eq!(authors.train.gru, GruCell::TensorFlow);
+        let mut cell = Settings::paper();
+        cell.train.gru = GruCell::TensorFlow;
+        assert_eq!(cell.protocol(), "ours + gru=tensorflow");
         let mut window = Settings::paper();
         window.train.window = Some(10);
         window.train.batch_size = 64;

@@ -24,7 +24,7 @@ use super::loss::{Hits, Loss, LossTerms, loss};
 use super::optim::ClippedAdam;
 use super::vocabularies::VocabularySource;
 use super::weights::ClassWeights;
-use crate::nets::{Encoding, HasInformation, NetConfig, Network, SeededInit, System};
+use crate::nets::{Encoding, GruCell, HasInformation, NetConfig, Network, SeededInit, System};
 use crate::text::WordForm;
 
 /// How a network is trained.
@@ -74,6 +74,10 @@ pub struct TrainConfig {
     /// (`text::WordForm`): Snowball stems or the authors' WordNet lemmas.
     #[serde(default, skip_serializing_if = "WordForm::is_stem")]
     pub words: WordForm,
+    /// The GRU equations and initialisation (`nets::GruCell`, the network's shape): PyTorch's
+    /// or the authors' TensorFlow 1 `GRUCell`.
+    #[serde(default, skip_serializing_if = "GruCell::is_torch")]
+    pub gru: GruCell,
 }
 
 /// Which epoch's weights a run keeps.
@@ -154,6 +158,7 @@ impl Default for TrainConfig {
             camera_target: CameraTarget::Every,
             vocabularies: VocabularySource::Training,
             words: WordForm::Stem,
+            gru: GruCell::Torch,
         }
     }
 }

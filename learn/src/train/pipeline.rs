@@ -132,6 +132,7 @@ pub fn train_fold(
         encoding: request.config.encoding,
         has_information: request.config.has_information,
         window: request.config.window,
+        gru: request.config.gru,
         ..net_config(&prepared, request.hidden)
     };
     let shape = Shape::of(&prepared, &net, &request.config);
@@ -503,10 +504,11 @@ pub(crate) mod tests {
 
     /// The authors' switches: the last epoch is kept whatever its validation loss, the GRU
     /// layers are summed (a `hidden`-wide encoding, so the saved run's heads are narrower and
-    /// it loads and predicts), and a fixed batch order gives the same run twice.
+    /// it loads and predicts), the GRUs are TensorFlow's cells (their weights saved under
+    /// TensorFlow's blocks), and a fixed batch order gives the same run twice.
     #[test]
     fn the_authors_switches_keep_the_last_epoch_and_sum_the_encoding() {
-        use crate::nets::{Encoding, HasInformation};
+        use crate::nets::{Encoding, GruCell, HasInformation};
         use crate::train::{Keep, Order};
         let dataset = tiny(6);
         let (_folder, out) = scratch("authors");
@@ -515,10 +517,16 @@ pub(crate) mod tests {
             encoding: Encoding::Sum,
             order: Order::Fixed,
             has_information: HasInformation::Unweighted,
+            gru: GruCell::TensorFlow,
             ..config(4, 1)
         };
         let curve = train(&dataset, System::Proposed, authors, &out);
         let run = Run::load(&out, &Device::Cpu).unwrap();
+        assert_eq!(run.config.net.gru, GruCell::TensorFlow);
+        let saved = candle_core::safetensors::load(out.join("model.safetensors"), &Device::Cpu);
+        let saved = saved.unwrap();
+        assert!(saved.contains_key("encoder.gru.gates_hh_l1"), "{:?}", saved.keys());
+        assert!(!saved.keys().any(|k| k.contains("bias_hh")), "no trained second bias");
         assert_eq!(run.config.best_epoch, 4, "the last epoch, not the best ({curve:?})");
         assert_eq!(run.config.net.encoding, Encoding::Sum);
         assert_eq!(run.config.net.has_information, HasInformation::Unweighted);

@@ -118,6 +118,11 @@ pub struct ReproduceArgs {
     /// $SHOPKEEPER_WORDNET).
     #[arg(long, value_name = "stem|lemma", value_parser = parse_words)]
     pub words: Option<learn::text::WordForm>,
+    /// The GRU cell of every network: PyTorch's equations (`torch`, ours) or TensorFlow 1's
+    /// `GRUCell` as the authors' code builds it (`tensorflow`: the reset gate before the
+    /// candidate's product, gate biases starting at 1, Glorot over `[x; h]` kernels).
+    #[arg(long, value_name = "torch|tensorflow", value_parser = parse_gru)]
+    pub gru: Option<learn::nets::GruCell>,
     /// Examples per batch: interactions (ours: 8), or with --window turns (the authors': 64).
     #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     pub batch_size: Option<usize>,
@@ -193,6 +198,11 @@ fn parse_words(text: &str) -> Result<learn::text::WordForm, String> {
         .ok_or_else(|| format!("unknown --words {text:?} (expected stem or lemma)"))
 }
 
+fn parse_gru(text: &str) -> Result<learn::nets::GruCell, String> {
+    learn::nets::GruCell::from_name(text)
+        .ok_or_else(|| format!("unknown --gru {text:?} (expected torch or tensorflow)"))
+}
+
 fn parse_order(text: &str) -> Result<learn::train::Order, String> {
     learn::train::Order::from_name(text)
         .ok_or_else(|| format!("unknown --order {text:?} (expected shuffled or fixed)"))
@@ -245,6 +255,9 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     }
     if let Some(words) = args.words {
         settings.train.words = words;
+    }
+    if let Some(cell) = args.gru {
+        settings.train.gru = cell;
     }
     if !args.report_only {
         // Lemmas need WordNet's files: say so before anything is simulated or trained.

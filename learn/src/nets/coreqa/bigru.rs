@@ -8,7 +8,7 @@ use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
 
 use super::layout::Packing;
-use crate::nets::gru::{Gru, gru};
+use crate::nets::gru::{Gru, GruCell, gru};
 
 /// Weights under `forward.*` and `backward.*` (PyTorch names, `…_l0`).
 #[derive(Clone, Debug)]
@@ -27,10 +27,10 @@ pub struct Encoded {
 }
 
 impl BiGru {
-    pub fn new(in_dim: usize, hidden: usize, vb: VarBuilder) -> Result<BiGru> {
+    pub fn new(in_dim: usize, hidden: usize, cell: GruCell, vb: VarBuilder) -> Result<BiGru> {
         Ok(BiGru {
-            forward: gru(in_dim, hidden, 0, vb.pp("forward"))?,
-            backward: gru(in_dim, hidden, 0, vb.pp("backward"))?,
+            forward: gru(in_dim, hidden, 0, cell, vb.pp("forward"))?,
+            backward: gru(in_dim, hidden, 0, cell, vb.pp("backward"))?,
             hidden,
         })
     }
@@ -78,7 +78,7 @@ impl BiGru {
         let run = |layer: &Gru, from: Vec<u32>| -> Result<Tensor> {
             let zero = Tensor::zeros((1, self.hidden), embedding.dtype(), device)?;
             let Some(xs) = &xs else { return Ok(zero) };
-            let (w_ih, b_ih) = layer.input_weights();
+            let (w_ih, b_ih) = layer.input_weights()?;
             let gi = xs.matmul(&w_ih.t()?)?.broadcast_add(b_ih)?;
             let hs = layer.recur_packed(&gi.index_select(&index(from)?, 0)?, &sorted)?;
             Tensor::cat(&[hs, zero], 0)
@@ -108,7 +108,7 @@ mod tests {
     fn encodes_each_sequence_as_if_alone() {
         let init = SeededInit::new(3);
         let vb = init.var_builder(&Device::Cpu);
-        let bigru = BiGru::new(4, 3, vb.pp("facts")).unwrap();
+        let bigru = BiGru::new(4, 3, GruCell::Torch, vb.pp("facts")).unwrap();
         let embedding = Tensor::randn(0f32, 1.0, (6, 4), &Device::Cpu).unwrap();
         let all = bigru.encode(&[vec![1, 2, 3], vec![], vec![5, 4]], &embedding).unwrap();
         assert_eq!(all.tokens.dims(), [5, 6]);

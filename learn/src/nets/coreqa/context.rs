@@ -113,7 +113,7 @@ impl Coreqa {
         // Per decoded row.
         let row_encoding = select(encoding, batch.rows.iter().map(|&r| r as u32).collect())?;
         let key_encoding = retrieve.encoding_part(&row_encoding)?;
-        let (w_ih, b_ih) = self.decoder.input_weights();
+        let (w_ih, b_ih) = self.decoder.input_weights()?;
         let e_cols = self.config.embedding + token_dim;
         let w_enc = w_ih.narrow(1, e_cols, w_ih.dim(1)? - e_cols)?;
         let encoding_input = row_encoding.matmul(&w_enc.t()?)?.broadcast_add(b_ih)?;

@@ -90,7 +90,7 @@ impl Coreqa {
         let enc = net.encoding_dim();
         let h = net.hidden;
         let f = config.fact_hidden;
-        let facts = BiGru::new(config.embedding, f, vb.pp("facts"))?;
+        let facts = BiGru::new(config.embedding, f, net.gru, vb.pp("facts"))?;
         Ok(Coreqa {
             encoder: Encoder::new(net, vb.pp("encoder"))?,
             embedding: vb.get_with_hints(
@@ -100,7 +100,7 @@ impl Coreqa {
             )?,
             facts,
             retrieve: Retrieve::new(2 * f, enc, h, vb.pp("retrieve"))?,
-            decoder: gru(config.embedding + 2 * f + enc, h, 0, vb.pp("decoder"))?,
+            decoder: gru(config.embedding + 2 * f + enc, h, 0, net.gru, vb.pp("decoder"))?,
             generate: dense(h, config.words, vb.pp("generate"))?,
             movement: MovementHeads::new(enc, net.leaky_slope, &vb)?,
             config: *config,
@@ -221,7 +221,7 @@ impl Coreqa {
         ctx: &Context,
     ) -> Result<Tensor> {
         let device = ctx.token_states.device();
-        let (w_ih, _) = self.decoder.input_weights();
+        let (w_ih, _) = self.decoder.input_weights()?;
         let e = self.config.embedding;
         let token_dim = self.facts.dim();
         let index = |at: Vec<u32>| -> Result<Tensor> {

@@ -166,7 +166,7 @@ impl CoreqaBased {
         let rou = (holds * &state.copy)?;
         let read = rou.unsqueeze(1)?.matmul(&blend)?.squeeze(1)?;
         // The GRU on [previous output scores; selective read].
-        let (w_ih, b_ih) = self.decoder.input_weights();
+        let (w_ih, b_ih) = self.decoder.input_weights()?;
         let gi = (state.x.matmul(&w_ih.narrow(1, 0, v)?.t()?)?
             + read.matmul(&w_ih.narrow(1, v, two_h)?.t()?)?)?
         .broadcast_add(b_ih)?;

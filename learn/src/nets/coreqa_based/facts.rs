@@ -15,7 +15,7 @@ use crate::nets::coreqa::DatabaseFacts;
 use crate::nets::coreqa::FACTS;
 use crate::nets::coreqa::facts::cell_of;
 use crate::nets::coreqa::words::Words;
-use crate::nets::gru::{Gru, gru};
+use crate::nets::gru::{Gru, GruCell, gru};
 use crate::shop::Attribute;
 
 /// Tokens of a fact's camera and attribute parts, the end token included (`maxCamLen`,
@@ -76,10 +76,10 @@ struct BiLayer {
 }
 
 impl BiLayer {
-    fn new(in_dim: usize, hidden: usize, vb: VarBuilder) -> Result<BiLayer> {
+    fn new(in_dim: usize, hidden: usize, cell: GruCell, vb: VarBuilder) -> Result<BiLayer> {
         Ok(BiLayer {
-            forward: gru(in_dim, hidden, 0, vb.pp("forward"))?,
-            backward: gru(in_dim, hidden, 0, vb.pp("backward"))?,
+            forward: gru(in_dim, hidden, 0, cell, vb.pp("forward"))?,
+            backward: gru(in_dim, hidden, 0, cell, vb.pp("backward"))?,
         })
     }
 }
@@ -105,7 +105,7 @@ impl BiStates {
 /// `W_ih x + b_ih` of one-hot `ids` (time-major over `len`), a padding id projecting to the
 /// bias alone.
 fn one_hot_projection(layer: &Gru, ids: &[Option<u32>], device: &Device) -> Result<Tensor> {
-    let (w, b) = layer.input_weights();
+    let (w, b) = layer.input_weights()?;
     let at: Vec<u32> = ids.iter().map(|i| i.unwrap_or(0)).collect();
     let real: Vec<f32> = ids.iter().map(|i| f32::from(u8::from(i.is_some()))).collect();
     let n = ids.len();
@@ -168,12 +168,12 @@ pub struct FactEncoder {
 }
 
 impl FactEncoder {
-    pub fn new(words: usize, hidden: usize, vb: VarBuilder) -> Result<FactEncoder> {
+    pub fn new(words: usize, hidden: usize, cell: GruCell, vb: VarBuilder) -> Result<FactEncoder> {
         Ok(FactEncoder {
-            camera: BiLayer::new(words, hidden, vb.pp("camera"))?,
-            attribute: BiLayer::new(words, hidden, vb.pp("attribute"))?,
-            value_first: BiLayer::new(words, hidden, vb.pp("value.first"))?,
-            value_second: BiLayer::new(2 * hidden, hidden, vb.pp("value.second"))?,
+            camera: BiLayer::new(words, hidden, cell, vb.pp("camera"))?,
+            attribute: BiLayer::new(words, hidden, cell, vb.pp("attribute"))?,
+            value_first: BiLayer::new(words, hidden, cell, vb.pp("value.first"))?,
+            value_second: BiLayer::new(2 * hidden, hidden, cell, vb.pp("value.second"))?,
             hidden,
         })
     }

@@ -89,13 +89,13 @@ impl CoreqaBased {
             candle_core::bail!("the authors' coreqa needs its value length (\"value_len\")");
         }
         let (v, d, h) = (config.words, net.encoding_dim(), config.fact_hidden);
-        let facts = FactEncoder::new(v, h, vb.pp("facts"))?;
+        let facts = FactEncoder::new(v, h, net.gru, vb.pp("facts"))?;
         let f = facts.fact_width();
         Ok(CoreqaBased {
             encoder: Encoder::new(net, vb.pp("encoder"))?,
             score: dense(f + 2 * d, 1, vb.pp("score"))?,
             copy: vb.get_with_hints((2 * h, d + f), "copy.weight", he_normal(2 * h))?,
-            decoder: gru(v + 2 * h, d, 0, vb.pp("decoder"))?,
+            decoder: gru(v + 2 * h, d, 0, net.gru, vb.pp("decoder"))?,
             projection: vb.get_with_hints(
                 (d + f, v),
                 "projection.weight",
