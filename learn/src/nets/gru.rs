@@ -35,7 +35,9 @@ pub enum GruCell {
     /// TensorFlow 1's `tf.nn.rnn_cell.GRUCell` as `learning4.py` builds it: the reset gate
     /// scales the state before `W_hn`; one bias per gate, 1 for the reset and update gates
     /// and 0 for the candidate; Glorot over TensorFlow's concatenated kernels, `[x; h]` to
-    /// both gates (`(in + H, 2H)`) and to the candidate (`(in + H, H)`).
+    /// both gates (`(in + H, 2H)`) and to the candidate (`(in + H, H)`). Written
+    /// `"tensorflow"`, as the CLI spells it (the first runs wrote `"tensor_flow"`).
+    #[serde(rename = "tensorflow", alias = "tensor_flow")]
     TensorFlow,
 }
 

@@ -53,6 +53,17 @@ fn fixed_layer(input: usize, hidden: usize, cell: GruCell) -> (Gru, Vec<Var>) {
 }
 
 #[test]
+fn the_cells_are_written_as_the_cli_names_them() {
+    for cell in [GruCell::Torch, GruCell::TensorFlow] {
+        let written = serde_json::to_string(&cell).unwrap();
+        assert_eq!(written, format!("\"{}\"", cell.name()));
+        assert_eq!(GruCell::from_name(cell.name()), Some(cell));
+    }
+    let early: GruCell = serde_json::from_str("\"tensor_flow\"").unwrap();
+    assert_eq!(early, GruCell::TensorFlow);
+}
+
+#[test]
 fn equals_candle_nn_gru_stepped() {
     let (input, hidden, batch, steps) = (5, 4, 3, 6);
     let vb = fixed_weights(input, hidden);
