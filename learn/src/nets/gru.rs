@@ -252,17 +252,28 @@ impl Gru {
     pub fn step_projected(&self, gi: &Tensor, h: &Tensor) -> Result<Tensor> {
         let (hidden, h2) = (self.hidden, 2 * self.hidden);
         let w_hh = self.w_hh.joined()?;
-        let (w_rz, w_n) = (w_hh.narrow(0, 0, h2)?, w_hh.narrow(0, h2, hidden)?);
-        let (b_rz, b_n) = (self.b_hh.narrow(0, 0, h2)?, self.b_hh.narrow(0, h2, hidden)?);
-        let gh_rz = h.matmul(&w_rz.t()?)?.broadcast_add(&b_rz)?;
+        // PyTorch's cell takes all three state products at once; TensorFlow's candidate
+        // product needs the reset gate first.
+        let (gh_rz, gh_n) = match self.cell {
+            GruCell::Torch => {
+                let gh = h.matmul(&w_hh.t()?)?.broadcast_add(&self.b_hh)?;
+                (gh.narrow(1, 0, h2)?, Some(gh.narrow(1, h2, hidden)?))
+            }
+            GruCell::TensorFlow => {
+                let w_rz = w_hh.narrow(0, 0, h2)?;
+                (h.matmul(&w_rz.t()?)?.broadcast_add(&self.b_hh.narrow(0, 0, h2)?)?, None)
+            }
+        };
         let rz = candle_nn::ops::sigmoid(&(gi.narrow(1, 0, h2)? + gh_rz)?)?;
         let r = rz.narrow(1, 0, hidden)?;
         let z = rz.narrow(1, hidden, hidden)?;
-        let candidate = match self.cell {
+        let candidate = match gh_n {
             // r ⊙ (W_hn h + b_hn)
-            GruCell::Torch => (r * h.matmul(&w_n.t()?)?.broadcast_add(&b_n)?)?,
+            Some(gh_n) => (r * gh_n)?,
             // W_hn (r ⊙ h) + b_n
-            GruCell::TensorFlow => (r * h)?.matmul(&w_n.t()?)?.broadcast_add(&b_n)?,
+            None => (r * h)?
+                .matmul(&w_hh.narrow(0, h2, hidden)?.t()?)?
+                .broadcast_add(&self.b_hh.narrow(0, h2, hidden)?)?,
         };
         let n = (gi.narrow(1, h2, hidden)? + candidate)?.tanh()?;
         // (1 − z) n + z h = n + z (h − n)
