@@ -25,7 +25,7 @@ use super::prepare::{Prepared, Preprocessing, prepare};
 use super::weights::ClassWeights;
 use crate::nets::coreqa::CoreqaBatch;
 use crate::nets::input::Sequence;
-use crate::nets::{InputBatch, NetConfig, Network, SeededInit, System, decode::decode};
+use crate::nets::{GruCell, InputBatch, NetConfig, Network, SeededInit, System, decode::decode};
 use crate::sim::{Dataset, SimConfig, fixtures, simulate};
 
 /// What the benchmark measured.
@@ -295,7 +295,17 @@ fn timed_fit(
     config: &TrainConfig,
     device: &Device,
 ) -> Result<(Trained, NetConfig, f64), TrainError> {
-    let net = net_config(prepared, 100);
+    timed_fit_net(system, prepared, net_config(prepared, 100), config, device)
+}
+
+/// [`timed_fit`] of a network of shape `net`.
+fn timed_fit_net(
+    system: System,
+    prepared: &Prepared,
+    net: NetConfig,
+    config: &TrainConfig,
+    device: &Device,
+) -> Result<(Trained, NetConfig, f64), TrainError> {
     let training = prepared.training();
     let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
     let data = TrainingData {
@@ -308,6 +318,49 @@ fn timed_fit(
     let timed = &trained.curve[1..];
     let seconds = timed.iter().map(|r| r.seconds).sum::<f64>() / timed.len().max(1) as f64;
     Ok((trained, net, seconds))
+}
+
+/// What the GRU cells' benchmark measured (`shopkeeper bench --cells`): seconds per training
+/// epoch of the proposed network on one fold with each cell, in two rounds of PyTorch's then
+/// TensorFlow's (a change in the machine's load shows as a difference between the rounds).
+#[derive(Clone, Debug, Serialize)]
+pub struct CellBenchmark {
+    pub fold: usize,
+    /// Epochs timed per run (after one warm-up epoch each).
+    pub epochs: usize,
+    pub torch_epoch_seconds: [f64; 2],
+    pub tensorflow_epoch_seconds: [f64; 2],
+}
+
+/// Times `epochs` training epochs (plus one warm-up) of the proposed network on `fold` with
+/// PyTorch's and TensorFlow's GRU cell (`nets::GruCell`), alternating, twice each.
+pub fn cell_benchmark(
+    dataset: &Dataset,
+    fold: usize,
+    epochs: usize,
+    workers: usize,
+    cache: Option<&Path>,
+    device: &Device,
+) -> Result<CellBenchmark, TrainError> {
+    let fold = Fold::new(fold, dataset.databases.len())?;
+    let index = fold.index;
+    let prepared = prepare(dataset, System::Proposed, fold, cache, Preprocessing::default(), &())?;
+    let config = TrainConfig { epochs: epochs + 1, workers, ..TrainConfig::default() };
+    let (mut torch, mut tensorflow) = ([0.0; 2], [0.0; 2]);
+    for round in 0..2 {
+        for (cell, seconds) in
+            [(GruCell::Torch, &mut torch[round]), (GruCell::TensorFlow, &mut tensorflow[round])]
+        {
+            let net = NetConfig { gru: cell, ..net_config(&prepared, 100) };
+            *seconds = timed_fit_net(System::Proposed, &prepared, net, &config, device)?.2;
+        }
+    }
+    Ok(CellBenchmark {
+        fold: index,
+        epochs,
+        torch_epoch_seconds: torch,
+        tensorflow_epoch_seconds: tensorflow,
+    })
 }
 
 /// `run` on every item at once, one thread each; the results in the items' order.

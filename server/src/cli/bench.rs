@@ -8,7 +8,9 @@ use clap::Args;
 use learn::nets::{System, default_device};
 use learn::reproduce::Settings;
 use learn::train::TrainConfig;
-use learn::train::bench::{benchmark, coreqa_benchmark, default_dataset, paired_benchmark};
+use learn::train::bench::{
+    benchmark, cell_benchmark, coreqa_benchmark, default_dataset, paired_benchmark,
+};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -38,6 +40,11 @@ pub struct BenchArgs {
     /// With `--scale`: where the SVG chart goes.
     #[arg(long, default_value = "docs/scale.svg")]
     pub chart: std::path::PathBuf,
+    /// Instead: seconds per training epoch of the proposed network on fold 0 with PyTorch's
+    /// and TensorFlow's GRU cell (`reproduce --gru`), `--epochs` each after a warm-up, twice
+    /// each, alternating.
+    #[arg(long)]
+    pub cells: bool,
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
@@ -68,6 +75,30 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                 );
             }
             println!("chart: {}", args.chart.display());
+        }
+        return Ok(());
+    }
+    if args.cells {
+        if args.epochs == 0 {
+            anyhow::bail!("--epochs must be at least 1");
+        }
+        super::train::single_threaded_matrix_products();
+        let dataset = default_dataset().context("default dataset")?;
+        let cache = std::env::temp_dir().join("shopkeeper-bench-speech-clusters.csv");
+        let workers = TrainConfig::default().workers;
+        let cells =
+            cell_benchmark(&dataset, 0, args.epochs, workers, Some(&cache), &default_device())
+                .context("GRU cell benchmark")?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&cells)?);
+        } else {
+            let [t1, t2] = cells.torch_epoch_seconds;
+            let [f1, f2] = cells.tensorflow_epoch_seconds;
+            println!(
+                "proposed network, fold 0, s per training epoch: PyTorch's cell {t1:.2}, {t2:.2}; \
+                 TensorFlow's {f1:.2}, {f2:.2} (ratio {:.2})",
+                (f1 + f2) / (t1 + t2)
+            );
         }
         return Ok(());
     }
