@@ -2,8 +2,8 @@
 //! through time), so a whole sequence costs one graph node instead of ~15 per time step: with
 //! candle's per-op overhead the stepped form spent most of an epoch building and walking the
 //! graph. The input projections `W_i x + b_i` of every step come in precomputed (one matrix
-//! product outside); this op runs `h_t = GRU(gi_t, h_{t−1})` with PyTorch's equations over
-//! `gi (steps, batch, 3H)`, `W_hh (3H, H)`, `b_hh (3H)` and returns `h (steps, batch, H)`.
+//! product outside); this op runs `h_t = GRU(gi_t, h_{t−1})` with PyTorch's equations (or
+//! TensorFlow's, see below) over `gi (steps, batch, 3H)`, `W_hh (3H, H)`, `b_hh (3H)` and returns `h (steps, batch, H)`.
 //!
 //! Rows past a sequence's length are skipped (left 0), and each step's product with `W_hh`
 //! stops at the last row still running, so padding costs little (nothing for callers that

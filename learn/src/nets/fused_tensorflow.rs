@@ -11,7 +11,7 @@
 //! Backward, per step: `∂n` and `∂z` from `∂h'`; `∂s = ∂n W_hn` (a product); `∂r = ∂s ⊙ h ⊙
 //! r(1 − r)`; `∂h = ∂h' ⊙ z + ∂s ⊙ r + (∂r, ∂z) W_h{r,z}` (another); and afterwards `∂W_h{r,z}
 //! = Σ (∂r, ∂z)ᵀ h`, `∂W_hn = Σ ∂nᵀ s`. Layouts and slots are the op's (`fused.rs`); the gates
-//! kept per (step, row) are `r, z, n, s`. Tests in `gru.rs` check values and gradients against
+//! kept per (step, row) are `r, z, n, s`. Tests in `gru/tests.rs` check values and gradients against
 //! the stepped tensor form.
 
 use super::fused::Slots;

@@ -187,13 +187,14 @@ fn the_tensorflow_cell_reads_its_trained_blocks() {
     let init = crate::nets::SeededInit::new(1);
     let layer = gru(input, hidden, 0, GruCell::TensorFlow, init.var_builder(&Device::Cpu)).unwrap();
     let xs = ramp((steps, input), 1.0, 0.3).reshape((1, steps, input)).unwrap();
-    let before = layer.forward(&xs, &[steps]).unwrap().flatten_all().unwrap();
-    for name in ["candidate_ih_l0", "gates_hh_l0"] {
+    let mut before = layer.forward(&xs, &[steps]).unwrap().flatten_all().unwrap();
+    for name in ["gates_ih_l0", "candidate_ih_l0", "gates_hh_l0", "candidate_hh_l0", "bias_ih_l0"] {
         let var = init.varmap().data().lock().unwrap()[name].clone();
-        var.set(&(var.as_tensor() * 2.0).unwrap()).unwrap();
+        var.set(&var.as_tensor().affine(2.0, 0.5).unwrap()).unwrap();
         let after = layer.forward(&xs, &[steps]).unwrap().flatten_all().unwrap();
-        let moved = (after - &before).unwrap().abs().unwrap().max_all().unwrap();
+        let moved = (&after - &before).unwrap().abs().unwrap().max_all().unwrap();
         assert!(moved.to_scalar::<f32>().unwrap() > 1e-4, "{name} is read");
+        before = after;
     }
 }
 
@@ -204,7 +205,8 @@ fn fused_equals_stepped_on_batches_wider_than_the_axpy_path() {
     for cell in CELLS {
         let (layer, _) = fixed_layer(input, hidden, cell);
         let xs = ramp((batch * steps, input), 1.0, 0.3).reshape((batch, steps, input)).unwrap();
-        let lengths: Vec<usize> = (0..batch).map(|b| steps - b * steps / batch).collect();
+        // Unsorted, as training's shortest-first batches are: stopped rows among running ones.
+        let lengths: Vec<usize> = (0..batch).map(|b| 1 + (b * 7) % steps).collect();
         let fused = layer.forward(&xs, &lengths).unwrap().to_vec3::<f32>().unwrap();
         let stepped = layer.forward_stepped(&xs).unwrap().to_vec3::<f32>().unwrap();
         for (b, &len) in lengths.iter().enumerate() {
@@ -219,19 +221,23 @@ fn fused_equals_stepped_on_batches_wider_than_the_axpy_path() {
     }
 }
 
-/// Values and gradients of a loss through the fused or the stepped layer, on `batch`
-/// sequences of lengths from 6 down to 1 (the loss ignores padded steps, as the training loss
-/// does): the loss, then the gradients of `w_ih`, `w_hh`, `b_ih`, `b_hh` and the input.
-fn loss_and_grads(fused: bool, cell: GruCell, batch: usize) -> (f32, Vec<Vec<f32>>) {
-    let (input, hidden, steps) = (5, 4, 6);
-    let lengths: Vec<usize> =
-        (0..batch).map(|b| steps - b * (steps - 1) / (batch - 1).max(1)).collect();
+/// Values and gradients of a loss through the fused or the stepped layer of `hidden` units, on
+/// sequences of the given `lengths` (the loss ignores padded steps, as the training loss does):
+/// the loss, then the gradients of `w_ih`, `w_hh`, `b_ih`, `b_hh` and the input.
+fn loss_and_grads(
+    fused: bool,
+    cell: GruCell,
+    hidden: usize,
+    lengths: &[usize],
+) -> (f32, Vec<Vec<f32>>) {
+    let (input, batch) = (5, lengths.len());
+    let steps = lengths.iter().copied().max().unwrap_or(0);
     let (layer, mut vars) = fixed_layer(input, hidden, cell);
     let xs = ramp((batch * steps, input), 1.0, 0.3).reshape((batch, steps, input)).unwrap();
     vars.push(Var::from_tensor(&xs).unwrap());
     let xs = vars[4].as_tensor();
     let hs = if fused {
-        layer.forward(xs, &lengths).unwrap()
+        layer.forward(xs, lengths).unwrap()
     } else {
         layer.forward_stepped(xs).unwrap()
     };
@@ -251,11 +257,24 @@ fn loss_and_grads(fused: bool, cell: GruCell, batch: usize) -> (f32, Vec<Vec<f32
 
 #[test]
 fn fused_gradients_equal_the_stepped_ones() {
-    // 3 rows: the few-rows products; 20: gemm.
-    for (cell, batch) in [(GruCell::Torch, 3), (GruCell::TensorFlow, 3), (GruCell::TensorFlow, 20)]
-    {
-        let (fused_loss, fused) = loss_and_grads(true, cell, batch);
-        let (stepped_loss, stepped) = loss_and_grads(false, cell, batch);
+    let longest_first = [6, 4, 1];
+    // Training's batches are sorted shortest first: rows that stopped lie below rows still
+    // running.
+    let shortest_first = [2, 6, 1, 4, 3];
+    let twenty: Vec<usize> = (0..20).map(|b| 6 - b * 5 / 19).collect();
+    // 4 units: every product takes the few-rows loop; 12 (and 20 rows): the weight
+    // gradients' strided products and the per-step products go through gemm.
+    let cases: [(GruCell, usize, &[usize]); 6] = [
+        (GruCell::Torch, 4, &longest_first),
+        (GruCell::Torch, 12, &shortest_first),
+        (GruCell::TensorFlow, 4, &longest_first),
+        (GruCell::TensorFlow, 4, &shortest_first),
+        (GruCell::TensorFlow, 12, &shortest_first),
+        (GruCell::TensorFlow, 4, &twenty),
+    ];
+    for (cell, hidden, lengths) in cases {
+        let (fused_loss, fused) = loss_and_grads(true, cell, hidden, lengths);
+        let (stepped_loss, stepped) = loss_and_grads(false, cell, hidden, lengths);
         let tolerance = 1e-5 * stepped_loss.abs().max(1.0);
         assert!((fused_loss - stepped_loss).abs() < tolerance, "{fused_loss} vs {stepped_loss}");
         for (k, (a, b)) in fused.iter().zip(&stepped).enumerate() {
@@ -263,7 +282,7 @@ fn fused_gradients_equal_the_stepped_ones() {
             for (x, y) in a.iter().zip(b) {
                 assert!(
                     (x - y).abs() < 1e-4 * y.abs().max(1.0),
-                    "{cell:?} variable {k}: {x} vs {y}"
+                    "{cell:?} {hidden} units {lengths:?}, variable {k}: {x} vs {y}"
                 );
             }
         }
