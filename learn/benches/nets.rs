@@ -5,7 +5,7 @@
 
 use learn::nets::default_device;
 use learn::train::TrainConfig;
-use learn::train::bench::{benchmark, default_dataset};
+use learn::train::bench::{benchmark, default_dataset, speech_cluster_cache};
 
 fn main() {
     // SAFETY: nothing else runs yet. candle gives matrix products to rayon unless this is 1,
@@ -17,8 +17,7 @@ fn main() {
     let turns = args.get(1).copied().unwrap_or(500);
     let workers = args.get(2).copied().unwrap_or(TrainConfig::default().workers);
     let dataset = default_dataset().expect("the default simulation runs");
-    // The clustering is checked row by row against the data before it is reused.
-    let cache = std::env::temp_dir().join("shopkeeper-bench-speech-clusters.csv");
+    let cache = speech_cluster_cache();
     let report = benchmark(&dataset, 0, epochs, turns, workers, Some(&cache), &default_device())
         .expect("the benchmark runs");
     println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));

@@ -320,6 +320,12 @@ fn timed_fit_net(
     Ok((trained, net, seconds))
 }
 
+/// Where the benchmarks keep fold 0's speech clustering between runs (checked row by row
+/// against the data before it is reused).
+pub fn speech_cluster_cache() -> std::path::PathBuf {
+    std::env::temp_dir().join("shopkeeper-bench-speech-clusters.csv")
+}
+
 /// What the GRU cells' benchmark measured (`shopkeeper bench --cells`): seconds per training
 /// epoch of the proposed network on one fold with each cell, in two rounds of PyTorch's then
 /// TensorFlow's (a change in the machine's load shows as a difference between the rounds).

@@ -10,6 +10,7 @@ use learn::reproduce::Settings;
 use learn::train::TrainConfig;
 use learn::train::bench::{
     benchmark, cell_benchmark, coreqa_benchmark, default_dataset, paired_benchmark,
+    speech_cluster_cache,
 };
 
 #[derive(Debug, Args)]
@@ -84,7 +85,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         }
         super::train::single_threaded_matrix_products();
         let dataset = default_dataset().context("default dataset")?;
-        let cache = std::env::temp_dir().join("shopkeeper-bench-speech-clusters.csv");
+        let cache = speech_cluster_cache();
         let workers = TrainConfig::default().workers;
         let cells =
             cell_benchmark(&dataset, 0, args.epochs, workers, Some(&cache), &default_device())
@@ -113,7 +114,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         "[bench] training {} epochs (+1 warm-up) of the proposed network on fold 0",
         args.epochs
     );
-    let cache = std::env::temp_dir().join("shopkeeper-bench-speech-clusters.csv");
+    let cache = speech_cluster_cache();
     let nets = benchmark(
         &dataset,
         0,
