@@ -202,9 +202,9 @@ impl Gru {
         }
         let (steps, batch, _) = gi.dims3()?;
         let mut h = Tensor::zeros((batch, self.hidden), gi.dtype(), gi.device())?;
-        let mut outputs = Vec::with_capacity(steps);
+        let (layer, mut outputs) = (self.steps()?, Vec::with_capacity(steps));
         for t in 0..steps {
-            h = self.step_projected(&gi.get(t)?, &h)?;
+            h = layer.step_projected(&gi.get(t)?, &h)?;
             outputs.push(h.clone());
         }
         Tensor::stack(&outputs, 0)
@@ -244,24 +244,73 @@ impl Gru {
     /// One step from state `h (rows, hidden)` on input `x (rows, in)`: the next state (used
     /// where the next input depends on the last output, as in greedy decoding).
     pub fn step(&self, x: &Tensor, h: &Tensor) -> Result<Tensor> {
-        let gi = x.matmul(&self.w_ih.joined()?.t()?)?.broadcast_add(&self.b_ih)?;
-        self.step_projected(&gi, h)
+        self.steps()?.step(x, h)
     }
 
     /// [`Gru::step`] on an input already projected, `gi = W_ih x + b_ih (rows, 3H)`.
     pub fn step_projected(&self, gi: &Tensor, h: &Tensor) -> Result<Tensor> {
-        let (hidden, h2) = (self.hidden, 2 * self.hidden);
-        let w_hh = self.w_hh.joined()?;
+        self.steps()?.step_projected(gi, h)
+    }
+
+    /// The layer's weights joined once for a loop of single steps (COREQA's decoders):
+    /// under [`GruCell::TensorFlow`] each join is a copy of the blocks and a node of the
+    /// graph, so a loop that joined them at every step paid that per step, forward and
+    /// backward.
+    pub fn steps(&self) -> Result<GruSteps<'_>> {
+        Ok(GruSteps { layer: self, w_ih: self.w_ih.joined()?, w_hh: self.w_hh.joined()? })
+    }
+
+    /// The same as [`Gru::forward`] built from candle tensor ops, one time step at a time
+    /// (any device; padded steps are computed like real ones).
+    pub fn forward_stepped(&self, xs: &Tensor) -> Result<Tensor> {
+        let (batch, steps, in_dim) = xs.dims3()?;
+        // Input projections of every step at once, time-major so each step is contiguous.
+        let gi = self.input_projection(xs, batch, steps, in_dim)?;
+        let mut h = Tensor::zeros((batch, self.hidden), xs.dtype(), xs.device())?;
+        let (layer, mut outputs) = (self.steps()?, Vec::with_capacity(steps));
+        for t in 0..steps {
+            h = layer.step_projected(&gi.get(t)?, &h)?;
+            outputs.push(h.clone());
+        }
+        Tensor::stack(&outputs, 1)
+    }
+}
+
+/// A layer's weights joined for a rollout ([`Gru::steps`]): the same steps as the layer's
+/// own, each reading these tensors.
+pub struct GruSteps<'a> {
+    layer: &'a Gru,
+    w_ih: Tensor,
+    w_hh: Tensor,
+}
+
+impl GruSteps<'_> {
+    /// `W_ih (3H, in)` and `b_ih (3H)`, for callers that project parts of the input
+    /// separately (COREQA's decoders, whose inputs are mostly sparse or repeated).
+    pub fn input_weights(&self) -> (&Tensor, &Tensor) {
+        (&self.w_ih, &self.layer.b_ih)
+    }
+
+    /// [`Gru::step`].
+    pub fn step(&self, x: &Tensor, h: &Tensor) -> Result<Tensor> {
+        let gi = x.matmul(&self.w_ih.t()?)?.broadcast_add(&self.layer.b_ih)?;
+        self.step_projected(&gi, h)
+    }
+
+    /// [`Gru::step_projected`].
+    pub fn step_projected(&self, gi: &Tensor, h: &Tensor) -> Result<Tensor> {
+        let Gru { hidden, cell, ref b_hh, .. } = *self.layer;
+        let (h2, w_hh) = (2 * hidden, &self.w_hh);
         // PyTorch's cell takes all three state products at once; TensorFlow's candidate
         // product needs the reset gate first.
-        let (gh_rz, gh_n) = match self.cell {
+        let (gh_rz, gh_n) = match cell {
             GruCell::Torch => {
-                let gh = h.matmul(&w_hh.t()?)?.broadcast_add(&self.b_hh)?;
+                let gh = h.matmul(&w_hh.t()?)?.broadcast_add(b_hh)?;
                 (gh.narrow(1, 0, h2)?, Some(gh.narrow(1, h2, hidden)?))
             }
             GruCell::TensorFlow => {
                 let w_rz = w_hh.narrow(0, 0, h2)?;
-                (h.matmul(&w_rz.t()?)?.broadcast_add(&self.b_hh.narrow(0, 0, h2)?)?, None)
+                (h.matmul(&w_rz.t()?)?.broadcast_add(&b_hh.narrow(0, 0, h2)?)?, None)
             }
         };
         let rz = candle_nn::ops::sigmoid(&(gi.narrow(1, 0, h2)? + gh_rz)?)?;
@@ -273,26 +322,11 @@ impl Gru {
             // W_hn (r ⊙ h) + b_n
             None => (r * h)?
                 .matmul(&w_hh.narrow(0, h2, hidden)?.t()?)?
-                .broadcast_add(&self.b_hh.narrow(0, h2, hidden)?)?,
+                .broadcast_add(&b_hh.narrow(0, h2, hidden)?)?,
         };
         let n = (gi.narrow(1, h2, hidden)? + candidate)?.tanh()?;
         // (1 − z) n + z h = n + z (h − n)
         &n + (z * (h - &n)?)?
-    }
-
-    /// The same as [`Gru::forward`] built from candle tensor ops, one time step at a time
-    /// (any device; padded steps are computed like real ones).
-    pub fn forward_stepped(&self, xs: &Tensor) -> Result<Tensor> {
-        let (batch, steps, in_dim) = xs.dims3()?;
-        // Input projections of every step at once, time-major so each step is contiguous.
-        let gi = self.input_projection(xs, batch, steps, in_dim)?;
-        let mut h = Tensor::zeros((batch, self.hidden), xs.dtype(), xs.device())?;
-        let mut outputs = Vec::with_capacity(steps);
-        for t in 0..steps {
-            h = self.step_projected(&gi.get(t)?, &h)?;
-            outputs.push(h.clone());
-        }
-        Tensor::stack(&outputs, 1)
     }
 }
 

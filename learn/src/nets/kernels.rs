@@ -194,7 +194,7 @@ pub fn tanh(x: f32) -> f32 {
 
 /// Lanes of the reductions below: eight partial results, so the loops vectorise (a single
 /// running sum or maximum is a dependency chain the compiler must keep in order).
-const LANES: usize = 8;
+pub(crate) const LANES: usize = 8;
 
 crate::simd_dispatch!(pub fn max(x: &[f32]) -> f32 => max_portable);
 crate::simd_dispatch!(pub fn sum_exp(x: &[f32], shift: f32) -> f32 => sum_exp_portable);

@@ -50,13 +50,15 @@ impl Coreqa {
         let one_step = vec![1; rows];
         let keys = keys(&ctx.parts, &ctx.key_encoding, c, &batch.row_database)?;
         let mut h = Tensor::zeros((rows, self.decoder.hidden()), encoding.dtype(), device)?;
+        let decoder = self.decoder.steps()?;
+        let (w_ih, _) = decoder.input_weights();
         let mut prev = vec![Words::END; rows];
         let mut reads: Vec<Read> = Vec::new();
         let mut out: Vec<Generated> =
             (0..rows).map(|_| Generated { words: vec![], sources: vec![], ended: false }).collect();
         for _ in 0..self.config.max_len {
-            let gi = (self.decoder_input(&prev, &reads, &ctx)? + &ctx.encoding_input)?;
-            h = self.decoder.step_projected(&gi, &h)?;
+            let gi = (self.decoder_input(w_ih, &prev, &reads, &ctx)? + &ctx.encoding_input)?;
+            h = decoder.step_projected(&gi, &h)?;
             let generate = linear(&self.generate, &h)?;
             let retrieve = retrieve_scores(&h, &keys, &one_step, &ctx.counts)?;
             let joint = Tensor::cat(&[generate, retrieve], 1)?;

@@ -161,7 +161,7 @@ impl Coreqa {
         }
         let n = allowed_lists.len();
         let (allowed_index, allowed_pad) = allowed_index(&allowed_lists, MASKED, device)?;
-        let gi = self.decoder_input(&input_ids, &reads, &ctx)?;
+        let gi = self.decoder_input(&self.decoder.input_weights()?.0, &input_ids, &reads, &ctx)?;
         let gi = lay_out(&gi, &ctx.encoding_input, &packing)?;
         let states = self.decoder.recur_packed(&gi, &packing.sorted_steps())?;
         // Back to row by row, the order of the scores, targets and `KeyedRows`.
@@ -216,12 +216,12 @@ impl Coreqa {
     /// same candidates — and gathered per input: a batch's inputs repeat both many times.
     pub(super) fn decoder_input(
         &self,
+        w_ih: &Tensor,
         ids: &[u32],
         reads: &[Read],
         ctx: &Context,
     ) -> Result<Tensor> {
         let device = ctx.token_states.device();
-        let (w_ih, _) = self.decoder.input_weights()?;
         let e = self.config.embedding;
         let token_dim = self.facts.dim();
         let index = |at: Vec<u32>| -> Result<Tensor> {

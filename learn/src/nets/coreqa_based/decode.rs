@@ -7,27 +7,64 @@
 
 use candle_core::{D, Device, Result, Tensor};
 
+use super::copy::copy_scores;
 use super::facts::{EncodedFacts, FactIds};
+use super::shared::SharedRhs;
 use super::{CoreqaBased, GO};
 use crate::nets::coreqa::greedy::{Generated, Source};
 use crate::nets::coreqa::words::{UNK, Words};
 use crate::nets::coreqa::{CoreqaBatch, DatabaseFacts, FACTS, Heads};
+use crate::nets::gru::GruSteps;
 
-/// A database's products with the fixed weights, taken once before the steps.
+/// A database's products with the fixed weights, taken once before the steps; the tables the
+/// fact weights blend at every step are shared between the steps' products (`shared.rs`).
 struct Database {
     ids: FactIds,
     /// `(45, 8H)`, the fact encodings.
-    facts: Tensor,
+    facts: SharedRhs,
     /// `(45, L · 2H)`: the value states, blended by the fact weights into the blend's states.
-    states: Tensor,
+    states: SharedRhs,
     /// `(45, L · (D + 8H))`: `value_f W_c`, blended into the copy keys' pre-activations.
-    copy: Tensor,
+    copy: SharedRhs,
     /// `(45, V)`: `fact_f W_g` (the generate layer's `c_KB` part).
-    generate: Tensor,
+    generate: SharedRhs,
     /// `(1, 45)`: the fact part of every fact's score.
     score: Tensor,
     /// `(45 · L)`: the vocabulary column of every value position, `V` for padding.
     columns: Tensor,
+}
+
+/// The weights a step reads, joined and sliced once per rollout: a slice taken inside the
+/// step is a graph node per step, whose gradient candle pads to the whole weight (zeros,
+/// then the slice) and adds up at every step.
+struct StepWeights<'a> {
+    gru: GruSteps<'a>,
+    /// `(D, 1)`: the decoder state's part of every fact's score.
+    score_state: Tensor,
+    /// `(V, 3D)` and `(2H, 3D)`: the GRU's input weights for the previous output scores and
+    /// for the selective read.
+    input_scores: SharedRhs,
+    input_read: SharedRhs,
+    /// `(D, V)`: the generate layer's decoder-output part.
+    generate: SharedRhs,
+}
+
+impl CoreqaBased {
+    fn step_weights(&self) -> Result<StepWeights<'_>> {
+        let (v, width, d) = (self.config.words, self.facts.fact_width(), self.width);
+        let two_h = width / 4;
+        let gru = self.decoder.steps()?;
+        let (w_ih, _) = gru.input_weights();
+        let (input_scores, input_read) =
+            (w_ih.narrow(1, 0, v)?.t()?, w_ih.narrow(1, v, two_h)?.t()?);
+        Ok(StepWeights {
+            score_state: self.score.weight().narrow(1, width + d, d)?.t()?,
+            input_scores: SharedRhs::new(&input_scores)?,
+            input_read: SharedRhs::new(&input_read)?,
+            generate: SharedRhs::new(&self.projection.narrow(0, 0, d)?)?,
+            gru,
+        })
+    }
 }
 
 /// The decoder's state over the rows still decoding.
@@ -104,6 +141,8 @@ impl CoreqaBased {
         let v = self.config.words as u32;
         let columns: Vec<u32> = ids.values.iter().map(|c| c.unwrap_or(v)).collect();
         let columns = Tensor::from_vec(columns, FACTS * len, device)?;
+        let (facts, states) = (SharedRhs::new(&facts)?, SharedRhs::new(&states)?);
+        let (copy, generate) = (SharedRhs::new(&copy)?, SharedRhs::new(&generate)?);
         Ok(Database { ids, facts, states, copy, generate, score, columns })
     }
 
@@ -137,19 +176,25 @@ impl CoreqaBased {
 
     /// One step of `CopyNetWrapper4` for the rows of `state`: the output scores `(n, V)` and
     /// the next state.
-    fn step(&self, db: &Database, fixed: &Tensor, state: &State) -> Result<(Tensor, State)> {
+    fn step(
+        &self,
+        w: &StepWeights<'_>,
+        db: &Database,
+        fixed: &Tensor,
+        state: &State,
+    ) -> Result<(Tensor, State)> {
         let n = state.h.dim(0)?;
         let device = state.h.device();
         let (v, width, len, d) =
             (self.config.words, self.facts.fact_width(), db.ids.value_len, self.width);
         let two_h = self.facts.fact_width() / 4;
         // The fact weights: tanh(w · [fact; encoding; decoder state] + b).
-        let w_state = self.score.weight().narrow(1, width + d, d)?;
-        let a = fixed.broadcast_add(&state.h.matmul(&w_state.t()?)?)?.tanh()?;
-        let kb = a.matmul(&db.facts)?;
+        let a = fixed.broadcast_add(&state.h.matmul(&w.score_state)?)?.tanh()?;
+        let kb = db.facts.product(&a)?;
         let history = (&state.history + &kb)?;
-        let blend = a.matmul(&db.states)?.reshape((n, len, two_h))?;
-        let keys = a.matmul(&db.copy)?.reshape((n, len, d + width))?.tanh()?;
+        let blend = db.states.product(&a)?.reshape((n, len, two_h))?;
+        // The copy keys' pre-activations; their tanh lives inside the copy scores' op.
+        let keys = db.copy.product(&a)?.reshape((n, len, d + width))?;
         // Selective read: the blend's weight on the word just said at each position, over V,
         // times that position's previous copy score.
         let mut said = vec![0f32; n * FACTS * len];
@@ -166,17 +211,16 @@ impl CoreqaBased {
         let rou = (holds * &state.copy)?;
         let read = rou.unsqueeze(1)?.matmul(&blend)?.squeeze(1)?;
         // The GRU on [previous output scores; selective read].
-        let (w_ih, b_ih) = self.decoder.input_weights()?;
-        let gi = (state.x.matmul(&w_ih.narrow(1, 0, v)?.t()?)?
-            + read.matmul(&w_ih.narrow(1, v, two_h)?.t()?)?)?
-        .broadcast_add(b_ih)?;
-        let h = self.decoder.step_projected(&gi, &state.h)?;
+        let (_, b_ih) = w.gru.input_weights();
+        let gi = (w.input_scores.product(&state.x)? + w.input_read.product(&read)?)?
+            .broadcast_add(b_ih)?;
+        let h = w.gru.step_projected(&gi, &state.h)?;
         // Generate: [output; c_KB] W_g, the c_KB part through the database's product.
-        let generate = (h.matmul(&self.projection.narrow(0, 0, d)?)? + a.matmul(&db.generate)?)?;
+        let generate = (w.generate.product(&h)? + db.generate.product(&a)?)?;
         // Copy: every blended position's key against [output; history], into the vocabulary
         // by the blend's one-hots.
         let query = Tensor::cat(&[&h, &history], 1)?;
-        let copy = keys.matmul(&query.unsqueeze(2)?)?.squeeze(2)?;
+        let copy = copy_scores(&keys, &query)?;
         let spread = a.unsqueeze(2)?.broadcast_mul(&copy.unsqueeze(1)?)?;
         let spread = spread.reshape((n, FACTS * len))?;
         let copied = Tensor::zeros((n, v + 1), spread.dtype(), device)?
@@ -213,6 +257,7 @@ impl CoreqaBased {
                 ids
             })
             .collect();
+        let weights = self.step_weights()?;
         let mut total = Tensor::zeros((), encoding.dtype(), device)?;
         let mut right = vec![true; batch.rows.len()];
         for (slot, facts) in batch.databases.iter().enumerate() {
@@ -227,7 +272,7 @@ impl CoreqaBased {
             for t in 0..ids[group[0]].len() {
                 let n = group.iter().take_while(|&&i| ids[i].len() > t).count();
                 let current = state.first(n)?;
-                let (out, next) = self.step(&db, &fixed.narrow(0, 0, n)?, &current)?;
+                let (out, next) = self.step(&weights, &db, &fixed.narrow(0, 0, n)?, &current)?;
                 let y: Vec<u32> = group[..n].iter().map(|&i| ids[i][t]).collect();
                 for (k, &i) in group[..n].iter().enumerate() {
                     right[i] &= next.last[k] == Some(y[k]);
@@ -250,6 +295,7 @@ impl CoreqaBased {
         words: &Words,
     ) -> Result<(Heads, Vec<Generated>)> {
         let (encoding, heads) = self.encode(batch.input)?;
+        let weights = self.step_weights()?;
         let mut out: Vec<Option<Generated>> = vec![None; batch.rows.len()];
         for (slot, facts) in batch.databases.iter().enumerate() {
             let group: Vec<usize> =
@@ -261,7 +307,7 @@ impl CoreqaBased {
             let mut said: Vec<Vec<u32>> = vec![Vec::new(); group.len()];
             let mut ended = vec![false; group.len()];
             for _ in 0..self.config.max_len.max(1) {
-                let (_, next) = self.step(&db, &fixed, &state)?;
+                let (_, next) = self.step(&weights, &db, &fixed, &state)?;
                 for (k, last) in next.last.iter().enumerate() {
                     match last {
                         _ if ended[k] => {}

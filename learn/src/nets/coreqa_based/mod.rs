@@ -31,8 +31,9 @@
 //! Where ours must differ, or is free to be cheaper without changing a number:
 //! - The decoder is as wide as the input encoding (the authors' is, since they sum the GRU
 //!   layers): 100 under `--encoding sum`, 200 under our concatenation.
-//! - Our GRUs have PyTorch's gate equations and zero biases (`nets::gru`); TensorFlow's
-//!   `GRUCell` resets the state before its product and starts the gate biases at 1.
+//! - Our GRUs have PyTorch's gate equations and zero biases unless the run says
+//!   `--gru tensorflow` (`nets::gru`: TensorFlow's `GRUCell`, which resets the state before
+//!   its product and starts the gate biases at 1; part of `--protocol authors`).
 //! - A step's loss needs only the turns whose utterance is still going, and a turn's later
 //!   outputs never reach its earlier ones, so training stops each turn at its end token
 //!   (the authors ran all 83 steps and masked the rest: the same loss and gradients).
@@ -41,11 +42,18 @@
 //!   `Σ_f a_f (fact_f W_g)` for `c_KB W_g`), and copy scores are added into the vocabulary by
 //!   index instead of through the blend's dense one-hot tensor.
 //! - Rows are decoded per database of the batch (each database's facts encoded once).
+//! - The copy keys' tanh and their product with the query are one op on the CPU
+//!   (`copy.rs`), the keys never a tensor; the decoder GRU's weights are joined once per
+//!   rollout, not per step (`Gru::steps`); the products with a weight or table every step
+//!   reads take that side's gradient a block of steps at a time, not a buffer per step
+//!   (`shared.rs`).
 //! - Predicted tokens are detokenised up to the first end token; `<go>` and `<unk>`, which
 //!   no shopkeeper says, are left out of the text.
 
+pub mod copy;
 pub mod decode;
 pub mod facts;
+pub mod shared;
 #[cfg(test)]
 mod tests;
 

@@ -9,7 +9,7 @@ use super::facts::{EncodedFacts, FactIds};
 use super::{CoreqaBased, GO};
 use crate::nets::coreqa::words::Words;
 use crate::nets::coreqa::{CoreqaBatch, CoreqaConfig, DatabaseFacts, FACTS};
-use crate::nets::{Encoding, InputBatch, NetConfig, SeededInit, Sequence};
+use crate::nets::{Encoding, GruCell, InputBatch, NetConfig, SeededInit, Sequence};
 use crate::shop::{ATTRIBUTES, Attribute, CAMERAS};
 
 use crate::shop::first_camera_database as database;
@@ -78,8 +78,16 @@ fn net_words_go(net: &CoreqaBased) -> usize {
     net.config.words - 1
 }
 
+/// Under both GRU cells: TensorFlow's joins its weight blocks once per rollout
+/// (`Gru::steps`), the reference at every step.
 #[test]
 fn the_fast_rollout_is_the_authors_cell_in_loss_and_gradients() {
+    for cell in [GruCell::Torch, GruCell::TensorFlow] {
+        check_rollout(cell);
+    }
+}
+
+fn check_rollout(cell: GruCell) {
     let device = Device::Cpu;
     let utterances = ["it costs $ 350 .", "it is black", "hello"];
     let price = Attribute::Price.index();
@@ -92,7 +100,8 @@ fn the_fast_rollout_is_the_authors_cell_in_loss_and_gradients() {
         .with_tokens([GO.to_owned()]);
     assert_eq!(words.id(GO), Some(words.len() as u32 - 1));
     let value_len = 5;
-    let net = NetConfig { hidden: 4, encoding: Encoding::Sum, ..NetConfig::paper(10, 1) };
+    let net =
+        NetConfig { hidden: 4, encoding: Encoding::Sum, gru: cell, ..NetConfig::paper(10, 1) };
     let config =
         CoreqaConfig { words: words.len(), embedding: 4, fact_hidden: 3, max_len: 83, value_len };
     let init = SeededInit::new(5);
@@ -136,7 +145,7 @@ fn the_fast_rollout_is_the_authors_cell_in_loss_and_gradients() {
     let reference = (reference / denominator as f64).unwrap();
 
     let (x, y) = (fast.loss.to_scalar::<f32>().unwrap(), reference.to_scalar::<f32>().unwrap());
-    assert!(x > 0.0 && (x - y).abs() < 1e-4 * y, "loss {x} vs reference {y}");
+    assert!(x > 0.0 && (x - y).abs() < 1e-4 * y, "{cell:?}: loss {x} vs reference {y}");
     let (gx, gy) = (fast.loss.backward().unwrap(), reference.backward().unwrap());
     let vars = init.varmap().all_vars();
     assert!(vars.len() > 20);
@@ -148,7 +157,7 @@ fn the_fast_rollout_is_the_authors_cell_in_loss_and_gradients() {
         };
         let scale = b.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap().max(1e-3);
         let diff = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-        assert!(diff < 1e-3 * scale, "gradient differs by {diff} (scale {scale})");
+        assert!(diff < 1e-3 * scale, "{cell:?}: gradient differs by {diff} (scale {scale})");
     }
     assert_eq!(fast.right.len(), 4);
     // The words read the facts: the same targets cost otherwise against the other database.
