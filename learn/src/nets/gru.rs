@@ -249,7 +249,7 @@ impl Gru {
 
     /// [`Gru::step`] on an input already projected, `gi = W_ih x + b_ih (rows, 3H)`.
     pub fn step_projected(&self, gi: &Tensor, h: &Tensor) -> Result<Tensor> {
-        self.steps()?.step_projected(gi, h)
+        step_with(self, &self.w_hh.joined()?, gi, h)
     }
 
     /// The layer's weights joined once for a loop of single steps (COREQA's decoders):
@@ -299,35 +299,40 @@ impl GruSteps<'_> {
 
     /// [`Gru::step_projected`].
     pub fn step_projected(&self, gi: &Tensor, h: &Tensor) -> Result<Tensor> {
-        let Gru { hidden, cell, ref b_hh, .. } = *self.layer;
-        let (h2, w_hh) = (2 * hidden, &self.w_hh);
-        // PyTorch's cell takes all three state products at once; TensorFlow's candidate
-        // product needs the reset gate first.
-        let (gh_rz, gh_n) = match cell {
-            GruCell::Torch => {
-                let gh = h.matmul(&w_hh.t()?)?.broadcast_add(b_hh)?;
-                (gh.narrow(1, 0, h2)?, Some(gh.narrow(1, h2, hidden)?))
-            }
-            GruCell::TensorFlow => {
-                let w_rz = w_hh.narrow(0, 0, h2)?;
-                (h.matmul(&w_rz.t()?)?.broadcast_add(&b_hh.narrow(0, 0, h2)?)?, None)
-            }
-        };
-        let rz = candle_nn::ops::sigmoid(&(gi.narrow(1, 0, h2)? + gh_rz)?)?;
-        let r = rz.narrow(1, 0, hidden)?;
-        let z = rz.narrow(1, hidden, hidden)?;
-        let candidate = match gh_n {
-            // r ⊙ (W_hn h + b_hn)
-            Some(gh_n) => (r * gh_n)?,
-            // W_hn (r ⊙ h) + b_n
-            None => (r * h)?
-                .matmul(&w_hh.narrow(0, h2, hidden)?.t()?)?
-                .broadcast_add(&b_hh.narrow(0, h2, hidden)?)?,
-        };
-        let n = (gi.narrow(1, h2, hidden)? + candidate)?.tanh()?;
-        // (1 − z) n + z h = n + z (h − n)
-        &n + (z * (h - &n)?)?
+        step_with(self.layer, &self.w_hh, gi, h)
     }
+}
+
+/// One step of `layer` on `gi = W_ih x + b_ih` from state `h`, with its `W_hh` joined.
+fn step_with(layer: &Gru, w_hh: &Tensor, gi: &Tensor, h: &Tensor) -> Result<Tensor> {
+    let Gru { hidden, cell, ref b_hh, .. } = *layer;
+    let h2 = 2 * hidden;
+    // PyTorch's cell takes all three state products at once; TensorFlow's candidate
+    // product needs the reset gate first.
+    let (gh_rz, gh_n) = match cell {
+        GruCell::Torch => {
+            let gh = h.matmul(&w_hh.t()?)?.broadcast_add(b_hh)?;
+            (gh.narrow(1, 0, h2)?, Some(gh.narrow(1, h2, hidden)?))
+        }
+        GruCell::TensorFlow => {
+            let w_rz = w_hh.narrow(0, 0, h2)?;
+            (h.matmul(&w_rz.t()?)?.broadcast_add(&b_hh.narrow(0, 0, h2)?)?, None)
+        }
+    };
+    let rz = candle_nn::ops::sigmoid(&(gi.narrow(1, 0, h2)? + gh_rz)?)?;
+    let r = rz.narrow(1, 0, hidden)?;
+    let z = rz.narrow(1, hidden, hidden)?;
+    let candidate = match gh_n {
+        // r ⊙ (W_hn h + b_hn)
+        Some(gh_n) => (r * gh_n)?,
+        // W_hn (r ⊙ h) + b_n
+        None => (r * h)?
+            .matmul(&w_hh.narrow(0, h2, hidden)?.t()?)?
+            .broadcast_add(&b_hh.narrow(0, h2, hidden)?)?,
+    };
+    let n = (gi.narrow(1, h2, hidden)? + candidate)?.tanh()?;
+    // (1 − z) n + z h = n + z (h − n)
+    &n + (z * (h - &n)?)?
 }
 
 /// Two stacked GRU layers; the second reads the first's outputs.

@@ -2,12 +2,14 @@
 //! backward: blended position `l` of decoded row `r` scores `Σ_k tanh(pre[r, l, k]) · q[r, k]`,
 //! where `pre` is the fact-weighted sum of the value states' copy products
 //! (`Σ_f a_f (value_f W_c)`, one product before the op) and `q = [decoder output; c_KB
-//! history]`. The keys, rows × positions × (D + 8H) — 15,000 values a row at the paper's
-//! sizes, at every one of a turn's steps — were the largest tensors of the authors' COREQA:
-//! as graph nodes they cost a tanh buffer (glibc's scalar `tanhf`) forward and, backward, the
-//! batched product's outer-product gradient, candle's zeroed accumulators and adds, and three
-//! passes for the tanh's derivative. Here a key lives only in registers while it is scored,
-//! and is recomputed backward. Other devices run the same ops unfused ([`copy_unfused`]).
+//! history]`. The keys, rows × positions × (D + 8H) — 15,000 values a row at the default
+//! sizes (D = 200), at every one of a turn's steps — are the largest tensors of the authors'
+//! COREQA. Their pre-activations stay a tensor (the product before the op, and its gradient
+//! backward), but the keys themselves did too, as graph nodes: a tanh buffer (glibc's scalar
+//! `tanhf`) forward and, backward, the batched product's outer-product gradient, candle's
+//! zeroed accumulators and adds, and three passes for the tanh's derivative. Here a key lives
+//! only in registers while it is scored, and is recomputed backward. Other devices run the
+//! same ops unfused ([`copy_unfused`]).
 
 use candle_core::{CpuStorage, CustomOp2, Layout, Result, Shape, Tensor};
 
@@ -16,13 +18,17 @@ use crate::nets::kernels::{LANES, tanh};
 
 /// The copy scores `(n, L)` of keys `tanh(pre)`, `pre (n, L, K)`, against `query (n, K)`.
 pub fn copy_scores(pre: &Tensor, query: &Tensor) -> Result<Tensor> {
-    let (n, _, k) = pre.dims3()?;
+    let (n, len, k) = pre.dims3()?;
     if query.dims2()? != (n, k) {
         candle_core::bail!(
             "copy scores: keys of {:?} against a query of {:?}",
             pre.dims(),
             query.dims()
         );
+    }
+    if len == 0 || k == 0 {
+        // No positions, or keys of no width: every score is an empty sum.
+        return Tensor::zeros((n, len), pre.dtype(), pre.device());
     }
     if fusable(pre) && fusable(query) {
         return pre.contiguous()?.apply_op2(&query.contiguous()?, KeyedCopy);
@@ -146,6 +152,20 @@ mod tests {
             let unfused = run(&|| copy_unfused(pre.as_tensor(), q.as_tensor()).unwrap(), &vars);
             assert_close(&fused, &unfused);
             assert_eq!(fused[0].len(), n * len, "one score per row and position");
+        }
+    }
+
+    #[test]
+    fn keys_of_no_width_or_no_positions_score_zero() {
+        let d = Device::Cpu;
+        for (len, k) in [(0, 3), (2, 0)] {
+            let pre = Tensor::zeros((2, len, k), candle_core::DType::F32, &d).unwrap();
+            let q = Tensor::zeros((2, k), candle_core::DType::F32, &d).unwrap();
+            let scores = copy_scores(&pre, &q).unwrap();
+            assert_eq!(scores.dims(), [2, len]);
+            assert!(
+                scores.flatten_all().unwrap().to_vec1::<f32>().unwrap().iter().all(|&x| x == 0.0)
+            );
         }
     }
 

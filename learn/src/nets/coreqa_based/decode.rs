@@ -34,7 +34,8 @@ struct Database {
     columns: Tensor,
 }
 
-/// The weights a step reads, joined and sliced once per rollout: a slice taken inside the
+/// The weights a step reads, joined and sliced once per batch (a `loss` or `greedy` call,
+/// shared by every database's rollout in it): a slice taken inside the
 /// step is a graph node per step, whose gradient candle pads to the whole weight (zeros,
 /// then the slice) and adds up at every step.
 struct StepWeights<'a> {

@@ -43,10 +43,10 @@
 //!   index instead of through the blend's dense one-hot tensor.
 //! - Rows are decoded per database of the batch (each database's facts encoded once).
 //! - The copy keys' tanh and their product with the query are one op on the CPU
-//!   (`copy.rs`), the keys never a tensor; the decoder GRU's weights are joined once per
-//!   rollout, not per step (`Gru::steps`); the products with a weight or table every step
-//!   reads take that side's gradient a block of steps at a time, not a buffer per step
-//!   (`shared.rs`).
+//!   (`copy.rs`: the keys' pre-activations are a tensor, the keys are not); the decoder
+//!   GRU's weights are joined (`Gru::steps`) and sliced once per batch, not per step; the
+//!   products with a weight or table every step reads take that side's gradient a block of
+//!   rows at a time, not a buffer per step (`shared.rs`).
 //! - Predicted tokens are detokenised up to the first end token; `<go>` and `<unk>`, which
 //!   no shopkeeper says, are left out of the text.
 

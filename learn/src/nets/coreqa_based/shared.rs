@@ -3,16 +3,19 @@
 //! value-state and copy tables — whose gradient with respect to `W` is taken a few times per
 //! batch instead of once per step. Through candle's ops each step's product is its own node:
 //! backward, its `W`-sized gradient is a fresh buffer, added into `W`'s running sum (another
-//! buffer) at every step — about 1.6 M values a step at the paper's sizes, where the step's
-//! own activations are ~0.3 M. Measured, that was a third of the authors' COREQA epoch.
+//! buffer) at every step — about 1.6 M values a step at the default sizes (D = 200; 1.2 M
+//! under `--encoding sum`), where the step's own activations are ~0.3 M. Measured, taking
+//! them once saved 17–27 % of the epoch (README, *Benchmarks*).
 //!
 //! Here a *gate* op, taken once on `W`, outputs a one-value token that every step's product op
 //! reads beside a detached `W`. Backward, a step's op returns its input's gradient
 //! (`dy Wᵀ`) and a zero for the token, and hands `(x_t, dy_t)` to the gate's collector, which
 //! multiplies them into `W`'s gradient a block of rows at a time (one product over many steps'
-//! rows instead of a thin one per step). Candle runs a node's backward only after every node
-//! that reads it, so the gate's backward — which returns `Σ_t x_tᵀ dy_t` — runs after every
-//! step's. Other devices run candle's product (`x.matmul(W)`).
+//! rows instead of a thin one per step). Within one `backward()`, candle 0.11.1 runs the nodes
+//! the loss reaches in reverse topological order (`Tensor::sorted_nodes`: every node before its
+//! inputs), and the token is an input of every step's op, so the gate's backward — which
+//! returns `Σ_t x_tᵀ dy_t` — runs after every step's (the tests would fail were it otherwise).
+//! A `W` that tracks no gradient, and other devices, take candle's product (`x.matmul(W)`).
 
 use std::sync::{Arc, Mutex, MutexGuard};
 
@@ -27,10 +30,11 @@ const BLOCK_ROWS: usize = 256;
 /// A right-hand side shared by the steps of a rollout ([`SharedRhs::product`]).
 #[derive(Clone, Debug)]
 pub struct SharedRhs {
-    /// `W` itself off the CPU; the gate's detached copy of it on the CPU.
+    /// `W` itself, for candle's product.
     rhs: Tensor,
-    /// The gate's output (`None` off the CPU).
-    token: Option<Tensor>,
+    /// The gate's output and the detached `W` the steps' ops read (`None` off the CPU, or
+    /// when `W` tracks no gradient).
+    gated: Option<(Tensor, Tensor)>,
     collector: Collector,
 }
 
@@ -39,19 +43,19 @@ impl SharedRhs {
     pub fn new(rhs: &Tensor) -> Result<SharedRhs> {
         let (k, m) = rhs.dims2()?;
         let collector = Collector::new(k, m);
-        if !fusable(rhs) {
-            return Ok(SharedRhs { rhs: rhs.clone(), token: None, collector });
+        if !fusable(rhs) || !rhs.track_op() {
+            return Ok(SharedRhs { rhs: rhs.clone(), gated: None, collector });
         }
         let rhs = rhs.contiguous()?;
         let token = rhs.apply_op1(Gate(collector.clone()))?;
-        Ok(SharedRhs { rhs: rhs.detach(), token: Some(token), collector })
+        Ok(SharedRhs { gated: Some((token, rhs.detach())), rhs, collector })
     }
 
     /// `x (n, k) · W`, `(n, m)`.
     pub fn product(&self, x: &Tensor) -> Result<Tensor> {
-        match &self.token {
-            Some(token) if fusable(x) => {
-                x.contiguous()?.apply_op3(&self.rhs, token, Step(self.collector.clone()))
+        match &self.gated {
+            Some((token, detached)) if fusable(x) => {
+                x.contiguous()?.apply_op3(detached, token, Step(self.collector.clone()))
             }
             _ => x.matmul(&self.rhs),
         }
@@ -194,41 +198,80 @@ mod tests {
     use crate::nets::cpu::checks::{assert_close, ramp, value_and_gradients as run};
 
     /// A rollout of shrinking rows, each step's input made from the last step's output (as the
-    /// decoder's is), through the shared products and through candle's: the same values and
-    /// the same gradients for `W` and for the first input — with more rows than a block, so
-    /// the collector multiplies in several blocks, and a second product on the same `W`.
+    /// decoder's is) through two shared sides of other shapes, `(6, 4)` and `(4, 6)`, once
+    /// through the shared products and once through candle's: the same values and the same
+    /// gradients for both sides and the first input — with more rows than a block, so each
+    /// collector multiplies in several blocks, some during the backward pass.
     #[test]
     fn equals_candles_products_forward_and_backward() {
         let d = Device::Cpu;
-        let (k, m) = (6, 6);
-        let w =
-            Var::from_vec(ramp(k * m, 0.4).iter().map(|x| x * 0.4).collect(), (k, m), &d).unwrap();
-        let x0 = Var::from_vec(ramp(120 * k, 1.3), (120, k), &d).unwrap();
+        let side = |k: usize, m: usize, offset: f32| {
+            let values = ramp(k * m, offset).iter().map(|x| x * 0.4).collect();
+            Var::from_vec(values, (k, m), &d).unwrap()
+        };
+        let (w1, w2) = (side(6, 4, 0.4), side(4, 6, 2.9));
+        let x0 = Var::from_vec(ramp(120 * 6, 1.3), (120, 6), &d).unwrap();
         let rollout = |shared: bool| {
-            let w = w.as_tensor();
-            let rhs = SharedRhs::new(w).unwrap();
-            let step = |x: &Tensor| if shared { rhs.product(x) } else { x.matmul(w) };
+            let (a, b) = (w1.as_tensor(), w2.as_tensor());
+            let (sa, sb) = (SharedRhs::new(a).unwrap(), SharedRhs::new(b).unwrap());
             let mut x = x0.as_tensor().clone();
             let mut outs = Vec::new();
             for rows in [120, 100, 100, 60, 7, 1] {
-                let y = step(&x.narrow(0, 0, rows).unwrap()).unwrap().tanh().unwrap();
-                // A second product on the same side within the step.
-                let z = step(&y).unwrap();
+                let x_t = x.narrow(0, 0, rows).unwrap();
+                let y = if shared { sa.product(&x_t) } else { x_t.matmul(a) };
+                let y = y.unwrap().tanh().unwrap();
+                let z = if shared { sb.product(&y) } else { y.matmul(b) };
+                let z = z.unwrap().tanh().unwrap();
                 outs.push(z.sum_all().unwrap().unsqueeze(0).unwrap());
-                x = y;
+                x = z;
             }
             Tensor::cat(&outs, 0).unwrap()
         };
-        let vars = [&w, &x0];
+        let vars = [&w1, &w2, &x0];
         assert_close(&run(&|| rollout(true), &vars), &run(&|| rollout(false), &vars));
+    }
+
+    /// A second `backward()` over the same graph gives the same gradients: the first took the
+    /// collected rows and left nothing behind.
+    #[test]
+    fn a_second_backward_pass_gives_the_same_gradients() {
+        let d = Device::Cpu;
+        let w = Var::from_vec(ramp(12, 0.7), (4, 3), &d).unwrap();
+        let x = Var::from_vec(ramp(20, 1.9), (5, 4), &d).unwrap();
+        let shared = SharedRhs::new(w.as_tensor()).unwrap();
+        let y = shared.product(x.as_tensor()).unwrap().tanh().unwrap();
+        let loss = (shared.product(&y.pad_with_zeros(1, 0, 1).unwrap()).unwrap() + y)
+            .unwrap()
+            .sqr()
+            .unwrap()
+            .sum_all()
+            .unwrap();
+        let gradient = |grads: &candle_core::backprop::GradStore| {
+            grads.get(w.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap()
+        };
+        let (first, second) = (loss.backward().unwrap(), loss.backward().unwrap());
+        assert_eq!(gradient(&first), gradient(&second));
+    }
+
+    /// A side that tracks no gradient takes candle's product: no gate, no rows collected.
+    #[test]
+    fn a_constant_side_takes_candles_product() {
+        let d = Device::Cpu;
+        let w = Tensor::from_vec(ramp(12, 0.7), (4, 3), &d).unwrap();
+        let x = Var::from_vec(ramp(20, 1.9), (5, 4), &d).unwrap();
+        let shared = SharedRhs::new(&w).unwrap();
+        assert!(shared.gated.is_none());
+        let vars = [&x];
+        let fused = run(&|| shared.product(x.as_tensor()).unwrap(), &vars);
+        assert_close(&fused, &run(&|| x.as_tensor().matmul(&w).unwrap(), &vars));
     }
 
     #[test]
     fn refuses_an_input_of_another_width() {
         let d = Device::Cpu;
-        let w = Tensor::zeros((3, 2), candle_core::DType::F32, &d).unwrap();
+        let w = Var::zeros((3, 2), candle_core::DType::F32, &d).unwrap();
         let x = Tensor::zeros((4, 5), candle_core::DType::F32, &d).unwrap();
-        let err = SharedRhs::new(&w).unwrap().product(&x).unwrap_err().to_string();
+        let err = SharedRhs::new(w.as_tensor()).unwrap().product(&x).unwrap_err().to_string();
         assert!(err.contains("(4, 5) times (3, 2)"), "{err}");
     }
 }

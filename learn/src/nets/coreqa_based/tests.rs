@@ -78,7 +78,7 @@ fn net_words_go(net: &CoreqaBased) -> usize {
     net.config.words - 1
 }
 
-/// Under both GRU cells: TensorFlow's joins its weight blocks once per rollout
+/// Under both GRU cells: TensorFlow's joins its weight blocks once per batch
 /// (`Gru::steps`), the reference at every step.
 #[test]
 fn the_fast_rollout_is_the_authors_cell_in_loss_and_gradients() {
@@ -160,6 +160,20 @@ fn check_rollout(cell: GruCell) {
         assert!(diff < 1e-3 * scale, "{cell:?}: gradient differs by {diff} (scale {scale})");
     }
     assert_eq!(fast.right.len(), 4);
+    // Every weight in the word loss is read where it is trained: moving any of them moves the
+    // loss (a join or slice kept from when the model was built would not follow the change).
+    let named = init.varmap().data().lock().unwrap().clone();
+    for (name, var) in &named {
+        if gx.get(var.as_tensor()).is_none() {
+            continue;
+        }
+        let before = var.as_tensor().copy().unwrap();
+        var.set(&(&before + 0.25).unwrap()).unwrap();
+        let moved = model.loss(&batch, &targets, &words, denominator).unwrap();
+        let moved = moved.loss.to_scalar::<f32>().unwrap();
+        var.set(&before).unwrap();
+        assert!((moved - x).abs() > 1e-6, "{cell:?}: moving {name} leaves the loss at {x}");
+    }
     // The words read the facts: the same targets cost otherwise against the other database.
     let swapped = CoreqaBatch { row_database: vec![1, 1, 1, 0], ..batch };
     let other = model.loss(&swapped, &targets, &words, denominator).unwrap();
