@@ -137,3 +137,41 @@ fn the_authors_protocol_has_the_input_window() {
     let seeded = parse(&["--seed", "3"]);
     assert_eq!((seeded.train.seed, seeded.protocol()), (3, "ours".to_owned()));
 }
+
+/// `shopkeeper bench` times the COREQA it is told to — the authors' network or the retrieve
+/// extension (the default) — and refuses a system that is not a COREQA in one line.
+#[test]
+fn the_benchmark_names_its_coreqa() {
+    let parse = |extra: &[&str]| {
+        let argv = ["shopkeeper", "bench"].iter().chain(extra);
+        Cli::try_parse_from(argv).map_err(|e| e.to_string())
+    };
+    let system = |extra: &[&str]| {
+        let Command::Bench(args) = parse(extra).unwrap().command else {
+            panic!("parsed as another subcommand")
+        };
+        args.coreqa_system
+    };
+    assert_eq!(system(&[]), learn::nets::System::CoreqaRetrieve);
+    assert_eq!(system(&["--coreqa-system", "coreqa"]), learn::nets::System::Coreqa);
+    let err = parse(&["--coreqa-system", "proposed"]).unwrap_err();
+    assert!(err.contains("`proposed` is not a COREQA"), "{err}");
+    assert_eq!(err.trim().lines().next().map(|l| l.contains("proposed")), Some(true), "{err}");
+}
+
+/// The COREQA benchmark times the system it is given — the authors' network trains an epoch
+/// and decodes on a tiny dataset — and refuses one that is not a COREQA.
+#[test]
+fn the_coreqa_benchmark_times_either_coreqa() {
+    use learn::nets::System;
+    use learn::train::bench::coreqa_benchmark;
+    let scratch = scratch("bench");
+    tiny(scratch.path());
+    let dataset = Dataset::load(scratch.path()).unwrap();
+    let device = learn::nets::default_device();
+    let report = coreqa_benchmark(&dataset, System::Coreqa, 0, 1, 3, 1, 1, &device).unwrap();
+    assert_eq!((report.system, report.epochs, report.runs_at_once), (System::Coreqa, 1, 1));
+    assert!(report.epoch_seconds > 0.0 && report.predicted_turns > 0, "{report:?}");
+    let err = coreqa_benchmark(&dataset, System::Proposed, 0, 1, 3, 1, 1, &device).unwrap_err();
+    assert!(err.to_string().contains("proposed is not a COREQA"), "{err}");
+}

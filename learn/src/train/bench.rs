@@ -69,6 +69,8 @@ pub struct PairedBenchmark {
 /// What the COREQA benchmark measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct CoreqaBenchmark {
+    /// Which COREQA: the authors' network (`coreqa`) or the retrieve extension.
+    pub system: System,
     pub fold: usize,
     pub shape: Shape,
     /// Output vocabulary, specials included.
@@ -90,12 +92,14 @@ pub struct CoreqaBenchmark {
     pub mean_words: f64,
 }
 
-/// Times `epochs` COREQA training epochs on `fold` of `dataset` (hidden 100, the paper's
-/// settings), `at_once` runs side by side — on `fold`, `fold + 1`, … — as `reproduce`'s queue
-/// trains them (each with `workers` threads per batch), then `turns` single-turn greedy
-/// predictions on `fold`'s test interactions.
+/// Times `epochs` training epochs of `system` (a COREQA) on `fold` of `dataset` (hidden 100,
+/// the paper's settings), `at_once` runs side by side — on `fold`, `fold + 1`, … — as
+/// `reproduce`'s queue trains them (each with `workers` threads per batch), then `turns`
+/// single-turn greedy predictions on `fold`'s test interactions.
+#[allow(clippy::too_many_arguments)]
 pub fn coreqa_benchmark(
     dataset: &Dataset,
+    system: System,
     fold: usize,
     epochs: usize,
     turns: usize,
@@ -103,7 +107,9 @@ pub fn coreqa_benchmark(
     at_once: usize,
     device: &Device,
 ) -> Result<CoreqaBenchmark, TrainError> {
-    let system = System::CoreqaRetrieve;
+    if !matches!(system, System::Coreqa | System::CoreqaRetrieve) {
+        return Err(TrainError::Data(format!("{system} is not a COREQA")));
+    }
     let folds = dataset.databases.len();
     let config = TrainConfig { epochs: epochs.max(1), workers, ..TrainConfig::default() };
     let runs = (0..at_once.max(1))
@@ -136,7 +142,7 @@ pub fn coreqa_benchmark(
     let prepared = &runs[0].0;
     let coreqa = coreqa_data(prepared, 100);
     let words = coreqa.as_ref().map(|c| c.words.clone());
-    let (Some(words), Network::Coreqa(model)) = (words, &trained[0].network) else {
+    let Some(words) = words else {
         return Err(TrainError::Data("coreqa was not built".to_owned()));
     };
     let candidates: Vec<usize> = prepared.facts.iter().map(|f| f.candidates.len()).collect();
@@ -155,12 +161,17 @@ pub fn coreqa_benchmark(
             rows: vec![t],
             row_database: vec![0],
         };
-        let (_, generated) = model.greedy(&view, &words)?;
+        let (_, generated) = match &trained[0].network {
+            Network::Coreqa(model) => model.greedy(&view, &words)?,
+            Network::CoreqaBased(model) => model.greedy(&view, &words)?,
+            _ => return Err(TrainError::Data("coreqa was not built".to_owned())),
+        };
         said += generated[0].words.len();
         samples.push(clock.elapsed().as_secs_f64() * 1000.0);
     }
     let predicted = samples.len();
     Ok(CoreqaBenchmark {
+        system,
         fold: prepared.fold.index,
         shape: Shape::of(prepared, &net, &config),
         words: words.len(),

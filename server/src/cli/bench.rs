@@ -27,6 +27,10 @@ pub struct BenchArgs {
     /// COREQA single-turn greedy decodings to time.
     #[arg(long, default_value_t = 100)]
     pub coreqa_turns: usize,
+    /// Which COREQA to time: the retrieve extension (`coreqa-retrieve`, 10–20 s an epoch) or
+    /// the authors' network (`coreqa`, the paper's COREQA row; minutes an epoch).
+    #[arg(long, default_value = "coreqa-retrieve", value_parser = coreqa_system)]
+    pub coreqa_system: System,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
@@ -46,6 +50,14 @@ pub struct BenchArgs {
     /// each, alternating.
     #[arg(long)]
     pub cells: bool,
+}
+
+fn coreqa_system(name: &str) -> Result<System, String> {
+    match name.parse::<System>() {
+        Ok(s @ (System::Coreqa | System::CoreqaRetrieve)) => Ok(s),
+        Ok(_) => Err(format!("`{name}` is not a COREQA (coreqa or coreqa-retrieve)")),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
@@ -135,14 +147,15 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         .context("paired network benchmark")?;
     // As `shopkeeper reproduce --jobs 2` trains COREQA: two runs side by side (consecutive
     // folds in its queue), with the threads per run it gives them.
-    let (coreqa_workers, at_once) =
-        (Settings::paper().train_config(System::CoreqaRetrieve).workers, 2);
+    let system = args.coreqa_system;
+    let (coreqa_workers, at_once) = (Settings::paper().train_config(system).workers, 2);
     eprintln!(
-        "[bench] training {} epoch(s) of COREQA on folds 0 and 1 at once",
+        "[bench] training {} epoch(s) of {system} on folds 0 and 1 at once",
         args.coreqa_epochs
     );
     let coreqa = coreqa_benchmark(
         &dataset,
+        system,
         0,
         args.coreqa_epochs,
         args.coreqa_turns,
@@ -164,6 +177,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             "nets": nets,
             "cross_validation_hours": paired.cross_validation_hours,
             "paired": paired,
+            "coreqa_system": system,
             "coreqa_epoch_seconds": coreqa.epoch_seconds,
             "coreqa_predict_turn_ms": coreqa.predict_turn_ms,
             "coreqa_cross_validation_hours": coreqa_cv_hours,
@@ -189,7 +203,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             paired.cross_validation_hours
         );
         println!(
-            "coreqa, folds 0 and 1 at once: {:.1} s per training epoch each ({} words, {:.0} candidates per database); \
+            "{system}, folds 0 and 1 at once: {:.1} s per training epoch each ({} words, {:.0} candidates per database); \
              one-turn greedy decoding p50 {:.1} ms, p95 {:.1} ms; 11 folds × {epochs} epochs, {} at a time ≈ {coreqa_cv_hours:.1} h",
             coreqa.epoch_seconds,
             coreqa.words,
