@@ -2,7 +2,8 @@
 //! epoch of the proposed network on one fold of the default simulated data, with the shape it
 //! had, and milliseconds to predict one turn — one forward pass over the interaction so far,
 //! as a live robot without cached GRU state would run it — as p50 / p95; and the same two
-//! figures for COREQA (issue 7), whose epoch is the slowest of the three systems.
+//! figures for COREQA (issue 7), whose epoch is the slowest of the three systems
+//! (`coreqa.rs`).
 
 use std::path::Path;
 use std::time::Instant;
@@ -15,18 +16,19 @@ use rand::seq::IndexedRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::batch::Batch;
 use super::error::TrainError;
 use super::examples::SequenceExample;
-use super::fit::{TrainConfig, Trained, TrainingData, batch_loss, fit};
+use super::fit::{TrainConfig, Trained, TrainingData, fit};
 use super::folds::Fold;
-use super::pipeline::{Shape, coreqa_data, net_config};
+use super::pipeline::{Shape, net_config};
 use super::prepare::{Prepared, Preprocessing, prepare};
 use super::weights::ClassWeights;
-use crate::nets::coreqa::CoreqaBatch;
 use crate::nets::input::Sequence;
-use crate::nets::{GruCell, InputBatch, NetConfig, Network, SeededInit, System, decode::decode};
+use crate::nets::{GruCell, InputBatch, NetConfig, System, decode::decode};
 use crate::sim::{Dataset, SimConfig, fixtures, simulate};
+
+mod coreqa;
+pub use coreqa::{CoreqaBatchBenchmark, CoreqaBenchmark, coreqa_batch_benchmark, coreqa_benchmark};
 
 /// What the benchmark measured.
 #[derive(Clone, Debug, Serialize)]
@@ -66,203 +68,9 @@ pub struct PairedBenchmark {
     pub cross_validation_hours: f64,
 }
 
-/// What the COREQA benchmark measured.
-#[derive(Clone, Debug, Serialize)]
-pub struct CoreqaBenchmark {
-    /// Which COREQA: the authors' network (`coreqa`) or the retrieve extension.
-    pub system: System,
-    pub fold: usize,
-    pub shape: Shape,
-    /// Output vocabulary, specials included.
-    pub words: usize,
-    /// Retrieve candidates (value tokens) per database: mean and most.
-    pub mean_candidates: f64,
-    pub max_candidates: usize,
-    /// Epochs timed (the first included: COREQA has no warm-up epoch, an epoch is long).
-    pub epochs: usize,
-    /// Runs that trained side by side (on consecutive folds).
-    pub runs_at_once: usize,
-    /// Mean wall-clock seconds of one training epoch (training batches and validation) of
-    /// the runs.
-    pub epoch_seconds: f64,
-    /// Greedy decoding of one turn (the interaction so far, then up to 83 words).
-    pub predict_turn_ms: Percentiles,
-    pub predicted_turns: usize,
-    /// Mean words said per predicted turn.
-    pub mean_words: f64,
-}
-
-/// Times `epochs` training epochs of `system` (a COREQA) on `fold` of `dataset` (hidden 100,
-/// the paper's settings), `at_once` runs side by side — on `fold`, `fold + 1`, … — as
-/// `reproduce`'s queue trains them (each with `workers` threads per batch), then `turns`
-/// single-turn greedy predictions on `fold`'s test interactions.
-#[allow(clippy::too_many_arguments)]
-pub fn coreqa_benchmark(
-    dataset: &Dataset,
-    system: System,
-    fold: usize,
-    epochs: usize,
-    turns: usize,
-    workers: usize,
-    at_once: usize,
-    device: &Device,
-) -> Result<CoreqaBenchmark, TrainError> {
-    if !matches!(system, System::Coreqa | System::CoreqaRetrieve) {
-        return Err(TrainError::Data(format!("{system} is not a COREQA")));
-    }
-    let folds = dataset.databases.len();
-    let config = TrainConfig { epochs: epochs.max(1), workers, ..TrainConfig::default() };
-    let runs = (0..at_once.max(1))
-        .map(|i| {
-            let prepared = prepare(
-                dataset,
-                system,
-                Fold::new((fold + i) % folds, folds)?,
-                None,
-                Preprocessing::default(),
-                &(),
-            )?;
-            let weights =
-                ClassWeights::from_training(&prepared.training(), &prepared.speech.junk());
-            Ok((prepared, weights))
-        })
-        .collect::<Result<Vec<_>, TrainError>>()?;
-    let net = net_config(&runs[0].0, 100);
-    let trained = side_by_side(&runs, |(prepared, weights)| {
-        let data = TrainingData {
-            training: prepared.training(),
-            validation: prepared.validation(),
-            weights,
-            coreqa: coreqa_data(prepared, 100),
-        };
-        fit(system, &net_config(prepared, 100), &config, &data, device, None, |_| {})
-    })?;
-    let epoch_seconds = trained.iter().flat_map(|t| t.curve.iter().map(|r| r.seconds)).sum::<f64>()
-        / trained.iter().map(|t| t.curve.len()).sum::<usize>().max(1) as f64;
-    let prepared = &runs[0].0;
-    let coreqa = coreqa_data(prepared, 100);
-    let words = coreqa.as_ref().map(|c| c.words.clone());
-    let Some(words) = words else {
-        return Err(TrainError::Data("coreqa was not built".to_owned()));
-    };
-    let candidates: Vec<usize> = prepared.facts.iter().map(|f| f.candidates.len()).collect();
-    let (mut samples, mut said) = (Vec::with_capacity(turns), 0usize);
-    for (sequence, t) in sample_turns(&prepared.test(), turns) {
-        let prefix: Vec<&[u32]> = sequence.turns[..=t].iter().map(|x| x.input.as_slice()).collect();
-        let clock = Instant::now();
-        let batch = InputBatch::new(
-            &[Sequence { turns: &prefix, has: &sequence.has }],
-            net.input_dim,
-            device,
-        )?;
-        let view = CoreqaBatch {
-            input: &batch,
-            databases: vec![&prepared.facts[sequence.database]],
-            rows: vec![t],
-            row_database: vec![0],
-        };
-        let (_, generated) = match &trained[0].network {
-            Network::Coreqa(model) => model.greedy(&view, &words)?,
-            Network::CoreqaBased(model) => model.greedy(&view, &words)?,
-            _ => return Err(TrainError::Data("coreqa was not built".to_owned())),
-        };
-        said += generated[0].words.len();
-        samples.push(clock.elapsed().as_secs_f64() * 1000.0);
-    }
-    let predicted = samples.len();
-    Ok(CoreqaBenchmark {
-        system,
-        fold: prepared.fold.index,
-        shape: Shape::of(prepared, &net, &config),
-        words: words.len(),
-        mean_candidates: candidates.iter().sum::<usize>() as f64 / candidates.len().max(1) as f64,
-        max_candidates: candidates.iter().copied().max().unwrap_or(0),
-        epochs: trained[0].curve.len(),
-        runs_at_once: trained.len(),
-        epoch_seconds,
-        predict_turn_ms: percentiles(samples),
-        predicted_turns: predicted,
-        mean_words: said as f64 / predicted.max(1) as f64,
-    })
-}
-
-/// What the COREQA batch benchmark measured: the forward and backward pass of training (no
-/// optimiser step) on one thread, over the same `batches` batches of a fold, `repeats` times.
-/// The fastest and the median repeat are steadier on a shared machine than one epoch's time,
-/// so this is the figure to compare two builds by.
-#[derive(Clone, Debug, Serialize)]
-pub struct CoreqaBatchBenchmark {
-    pub fold: usize,
-    pub batches: usize,
-    pub repeats: usize,
-    /// Milliseconds per batch in the fastest repeat and in the median one, wall clock.
-    pub min_batch_ms: f64,
-    pub median_batch_ms: f64,
-    /// The same in the thread's CPU time, which leaves out the time other tenants of a
-    /// virtual machine held the core.
-    pub min_batch_cpu_ms: f64,
-    pub median_batch_cpu_ms: f64,
-}
-
-/// Times `system`'s (a COREQA's) training passes over the first `batches` batches of `fold`'s
-/// training interactions (in their order), `repeats` times, with freshly initialised weights.
-pub fn coreqa_batch_benchmark(
-    dataset: &Dataset,
-    system: System,
-    fold: usize,
-    batches: usize,
-    repeats: usize,
-    device: &Device,
-) -> Result<CoreqaBatchBenchmark, TrainError> {
-    if !matches!(system, System::Coreqa | System::CoreqaRetrieve) {
-        return Err(TrainError::Data(format!("{system} is not a COREQA")));
-    }
-    let fold = Fold::new(fold, dataset.databases.len())?;
-    let prepared = prepare(dataset, system, fold, None, Preprocessing::default(), &())?;
-    let net = net_config(&prepared, 100);
-    let config = TrainConfig::default();
-    let training = prepared.training();
-    let weights = ClassWeights::from_training(&training, &prepared.speech.junk());
-    let Some(coreqa) = coreqa_data(&prepared, 100) else {
-        return Err(TrainError::Data("coreqa was not built".to_owned()));
-    };
-    let init = SeededInit::new(config.seed);
-    let network = Network::build(system, &net, Some(&coreqa.config), init.var_builder(device))?;
-    let built = training
-        .chunks(config.batch_size)
-        .take(batches.max(1))
-        .map(|chunk| {
-            let turns = chunk.iter().map(|s| s.turns.len()).sum();
-            Batch::build(chunk, turns, &weights, Some(&coreqa), net.input_dim, device)
-        })
-        .collect::<candle_core::Result<Vec<_>>>()?;
-    let (mut wall, mut cpu) = (Vec::new(), Vec::new());
-    let per_batch = |seconds: f64| seconds * 1000.0 / built.len() as f64;
-    for _ in 0..repeats.max(1) {
-        let (clock, thread) = (Instant::now(), cpu_time::ThreadTime::now());
-        for batch in &built {
-            let (loss, _) = batch_loss(&network, batch, config.attribute_loss_weight)?;
-            loss.total.backward()?;
-        }
-        wall.push(per_batch(clock.elapsed().as_secs_f64()));
-        cpu.push(per_batch(thread.elapsed().as_secs_f64()));
-    }
-    wall.sort_by(f64::total_cmp);
-    cpu.sort_by(f64::total_cmp);
-    Ok(CoreqaBatchBenchmark {
-        fold: prepared.fold.index,
-        batches: built.len(),
-        repeats: wall.len(),
-        min_batch_ms: wall[0],
-        median_batch_ms: wall[wall.len() / 2],
-        min_batch_cpu_ms: cpu[0],
-        median_batch_cpu_ms: cpu[cpu.len() / 2],
-    })
-}
-
 /// `turns` (interaction, turn) pairs drawn from `test` with a fixed seed, the same for every
 /// system's inference timing.
-fn sample_turns<'a>(
+pub(super) fn sample_turns<'a>(
     test: &[&'a SequenceExample],
     turns: usize,
 ) -> Vec<(&'a SequenceExample, usize)> {
@@ -275,7 +83,7 @@ fn sample_turns<'a>(
         .collect()
 }
 
-fn percentiles(mut samples: Vec<f64>) -> Percentiles {
+pub(super) fn percentiles(mut samples: Vec<f64>) -> Percentiles {
     samples.sort_by(f64::total_cmp);
     let at = |q: f64| {
         samples.get(((samples.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0.0)
@@ -381,7 +189,7 @@ pub fn cell_benchmark(
 }
 
 /// `run` on every item at once, one thread each; the results in the items' order.
-fn side_by_side<I: Sync, T: Send>(
+pub(super) fn side_by_side<I: Sync, T: Send>(
     items: &[I],
     run: impl Fn(&I) -> Result<T, TrainError> + Sync,
 ) -> Result<Vec<T>, TrainError> {
