@@ -32,9 +32,16 @@ const BLOCK_ROWS: usize = 256;
 pub struct SharedRhs {
     /// `W` itself, for candle's product.
     rhs: Tensor,
-    /// The gate's output and the detached `W` the steps' ops read (`None` off the CPU, or
-    /// when `W` tracks no gradient).
-    gated: Option<(Tensor, Tensor)>,
+    /// The steps' ops' operands (`None` off the CPU, or when `W` tracks no gradient).
+    gated: Option<Gated>,
+}
+
+/// What the steps' product ops read: the gate's output, the detached `W`, and the collector
+/// their backward passes hand their rows to.
+#[derive(Clone, Debug)]
+struct Gated {
+    token: Tensor,
+    detached: Tensor,
     collector: Collector,
 }
 
@@ -42,20 +49,19 @@ impl SharedRhs {
     /// Shares `rhs (k, m)` (made contiguous once) between the products of a rollout.
     pub fn new(rhs: &Tensor) -> Result<SharedRhs> {
         let (k, m) = rhs.dims2()?;
-        let collector = Collector::new(k, m);
         if !fusable(rhs) || !rhs.track_op() {
-            return Ok(SharedRhs { rhs: rhs.clone(), gated: None, collector });
+            return Ok(SharedRhs { rhs: rhs.clone(), gated: None });
         }
-        let rhs = rhs.contiguous()?;
+        let (rhs, collector) = (rhs.contiguous()?, Collector::new(k, m));
         let token = rhs.apply_op1(Gate(collector.clone()))?;
-        Ok(SharedRhs { gated: Some((token, rhs.detach())), rhs, collector })
+        Ok(SharedRhs { gated: Some(Gated { token, detached: rhs.detach(), collector }), rhs })
     }
 
     /// `x (n, k) · W`, `(n, m)`.
     pub fn product(&self, x: &Tensor) -> Result<Tensor> {
         match &self.gated {
-            Some((token, detached)) if fusable(x) => {
-                x.contiguous()?.apply_op3(detached, token, Step(self.collector.clone()))
+            Some(g) if fusable(x) => {
+                x.contiguous()?.apply_op3(&g.detached, &g.token, Step(g.collector.clone()))
             }
             _ => x.matmul(&self.rhs),
         }
@@ -65,9 +71,9 @@ impl SharedRhs {
 /// The steps' `(x, dy)` rows not yet multiplied in, and `W`'s gradient so far.
 #[derive(Debug, Default)]
 struct Collected {
+    /// `rows × k` and `rows × m`, row-major.
     xs: Vec<f32>,
     grads: Vec<f32>,
-    rows: usize,
     /// `Σ xᵀ dy` over the rows multiplied in (empty until the first block).
     gradient: Vec<f32>,
 }
@@ -92,18 +98,19 @@ impl Collector {
 
     /// Multiplies the held rows into the gradient.
     fn flush(&self, c: &mut Collected) {
-        if c.rows == 0 {
+        // (A side of no rows, `k = 0`, has an empty gradient: nothing to multiply.)
+        let rows = c.xs.len().checked_div(self.k).unwrap_or(0);
+        if rows == 0 {
             return;
         }
         let accumulate = !c.gradient.is_empty();
         if !accumulate {
             c.gradient = vec![0.0; self.k * self.m];
         }
-        let xs = View::rows(&c.xs, c.rows, self.k).t();
-        product(&mut c.gradient, xs, View::rows(&c.grads, c.rows, self.m), accumulate);
+        let xs = View::rows(&c.xs, rows, self.k).t();
+        product(&mut c.gradient, xs, View::rows(&c.grads, rows, self.m), accumulate);
         c.xs.clear();
         c.grads.clear();
-        c.rows = 0;
     }
 }
 
@@ -179,8 +186,7 @@ impl CustomOp3 for Step {
                 let mut c = self.0.lock()?;
                 c.xs.extend_from_slice(xv);
                 c.grads.extend_from_slice(g);
-                c.rows += n;
-                if c.rows >= BLOCK_ROWS {
+                if c.xs.len() >= BLOCK_ROWS * self.0.k {
                     self.0.flush(&mut c);
                 }
                 Ok(())

@@ -7,10 +7,9 @@ use std::time::Instant;
 use candle_core::Device;
 use serde::Serialize;
 
-use super::{Percentiles, percentiles, sample_turns, side_by_side};
+use super::{Percentiles, percentiles, sample_turns, side_by_side, turn_input};
 use crate::nets::coreqa::CoreqaBatch;
-use crate::nets::input::Sequence;
-use crate::nets::{InputBatch, Network, SeededInit, System};
+use crate::nets::{Network, SeededInit, System};
 use crate::sim::Dataset;
 use crate::train::batch::Batch;
 use crate::train::error::TrainError;
@@ -94,21 +93,14 @@ pub fn coreqa_benchmark(
     let epoch_seconds = trained.iter().flat_map(|t| t.curve.iter().map(|r| r.seconds)).sum::<f64>()
         / trained.iter().map(|t| t.curve.len()).sum::<usize>().max(1) as f64;
     let prepared = &runs[0].0;
-    let coreqa = coreqa_data(prepared, 100);
-    let words = coreqa.as_ref().map(|c| c.words.clone());
-    let Some(words) = words else {
+    let Some(words) = coreqa_data(prepared, 100).map(|c| c.words) else {
         return Err(TrainError::Data("coreqa was not built".to_owned()));
     };
     let candidates: Vec<usize> = prepared.facts.iter().map(|f| f.candidates.len()).collect();
     let (mut samples, mut said) = (Vec::with_capacity(turns), 0usize);
     for (sequence, t) in sample_turns(&prepared.test(), turns) {
-        let prefix: Vec<&[u32]> = sequence.turns[..=t].iter().map(|x| x.input.as_slice()).collect();
         let clock = Instant::now();
-        let batch = InputBatch::new(
-            &[Sequence { turns: &prefix, has: &sequence.has }],
-            net.input_dim,
-            device,
-        )?;
+        let batch = turn_input(sequence, t, net.input_dim, device)?;
         let view = CoreqaBatch {
             input: &batch,
             databases: vec![&prepared.facts[sequence.database]],

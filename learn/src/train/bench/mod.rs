@@ -83,6 +83,18 @@ pub(super) fn sample_turns<'a>(
         .collect()
 }
 
+/// The input of one prediction: `sequence`'s turns up to `t`, as a live robot without cached
+/// GRU state would run it.
+pub(super) fn turn_input(
+    sequence: &SequenceExample,
+    t: usize,
+    input_dim: usize,
+    device: &Device,
+) -> Result<InputBatch, TrainError> {
+    let prefix: Vec<&[u32]> = sequence.turns[..=t].iter().map(|x| x.input.as_slice()).collect();
+    Ok(InputBatch::new(&[Sequence { turns: &prefix, has: &sequence.has }], input_dim, device)?)
+}
+
 pub(super) fn percentiles(mut samples: Vec<f64>) -> Percentiles {
     samples.sort_by(f64::total_cmp);
     let at = |q: f64| {
@@ -281,13 +293,8 @@ pub fn benchmark(
 
     let mut samples = Vec::with_capacity(turns);
     for (sequence, t) in sample_turns(&prepared.test(), turns) {
-        let prefix: Vec<&[u32]> = sequence.turns[..=t].iter().map(|x| x.input.as_slice()).collect();
         let clock = Instant::now();
-        let batch = InputBatch::new(
-            &[Sequence { turns: &prefix, has: &sequence.has }],
-            net.input_dim,
-            device,
-        )?;
+        let batch = turn_input(sequence, t, net.input_dim, device)?;
         let decoded = decode(&trained.network.forward(&batch)?)?;
         std::hint::black_box(&decoded[t]);
         samples.push(clock.elapsed().as_secs_f64() * 1000.0);
