@@ -45,5 +45,6 @@ for _ in $(seq 1 100); do
   sleep 0.2
 done
 
-SHOPKEEPER_BIN="$bin" BASE_URL="http://127.0.0.1:$port" npx --no-install playwright test -c end2end/playwright.config.ts "$@" \
+# TMPDIR: what the tests write for themselves (downloads, an import database) goes with $tmp.
+TMPDIR="$tmp" SHOPKEEPER_BIN="$bin" BASE_URL="http://127.0.0.1:$port" npx --no-install playwright test -c end2end/playwright.config.ts "$@" \
   || { echo "--- server log ---" >&2; tail -n 50 "$tmp/server.log" >&2; exit 1; }

@@ -19,10 +19,11 @@ use crate::nets::{tiny, train};
 struct Trained {
     dataset: Dataset,
     shop: Arc<Shopkeepers>,
-    _dir: tempfile::TempDir,
 }
 
-/// Proposed and baseline trained once for every test here (a few seconds).
+/// Proposed and baseline trained once for every test here (a few seconds). The models are read
+/// into memory by `Shopkeepers::load`, so their directory is removed right after: a `TempDir`
+/// held in a static is never dropped, and every run of the suite left one behind in `/tmp`.
 fn trained() -> &'static Trained {
     static TRAINED: OnceLock<Trained> = OnceLock::new();
     TRAINED.get_or_init(|| {
@@ -31,7 +32,8 @@ fn trained() -> &'static Trained {
         train(&dataset, System::Proposed, 40, &dir.path().join("proposed"));
         train(&dataset, System::Baseline, 40, &dir.path().join("baseline"));
         let shop = Shopkeepers::load(dir.path(), &candle_core::Device::Cpu).unwrap();
-        Trained { dataset, shop: Arc::new(shop), _dir: dir }
+        dir.close().unwrap();
+        Trained { dataset, shop: Arc::new(shop) }
     })
 }
 

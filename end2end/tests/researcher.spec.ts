@@ -9,6 +9,7 @@ import { test, expect, Page, APIRequestContext, Browser } from "@playwright/test
 import { PASSWORD, signIn } from "./support";
 import path from "path";
 import fs from "fs";
+import os from "os";
 import { execFileSync } from "child_process";
 
 const STUDY_FILE = path.join(__dirname, "../../fixtures/studies/e2e.json");
@@ -170,7 +171,7 @@ test("the researcher's whole path: import, people, assignment, labels, results, 
   // Results again: the adjudicated labels are an evaluator of their own; switch to each.
   await page.goto(`${studyUrl}/results`);
   await expect(page.locator('#evaluator option[value="adjudicated"]')).toHaveCount(1);
-  const downloads = fs.mkdtempSync("/tmp/researcher-");
+  const downloads = fs.mkdtempSync(path.join(os.tmpdir(), "researcher-"));
   const save = async (selector: string, name: string) => {
     const download = page.waitForEvent("download");
     await page.click(selector);
@@ -192,6 +193,7 @@ test("the researcher's whole path: import, people, assignment, labels, results, 
   await page.selectOption("#evaluator", "ben");
   await expect(page.locator("#coverage")).toContainText("second evaluator ben: 3 of 3 overlap items");
   await table4MatchesCli(page, labelsCsv, "ben");
+  fs.rmSync(downloads, { recursive: true, force: true });
 
   // "Copy" puts the LaTeX table on the clipboard, the same text the page shows.
   await page.context().grantPermissions(["clipboard-read", "clipboard-write"]);

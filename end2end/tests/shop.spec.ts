@@ -4,7 +4,7 @@
 // `shopkeeper import` accepts. scripts/e2e.sh serves small models trained for this run.
 import { test, expect, Page } from "@playwright/test";
 import { execFileSync } from "node:child_process";
-import { mkdtempSync, readFileSync } from "node:fs";
+import { mkdtempSync, readFileSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
 import { signIn } from "./support";
@@ -88,6 +88,7 @@ test("the live shop: the proposed answer follows an edited price, the baseline's
   ]).toString();
   expect(out).toContain("5 items");
   expect(JSON.parse(readFileSync(file!, "utf8")).items).toHaveLength(5);
+  rmSync(dir, { recursive: true, force: true });
 
   // The phone: everything reachable without sideways scrolling of the page.
   await page.setViewportSize({ width: 390, height: 844 });

@@ -9,15 +9,23 @@
 //!                                                   authors' network)
 
 use learn::nets::{System, default_device};
-// As the `shopkeeper` binary trains.
+// As the `shopkeeper` binary trains: mimalloc, freed memory kept (`main`).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use learn::train::bench::{coreqa_batch_benchmark, default_dataset};
 
+/// mimalloc's `purge_delay` option, which `shopkeeper` sets to -1 when it trains (freed memory
+/// kept, not handed back to the kernel to come back zeroed; `server/src/main.rs`).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
 fn main() {
     // SAFETY: nothing else runs yet. One thread, as each training worker runs its shard.
     unsafe { std::env::set_var("RAYON_NUM_THREADS", "1") };
+    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
+        // SAFETY: sets a plain option value, as the training binary does.
+        unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) };
+    }
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let batches = args.first().copied().unwrap_or(40);
     let repeats = args.get(1).copied().unwrap_or(5);
