@@ -72,6 +72,11 @@ fn reproduces_a_tiny_dataset_and_resumes() {
     assert_eq!(again["all_turns"]["rates"], json["all_turns"]["rates"]);
     let err = run(&["--folds", "1", "--epochs", "2"]).unwrap_err();
     assert!(err.contains("other settings") && !err.contains('\n'), "{err}");
+    // --report-only on folds that have no predictions yet names them and the folder (it said
+    // "no folds requested").
+    let err = run(&["--report-only", "--folds", "2,3"]).unwrap_err();
+    let folder = out.display().to_string();
+    assert!(err.contains(&folder) && err.contains("[2, 3]") && !err.contains('\n'), "{err}");
 }
 
 #[test]

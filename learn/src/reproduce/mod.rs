@@ -174,6 +174,13 @@ pub enum ReproduceError {
     Curve { path: PathBuf, reason: String },
     #[error("no folds requested")]
     NoFolds,
+    /// `--report-only` found no fold asked for whose `predictions.csv` covers every system
+    /// reported (none written yet, or written for other systems).
+    #[error(
+        "{out}: no fold of {asked:?} has a predictions.csv with rows of every system reported \
+         ({systems}); train them first, or report fewer systems (--systems) or other folds (--folds)"
+    )]
+    NoCompleteFolds { out: PathBuf, asked: Vec<usize>, systems: String },
     #[error("a training thread panicked")]
     Panicked,
 }
@@ -417,8 +424,11 @@ pub fn report_only(
     }
     // The folds the folder was run for, unless others are asked for.
     let asked: Vec<usize> = folds.map_or_else(|| settings.folds.clone(), <[usize]>::to_vec);
+    if asked.is_empty() {
+        return Err(ReproduceError::NoFolds);
+    }
     let (mut files, mut complete, mut missing) = (Vec::new(), Vec::new(), Vec::new());
-    for k in asked {
+    for &k in &asked {
         let file = out.join("folds").join(format!("fold-{k}")).join("predictions.csv");
         if !file.is_file() {
             missing.push(k);
@@ -433,7 +443,12 @@ pub fn report_only(
         }
     }
     if complete.is_empty() {
-        return Err(ReproduceError::NoFolds);
+        let systems = settings.systems.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        return Err(ReproduceError::NoCompleteFolds {
+            out: out.to_owned(),
+            asked,
+            systems: systems.join(", "),
+        });
     }
     let dataset = dataset(data, &settings, &mut observe)?;
     settings.folds = complete;

@@ -131,7 +131,15 @@ fn reproduces_resumes_and_refuses_other_settings() {
     assert_eq!((whole.settings.folds.as_slice(), missing.len()), (&[1][..], 0));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(!md.contains("Incomplete"), "{md}");
-    assert!(matches!(report_only(&data, &out, folds(&[3]), |_| {}), Err(ReproduceError::NoFolds)));
+    // Folds asked for that have no predictions yet are named, with the folder, in one line.
+    let none = report_only(&data, &out, folds(&[3]), |_| {}).unwrap_err();
+    assert!(matches!(&none, ReproduceError::NoCompleteFolds { asked, .. } if asked == &[3]));
+    let line = none.to_string();
+    assert!(line.contains(&out.display().to_string()) && line.contains("[3]"), "{line}");
+    assert!(
+        line.contains("proposed, baseline, coreqa, coreqa-retrieve") && !line.contains('\n'),
+        "{line}"
+    );
     // A rerun over such fold results resumes from them instead of training again.
     let (resumed, skipped) = run(&settings());
     assert_eq!(skipped, ["predictions (fold results)"]);
