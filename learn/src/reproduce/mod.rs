@@ -15,6 +15,7 @@
 //! subset as a judged evaluation set, for the workbench), `report.json`, `report.md`.
 
 pub mod causes;
+pub mod lock;
 pub mod protocol;
 pub mod report;
 mod schedule;
@@ -181,6 +182,11 @@ pub enum ReproduceError {
          ({systems}); train them first, or report fewer systems (--systems) or other folds (--folds)"
     )]
     NoCompleteFolds { out: PathBuf, asked: Vec<usize>, systems: String },
+    #[error(
+        "{path}: another `shopkeeper reproduce` is training or predicting this fold; wait for it \
+         to finish (or stop it), or use another --out"
+    )]
+    InUse { path: PathBuf },
     #[error("a training thread panicked")]
     Panicked,
 }
@@ -280,9 +286,23 @@ pub fn dataset(
     Ok(Dataset::load(data)?)
 }
 
-/// Checks `settings` against the folder's `settings.json`, writing it on first use.
-fn claim(out: &Path, settings: &Settings) -> Result<(), ReproduceError> {
+/// Checks `settings` against the folder's `settings.json`, locks the requested folds'
+/// folders for this process (`lock.rs`) and writes the settings, under the folder's lock:
+/// a refused run leaves the folder as it was.
+fn claim(out: &Path, settings: &Settings) -> Result<lock::FoldLocks, ReproduceError> {
     std::fs::create_dir_all(out).map_err(write_err(out))?;
+    lock::folder(out, || {
+        let folder = folder_settings(out, settings)?;
+        let locks = lock::folds(out, &settings.folds)?;
+        let json = serde_json::to_string_pretty(&folder).expect("settings serialise");
+        write_atomic(&out.join("settings.json"), &(json + "\n"))?;
+        Ok(locks)
+    })
+}
+
+/// The folder's settings with this run's folds and systems added, or the refusal of settings
+/// that differ from the folder's in anything but those.
+fn folder_settings(out: &Path, settings: &Settings) -> Result<Settings, ReproduceError> {
     let path = out.join("settings.json");
     // The folds requested may differ between runs; everything else must not.
     let key = |s: &Settings| Settings { folds: Vec::new(), systems: Vec::new(), ..s.clone() };
@@ -308,8 +328,7 @@ fn claim(out: &Path, settings: &Settings) -> Result<(), ReproduceError> {
                 .collect();
         }
     }
-    let json = serde_json::to_string_pretty(&folder).expect("settings serialise");
-    write_atomic(&path, &(json + "\n"))
+    Ok(folder)
 }
 
 /// What every fold of one reproduction shares.
@@ -382,11 +401,12 @@ pub fn reproduce(
     for &k in &settings.folds {
         crate::train::Fold::new(k, dataset.databases.len()).map_err(TrainError::from)?;
     }
-    claim(out, settings)?;
+    // Held until the reproduction returns.
+    let _folds = claim(out, settings)?;
     let job = Job { data, dataset: &dataset, out, settings, device, clustering, jobs };
     let files = schedule::train_and_predict(&job, &settings.folds, &mut observe)?;
     observe(Event::Judging);
-    write_report(data, out, settings, &dataset, &files, &[])
+    lock::folder(out, || write_report(data, out, settings, &dataset, &files, &[]))
 }
 
 /// What `reproduce --report-only` reports on, and where it writes.
@@ -455,7 +475,8 @@ pub fn report_only(
     let to = to.unwrap_or(out);
     std::fs::create_dir_all(to).map_err(write_err(to))?;
     observe(Event::Judging);
-    let reproduction = write_report(data, to, &settings, &dataset, &files, &missing)?;
+    let reproduction =
+        lock::folder(to, || write_report(data, to, &settings, &dataset, &files, &missing))?;
     Ok((reproduction, missing))
 }
 

@@ -154,6 +154,35 @@ fn reproduces_resumes_and_refuses_other_settings() {
     assert!(run(&far).0.unwrap_err().to_string().contains("fold 7"));
 }
 
+/// A second `reproduce` on a fold another process is training stops at once, in one line,
+/// and leaves the folder as it was; once the fold is free the same command runs.
+#[test]
+fn a_fold_in_use_by_another_process_is_refused() {
+    let scratch = tempfile::tempdir().unwrap();
+    let (data, out) = (scratch.path().join("data"), scratch.path().join("out"));
+    tiny(&data);
+    let settings = Settings { systems: vec![System::Proposed], ..settings() };
+    let run = || reproduce(&data, &out, &settings, &Device::Cpu, &(), 1, |_| {});
+    // What another process holds while it trains fold 1 (a lock taken through another open
+    // file conflicts within one process too).
+    let held = lock::folds(&out, &[1]).unwrap();
+    let err = run().unwrap_err();
+    let at = |p: &Path| p.ends_with(Path::new("folds/fold-1").join(lock::LOCK_FILE));
+    assert!(matches!(&err, ReproduceError::InUse { path } if at(path)), "{err}");
+    let line = err.to_string();
+    assert!(line.contains("another `shopkeeper reproduce`") && !line.contains('\n'), "{line}");
+    assert!(
+        !out.join("settings.json").exists() && !out.join("folds/fold-1/.proposed.partial").exists()
+    );
+    // A report can be rebuilt meanwhile (it takes only the folder's own lock).
+    drop(held);
+    run().unwrap();
+    let held = lock::folds(&out, &[1]).unwrap();
+    report_only(&data, &out, ReportRequest::default(), |_| {}).unwrap();
+    drop(held);
+    assert!(out.join("folds/fold-1/predictions.csv").is_file());
+}
+
 /// A run stopped part way (its hidden folder holding the checkpoint of epoch 1, as a killed
 /// process leaves it) is resumed by the next `reproduce`, not started over, and ends with the
 /// weights of a run never stopped.
