@@ -187,6 +187,8 @@ pub enum ReproduceError {
          to finish (or stop it), or use another --out"
     )]
     InUse { path: PathBuf },
+    #[error("{path}: cannot lock: {source}")]
+    Lock { path: PathBuf, source: std::io::Error },
     #[error("a training thread panicked")]
     Panicked,
 }
@@ -288,7 +290,7 @@ pub fn dataset(
 
 /// Checks `settings` against the folder's `settings.json`, locks the requested folds'
 /// folders for this process (`lock.rs`) and writes the settings, under the folder's lock:
-/// a refused run leaves the folder as it was.
+/// a refused run leaves the folder as it was but for empty lock files.
 fn claim(out: &Path, settings: &Settings) -> Result<lock::FoldLocks, ReproduceError> {
     std::fs::create_dir_all(out).map_err(write_err(out))?;
     lock::folder(out, || {
@@ -397,6 +399,11 @@ pub fn reproduce(
     if settings.folds.is_empty() {
         return Err(ReproduceError::NoFolds);
     }
+    // A fold named twice is one fold (scheduled twice, its runs would train side by side).
+    let mut folds = settings.folds.clone();
+    folds.sort_unstable();
+    folds.dedup();
+    let settings = &Settings { folds, ..settings.clone() };
     let dataset = dataset(data, settings, &mut observe)?;
     for &k in &settings.folds {
         crate::train::Fold::new(k, dataset.databases.len()).map_err(TrainError::from)?;

@@ -154,33 +154,55 @@ fn reproduces_resumes_and_refuses_other_settings() {
     assert!(run(&far).0.unwrap_err().to_string().contains("fold 7"));
 }
 
-/// A second `reproduce` on a fold another process is training stops at once, in one line,
-/// and leaves the folder as it was; once the fold is free the same command runs.
+/// A second `reproduce` on a fold another process is training is refused in one line and
+/// leaves the folder as it was (but for lock files); once the fold is free the same command
+/// runs, a fold named twice counting once.
 #[test]
 fn a_fold_in_use_by_another_process_is_refused() {
     let scratch = tempfile::tempdir().unwrap();
     let (data, out) = (scratch.path().join("data"), scratch.path().join("out"));
     tiny(&data);
-    let settings = Settings { systems: vec![System::Proposed], ..settings() };
+    let settings = Settings { systems: vec![System::Proposed], folds: vec![1, 1], ..settings() };
     let run = || reproduce(&data, &out, &settings, &Device::Cpu, &(), 1, |_| {});
     // What another process holds while it trains fold 1 (a lock taken through another open
     // file conflicts within one process too).
     let held = lock::folds(&out, &[1]).unwrap();
     let err = run().unwrap_err();
-    let at = |p: &Path| p.ends_with(Path::new("folds/fold-1").join(lock::LOCK_FILE));
+    let at = |p: &Path| p.ends_with("folds/fold-1");
     assert!(matches!(&err, ReproduceError::InUse { path } if at(path)), "{err}");
     let line = err.to_string();
     assert!(line.contains("another `shopkeeper reproduce`") && !line.contains('\n'), "{line}");
-    assert!(
-        !out.join("settings.json").exists() && !out.join("folds/fold-1/.proposed.partial").exists()
-    );
-    // A report can be rebuilt meanwhile (it takes only the folder's own lock).
+    assert!(!out.join("settings.json").exists());
+    assert!(!out.join("folds/fold-1/.proposed.partial").exists());
     drop(held);
     run().unwrap();
+    assert!(out.join("folds/fold-1/predictions.csv").is_file());
+    // A report can be rebuilt while a fold is held (it takes only the folder's own lock).
     let held = lock::folds(&out, &[1]).unwrap();
     report_only(&data, &out, ReportRequest::default(), |_| {}).unwrap();
     drop(held);
-    assert!(out.join("folds/fold-1/predictions.csv").is_file());
+}
+
+/// `settings.json` is merged and rewritten under the folder's lock: a run waits while another
+/// process holds it, and goes on when it is released.
+#[test]
+fn a_run_waits_for_the_folder_lock() {
+    let scratch = tempfile::tempdir().unwrap();
+    let (data, out) = (scratch.path().join("data"), scratch.path().join("out"));
+    tiny(&data);
+    std::fs::create_dir_all(&out).unwrap();
+    let file = std::fs::File::create(out.join(lock::LOCK_FILE)).unwrap();
+    file.lock().unwrap();
+    let settings = Settings { systems: vec![System::Proposed], ..settings() };
+    std::thread::scope(|scope| {
+        let run = scope.spawn(|| reproduce(&data, &out, &settings, &Device::Cpu, &(), 1, |_| {}));
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        assert!(!out.join("settings.json").exists(), "settings written under a held folder lock");
+        assert!(!run.is_finished());
+        drop(file);
+        run.join().unwrap().unwrap();
+    });
+    assert!(out.join("settings.json").is_file());
 }
 
 /// A run stopped part way (its hidden folder holding the checkpoint of epoch 1, as a killed

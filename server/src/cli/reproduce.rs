@@ -273,6 +273,9 @@ pub fn settings(args: &ReproduceArgs) -> anyhow::Result<Settings> {
     if let Some(folds) = &args.folds {
         anyhow::ensure!(!folds.is_empty(), "--folds must name at least one fold");
         settings.folds = folds.clone();
+        // `--folds 1,1` is fold 1 once (the library does the same).
+        settings.folds.sort_unstable();
+        settings.folds.dedup();
     }
     if let Some(systems) = &args.systems {
         anyhow::ensure!(!systems.is_empty(), "--systems must name at least one system");
