@@ -77,6 +77,14 @@ fn reproduces_a_tiny_dataset_and_resumes() {
     let err = run(&["--report-only", "--folds", "2,3"]).unwrap_err();
     let folder = out.display().to_string();
     assert!(err.contains(&folder) && err.contains("[2, 3]") && !err.contains('\n'), "{err}");
+    // A fold another process holds is refused in one line, with nothing to resume.
+    let held = learn::reproduce::lock::folds(&out, &[1]).unwrap();
+    let err = run(&["--folds", "1", "--epochs", "1"]).unwrap_err();
+    assert!(
+        err.contains("fold-1: another `shopkeeper reproduce`") && !err.contains("resume"),
+        "{err}"
+    );
+    drop(held);
 }
 
 #[test]

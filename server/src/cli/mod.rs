@@ -9,6 +9,7 @@ pub mod import;
 pub mod judge;
 pub mod matching;
 pub mod migrate_store;
+pub mod plain;
 pub mod predict;
 pub mod reproduce;
 pub mod scale;

@@ -3,7 +3,7 @@
 //! `learn::reproduce`'s; this file parses arguments and shows progress.
 
 use std::collections::HashMap;
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -14,6 +14,7 @@ use learn::nets::default_device;
 use learn::reproduce::{Event, Settings, reproduce};
 use learn::train::Event as TrainEvent;
 
+use super::plain::PlainLog;
 use super::train::single_threaded_matrix_products;
 
 /// `shopkeeper reproduce --help`: what the subcommand does.
@@ -324,6 +325,9 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
     // One bar per run in training (two runs train at once with --jobs 2).
     let mut runs: HashMap<(&'static str, usize), ProgressBar> = HashMap::new();
     let stages = Stages(overall.clone());
+    // Where the bars draw nothing (a log file, a pipe), plain lines instead.
+    let mut plain = (!std::io::stderr().is_terminal())
+        .then(|| PlainLog::new(std::time::Duration::from_secs(60)));
     let result = reproduce(
         &args.data,
         &args.out,
@@ -331,57 +335,68 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
         &default_device(),
         &stages,
         args.jobs,
-        |event| match event {
-            Event::Simulating { done, total } => {
-                overall.set_message(format!("simulating {done}/{total} interactions"));
+        |event| {
+            if let Some(log) = plain.as_mut()
+                && let Some(line) =
+                    log.line(&event, |s| settings.train_config(s).epochs, std::time::Instant::now())
+            {
+                eprintln!("{line}");
             }
-            Event::Training { system, fold, train, .. } => match train {
-                TrainEvent::Prepared(shape) => {
-                    overall.set_message(format!("training on fold {fold}"));
-                    let epochs = settings.train_config(system).epochs;
-                    let bar = bars.add(ProgressBar::new(epochs as u64));
-                    bar.set_style(style("{prefix} [{bar:30}] epoch {pos}/{len} {msg}"));
-                    bar.set_prefix(format!("{system} fold {fold}"));
-                    bar.set_message(format!(
-                        "{} interactions, {} speech classes",
-                        shape.training_interactions, shape.speech_classes
-                    ));
-                    runs.insert((system.name(), fold), bar);
+            match event {
+                Event::Simulating { done, total } => {
+                    overall.set_message(format!("simulating {done}/{total} interactions"));
                 }
-                TrainEvent::Epoch(report) => {
-                    let Some(bar) = runs.get(&(system.name(), fold)) else { return };
-                    bar.set_position(report.epoch as u64);
-                    bar.set_message(format!(
-                        "validation loss {:.3} · speech accuracy {:.1} %",
-                        report.validation.total(),
-                        100.0 * report.validation_hits.speech_accuracy()
-                    ));
-                    if report.epoch as u64 >= bar.length().unwrap_or(0) {
-                        bar.finish_and_clear();
-                        runs.remove(&(system.name(), fold));
-                        overall.inc(1);
+                Event::Training { system, fold, train, .. } => match train {
+                    TrainEvent::Prepared(shape) => {
+                        overall.set_message(format!("training on fold {fold}"));
+                        let epochs = settings.train_config(system).epochs;
+                        let bar = bars.add(ProgressBar::new(epochs as u64));
+                        bar.set_style(style("{prefix} [{bar:30}] epoch {pos}/{len} {msg}"));
+                        bar.set_prefix(format!("{system} fold {fold}"));
+                        bar.set_message(format!(
+                            "{} interactions, {} speech classes",
+                            shape.training_interactions, shape.speech_classes
+                        ));
+                        runs.insert((system.name(), fold), bar);
                     }
+                    TrainEvent::Epoch(report) => {
+                        let Some(bar) = runs.get(&(system.name(), fold)) else { return };
+                        bar.set_position(report.epoch as u64);
+                        bar.set_message(format!(
+                            "validation loss {:.3} · speech accuracy {:.1} %",
+                            report.validation.total(),
+                            100.0 * report.validation_hits.speech_accuracy()
+                        ));
+                        if report.epoch as u64 >= bar.length().unwrap_or(0) {
+                            bar.finish_and_clear();
+                            runs.remove(&(system.name(), fold));
+                            overall.inc(1);
+                        }
+                    }
+                },
+                Event::Skipped { fold, what } => {
+                    overall.inc(if what.contains("predictions") { 0 } else { 1 });
+                    overall.println(format!("fold {fold}: {what} already complete, kept"));
                 }
-            },
-            Event::Skipped { fold, what } => {
-                overall.inc(if what.contains("predictions") { 0 } else { 1 });
-                overall.println(format!("fold {fold}: {what} already complete, kept"));
+                Event::Predicting { fold } => {
+                    overall.set_position(
+                        ((settings_position(&settings, fold) + 1) * settings.systems.len()) as u64,
+                    );
+                    overall.set_message(format!("predicting fold {fold}"));
+                }
+                Event::Judging => overall.set_message("judging"),
             }
-            Event::Predicting { fold } => {
-                overall.set_position(
-                    ((settings_position(&settings, fold) + 1) * settings.systems.len()) as u64,
-                );
-                overall.set_message(format!("predicting fold {fold}"));
-            }
-            Event::Judging => overall.set_message("judging"),
         },
     );
     for bar in runs.values() {
         bar.finish_and_clear();
     }
     overall.finish_and_clear();
+    // A refused run has nothing to resume.
+    let refused = matches!(result, Err(learn::reproduce::ReproduceError::InUse { .. }));
     let reproduction = result.map_err(|e| anyhow::anyhow!("{e}")).with_context(|| {
-        format!("cannot reproduce into {} (rerun to resume)", args.out.display())
+        let resume = if refused { "" } else { " (rerun to resume)" };
+        format!("cannot reproduce into {}{resume}", args.out.display())
     })?;
     summary(args, &reproduction, out)
 }
