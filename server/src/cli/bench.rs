@@ -54,7 +54,7 @@ pub struct BenchArgs {
 
 fn coreqa_system(name: &str) -> Result<System, String> {
     match name.parse::<System>() {
-        Ok(s @ (System::Coreqa | System::CoreqaRetrieve)) => Ok(s),
+        Ok(s) if s.generates() => Ok(s),
         Ok(_) => Err(format!("`{name}` is not a COREQA (coreqa or coreqa-retrieve)")),
         Err(e) => Err(e.to_string()),
     }

@@ -19,6 +19,15 @@ use crate::train::pipeline::{Shape, coreqa_data, net_config};
 use crate::train::prepare::{Preprocessing, prepare};
 use crate::train::weights::ClassWeights;
 
+/// Refuses a system that is not a COREQA (the benchmarks here time word generation).
+fn a_coreqa(system: System) -> Result<(), TrainError> {
+    if system.generates() {
+        Ok(())
+    } else {
+        Err(TrainError::Data(format!("{system} is not a COREQA")))
+    }
+}
+
 /// What the COREQA benchmark measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct CoreqaBenchmark {
@@ -60,9 +69,7 @@ pub fn coreqa_benchmark(
     at_once: usize,
     device: &Device,
 ) -> Result<CoreqaBenchmark, TrainError> {
-    if !matches!(system, System::Coreqa | System::CoreqaRetrieve) {
-        return Err(TrainError::Data(format!("{system} is not a COREQA")));
-    }
+    a_coreqa(system)?;
     let folds = dataset.databases.len();
     let config = TrainConfig { epochs: epochs.max(1), workers, ..TrainConfig::default() };
     let runs = (0..at_once.max(1))
@@ -160,9 +167,7 @@ pub fn coreqa_batch_benchmark(
     repeats: usize,
     device: &Device,
 ) -> Result<CoreqaBatchBenchmark, TrainError> {
-    if !matches!(system, System::Coreqa | System::CoreqaRetrieve) {
-        return Err(TrainError::Data(format!("{system} is not a COREQA")));
-    }
+    a_coreqa(system)?;
     let fold = Fold::new(fold, dataset.databases.len())?;
     let prepared = prepare(dataset, system, fold, None, Preprocessing::default(), &())?;
     let net = net_config(&prepared, 100);
