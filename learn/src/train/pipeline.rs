@@ -34,6 +34,8 @@ pub struct Shape {
     pub input_dim: usize,
     pub speech_classes: usize,
     pub junk_classes: usize,
+    /// A COREQA's output vocabulary (it says words, not speech classes); `None` for the others.
+    pub output_words: Option<usize>,
     pub batch_size: usize,
     pub hidden: usize,
 }
@@ -51,8 +53,18 @@ impl Shape {
             input_dim: net.input_dim,
             speech_classes: net.speech_classes,
             junk_classes: prepared.speech.junk().iter().filter(|&&j| j).count(),
+            output_words: prepared.vocabularies.words.as_ref().map(|w| w.len()),
             batch_size: config.batch_size,
             hidden: net.hidden,
+        }
+    }
+
+    /// What the network outputs, for progress messages: "674 output words" for a COREQA
+    /// (the authors' has a single speech class, silence), "381 speech classes" otherwise.
+    pub fn outputs(&self) -> String {
+        match self.output_words {
+            Some(words) => format!("{words} output words"),
+            None => format!("{} speech classes", self.speech_classes),
         }
     }
 }

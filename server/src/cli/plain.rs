@@ -37,11 +37,10 @@ impl PlainLog {
             Event::Training { system, fold, train: TrainEvent::Prepared(shape), .. } => {
                 self.said.insert((*system, *fold), now);
                 Some(format!(
-                    "{system} fold {fold}: training, {} epochs ({} interactions, {} speech \
-                     classes)",
+                    "{system} fold {fold}: training, {} epochs ({} interactions, {})",
                     epochs(*system),
                     shape.training_interactions,
-                    shape.speech_classes
+                    shape.outputs()
                 ))
             }
             Event::Training { system, fold, train: TrainEvent::Epoch(report), .. } => {
@@ -98,6 +97,7 @@ mod tests {
             input_dim: 1192,
             speech_classes: 381,
             junk_classes: 1,
+            output_words: Some(674),
             batch_size: 8,
             hidden: 100,
         };
@@ -115,8 +115,10 @@ mod tests {
         let said = line(training(TrainEvent::Prepared(&shape)), 0).unwrap();
         assert_eq!(
             said,
-            "coreqa-retrieve fold 6: training, 300 epochs (1800 interactions, 381 speech classes)"
+            "coreqa-retrieve fold 6: training, 300 epochs (1800 interactions, 674 output words)"
         );
+        // A network choosing speech classes says how many (a COREQA's only class is silence).
+        assert_eq!(Shape { output_words: None, ..shape.clone() }.outputs(), "381 speech classes");
         let reports: Vec<EpochReport> = (1..=300).map(epoch).collect();
         // Epoch k ends at 20·k seconds: lines at epochs 1, 4 (60 s after 1), 7, …, 298 and 300.
         let lines: Vec<usize> = reports

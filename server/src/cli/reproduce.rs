@@ -354,8 +354,9 @@ pub fn write(args: &ReproduceArgs, out: &mut impl Write) -> anyhow::Result<()> {
                         bar.set_style(style("{prefix} [{bar:30}] epoch {pos}/{len} {msg}"));
                         bar.set_prefix(format!("{system} fold {fold}"));
                         bar.set_message(format!(
-                            "{} interactions, {} speech classes",
-                            shape.training_interactions, shape.speech_classes
+                            "{} interactions, {}",
+                            shape.training_interactions,
+                            shape.outputs()
                         ));
                         runs.insert((system.name(), fold), bar);
                     }

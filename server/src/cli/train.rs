@@ -141,11 +141,11 @@ pub fn write(args: &TrainArgs, out: &mut impl Write) -> anyhow::Result<()> {
         Event::Prepared(shape) => {
             spinner.finish_and_clear();
             bar.println(format!(
-                "{} training interactions ({} turns), {} inputs, {} speech classes",
+                "{} training interactions ({} turns), {} inputs, {}",
                 shape.training_interactions,
                 shape.training_turns,
                 shape.input_dim,
-                shape.speech_classes
+                shape.outputs()
             ));
             bar.reset_elapsed();
         }
