@@ -92,8 +92,10 @@ impl Settings {
     }
 
     /// A reproduction in about ten minutes on two cores: two folds (two test databases, six
-    /// human-subset interactions), 6 epochs at 1e-3 for every system — one for the authors'
-    /// COREQA, whose epochs take minutes —, 100 interactions per database when simulating.
+    /// human-subset interactions), 6 epochs at 1e-3 for every system — the authors' COREQA's
+    /// two runs (a minute and a half an epoch each) are most of the ten minutes; after one
+    /// epoch it was silent on every turn (10 / 0 / 21 %), after six it lands near the paper's
+    /// row —, 100 interactions per database when simulating.
     pub fn quick() -> Settings {
         Settings {
             folds: vec![0, 1],
@@ -103,7 +105,6 @@ impl Settings {
                 TrainConfig::quick().learning_rate,
             )]
             .into(),
-            epochs_of: [(System::Coreqa.name().to_owned(), 1)].into(),
             interactions_per_database: 100,
             ..Settings::paper()
         }

@@ -150,6 +150,18 @@ pub fn describe(settings: &Settings) -> String {
 mod tests {
     use super::*;
 
+    /// README command 1's reproduction: every system, the authors' COREQA included, trains
+    /// 6 epochs at 1e-3 (after one epoch that COREQA was silent on every turn).
+    #[test]
+    fn the_quick_reproduction_trains_every_system_alike() {
+        let quick = Settings::quick();
+        assert_eq!(quick.folds, vec![0, 1]);
+        for system in System::PAPER.into_iter().chain([System::CoreqaRetrieve]) {
+            let config = quick.train_config(system);
+            assert_eq!((config.epochs, config.learning_rate), (6, 1e-3), "{}", system.name());
+        }
+    }
+
     #[test]
     fn presets_and_single_departures_are_named() {
         let ours = Settings::paper();

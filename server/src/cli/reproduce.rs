@@ -29,9 +29,8 @@ pub const LONG_ABOUT: &str = "Reproduce the paper's Table 4 end to end: simulate
     database cells. OUT/human-subset-predictions.csv holds that subset's predictions for \
     `shopkeeper import --format ours`. Interrupted runs resume: finished runs and folds are kept \
     (each written under a temporary name and renamed when complete). --quick: folds 0,1, \
-    6 epochs at learning rate 1e-3 for every system (1 for the authors' COREQA, whose epochs \
-    take minutes), 100 interactions per database when simulating — about ten minutes on two \
-    cores. --jobs N (default 2): N runs train at once from one queue over every fold (a fold's \
+    6 epochs at learning rate 1e-3 for every system, 100 interactions per database when \
+    simulating — about ten minutes on two cores, most of it the authors' COREQA. --jobs N (default 2): N runs train at once from one queue over every fold (a fold's \
     COREQA run first, beside the previous fold's), one worker thread each, so no result \
     depends on N.";
 
