@@ -92,6 +92,19 @@ pub fn click(id: &str) {
     let _ = id;
 }
 
+/// Scrolls the element with `id` to the end of its content, if there is one (the live shop's
+/// transcript after a turn, as a chat shows its newest message).
+pub fn scroll_to_end(id: &str) {
+    #[cfg(feature = "hydrate")]
+    if let Some(element) =
+        web_sys::window().and_then(|w| w.document()).and_then(|d| d.get_element_by_id(id))
+    {
+        element.set_scroll_top(element.scroll_height());
+    }
+    #[cfg(not(feature = "hydrate"))]
+    let _ = id;
+}
+
 /// Puts `text` on the clipboard (the results page's "Copy" buttons).
 pub fn copy_text(text: &str) {
     #[cfg(feature = "hydrate")]

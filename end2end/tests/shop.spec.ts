@@ -96,3 +96,27 @@ test("the live shop: the proposed answer follows an edited price, the baseline's
   const wide = await page.evaluate(() => document.documentElement.scrollWidth);
   expect(wide).toBeLessThanOrEqual(390);
 });
+
+test("the live shop's transcript keeps the newest turn in view", async ({ page }) => {
+  // On a phone four turns already overflow the transcript's own scrolling box.
+  await page.setViewportSize({ width: 390, height: 844 });
+  await signIn(page, "rhea");
+  await page.goto("/shop");
+  await expect(page.locator("#shop-send")).toBeEnabled();
+  await page.selectOption("#shop-action", "C_ENTERS");
+  await send(page, 1);
+  await page.selectOption("#shop-action", "C_WALKS_TO_CAMERA");
+  await page.selectOption("#shop-walk", "CAMERA_1");
+  await send(page, 2);
+  await page.selectOption("#shop-action", "C_GREETS");
+  await page.fill("#shop-said", "hello");
+  await send(page, 3);
+  await ask(page, 4);
+  await ask(page, 5);
+  const box = page.locator("#shop-transcript");
+  const overflow = await box.evaluate((el) => el.scrollHeight - el.clientHeight);
+  expect(overflow, "five turns overflow the transcript's box").toBeGreaterThan(0);
+  await expect
+    .poll(() => box.evaluate((el) => el.scrollHeight - el.clientHeight - el.scrollTop))
+    .toBeLessThanOrEqual(1);
+});

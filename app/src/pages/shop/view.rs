@@ -29,9 +29,14 @@ fn action_label(code: &str) -> String {
     code.trim_start_matches("C_").to_lowercase().replace('_', " ")
 }
 
-/// The conversation so far, oldest first.
+/// The conversation so far, oldest first; its list scrolls in its own box, kept at the newest
+/// turn whenever one is added.
 #[component]
 pub fn Transcript(conversation: RwSignal<ConversationView>) -> impl IntoView {
+    Effect::new(move |_| {
+        conversation.with(|c| c.turns.len());
+        request_animation_frame(|| crate::client::scroll_to_end("shop-transcript"));
+    });
     view! {
         <ol class="shop-transcript" id="shop-transcript">
             {move || conversation.with(|c| c.turns.iter().map(|t| {
