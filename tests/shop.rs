@@ -218,6 +218,10 @@ async fn through_the_server_functions_the_proposed_answer_follows_the_edited_pri
         };
         said.push((of("proposed"), of("baseline")));
         assert!(!reply.truth.action.is_empty());
+        // Each answer says what its system is and where the paper put it.
+        let about = |s: &str| reply.answers.iter().find(|a| a.system == s).unwrap().about.clone();
+        assert!(about("proposed").ends_with("paper: 90 % correct"), "{}", about("proposed"));
+        assert!(about("baseline").ends_with("paper: 53 % correct"), "{}", about("baseline"));
     }
     let old = db.value(Cell { camera, attribute: Attribute::Price }).unwrap();
     assert!(said[0].0.contains(old), "{:?}", said[0]);

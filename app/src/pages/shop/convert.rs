@@ -101,10 +101,28 @@ pub fn conversation(v: &ConversationView) -> Result<Conversation, AppError> {
     Ok(conversation)
 }
 
+/// What a system is, beside its answer: the paper's description and its overall rate in the
+/// paper's Table 4 (its human evaluator), so a visitor reads the answers against the claim.
+pub fn about(system: &str) -> String {
+    use learn::nets::System;
+    let what = match system.parse::<System>() {
+        Ok(System::Proposed) => "addresses the database and copies its facts into the answer",
+        Ok(System::Baseline) => "the same network without the database mechanisms",
+        Ok(System::Coreqa) => "the authors' COREQA: word by word, copying from the facts",
+        Ok(System::CoreqaRetrieve) => "He et al.'s COREQA trained with teacher forcing",
+        Err(_) => return String::new(),
+    };
+    match learn::reproduce::report::PAPER_TABLE_4.iter().find(|p| p.0 == system) {
+        Some((_, overall, ..)) => format!("{what} · paper: {overall:.0} % correct"),
+        None => format!("{what} · an extension, not in the paper"),
+    }
+}
+
 pub fn answer_view(a: &Answer) -> AnswerView {
     let addressing = a.addressing.as_ref();
     AnswerView {
         system: a.system.clone(),
+        about: about(&a.system),
         output: output_view(&a.output),
         template: a.template.clone(),
         cluster: a.speech_cluster,
@@ -140,5 +158,21 @@ pub fn truth_view(s: &learn::sim::record::Step<ShopkeeperAction>) -> TruthView {
             formation: s.formation.code().to_owned(),
             target: s.target.code().to_owned(),
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_system_says_what_it_is_and_where_the_paper_put_it() {
+        let check = |system: &str, ends: &str| {
+            let about = super::about(system);
+            assert!(about.ends_with(ends), "{system}: {about}");
+        };
+        check("proposed", "paper: 90 % correct");
+        check("baseline", "paper: 53 % correct");
+        check("coreqa", "paper: 37 % correct");
+        check("coreqa-retrieve", "an extension, not in the paper");
+        assert_eq!(super::about("another"), "");
     }
 }

@@ -68,6 +68,8 @@ pub struct MoveView {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AnswerView {
     pub system: String,
+    /// What the system is and its overall rate in the paper's Table 4, for the visitor.
+    pub about: String,
     pub output: OutputView,
     /// The speech cluster's typical utterance before filling, and its cluster id.
     pub template: String,
