@@ -149,6 +149,15 @@ fn the_authors_protocol_has_the_input_window() {
     // Another seed is the same protocol retrained; it is recorded with the settings.
     let seeded = parse(&["--seed", "3"]);
     assert_eq!((seeded.train.seed, seeded.protocol()), (3, "ours".to_owned()));
+    // `--quick` on the command line is the library's quick settings (the protocol applied
+    // after them once took the authors' COREQA's rate back from 1e-3 to 1e-4 unseen).
+    let quick = parse(&["--quick"]);
+    assert_eq!(quick, learn::reproduce::Settings::quick());
+    for system in learn::nets::System::ALL {
+        let config = quick.train_config(system);
+        let rate = if system == learn::nets::System::Coreqa { 1e-4 } else { 1e-3 };
+        assert_eq!((config.epochs, config.learning_rate), (6, rate), "{system}");
+    }
 }
 
 /// `shopkeeper bench` times the COREQA it is told to — the authors' network or the retrieve

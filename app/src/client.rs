@@ -1,6 +1,7 @@
-//! The few browser facilities the labeling screen needs (a clock, unique ids, focus), with
-//! server-side stand-ins so components compile and render for `ssr` too: these are only
-//! called from event handlers and effects, which never run on the server.
+//! The few browser facilities the labeling screen and the live shop need (a clock, unique
+//! ids, focus, scrolling a box to its end), with server-side stand-ins so components compile
+//! and render for `ssr` too: these are only called from event handlers and effects, which
+//! never run on the server.
 
 /// Milliseconds on the page's monotonic clock (0 on the server).
 pub fn now_ms() -> f64 {

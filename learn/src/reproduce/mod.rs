@@ -92,19 +92,14 @@ impl Settings {
     }
 
     /// A reproduction in about ten minutes on two cores: two folds (two test databases, six
-    /// human-subset interactions), 6 epochs at 1e-3 for every system — the authors' COREQA's
-    /// two runs (a minute and a half an epoch each) are most of the ten minutes; after one
-    /// epoch it was silent on every turn (10 / 0 / 21 %), after six it lands near the paper's
-    /// row —, 100 interactions per database when simulating.
+    /// human-subset interactions), 6 epochs for every system — at 1e-3, the authors' COREQA
+    /// at its own 1e-4 as in every protocol; its two runs (a minute and a half an epoch each)
+    /// are most of the ten minutes, and after one epoch it had been silent on every turn
+    /// (10 / 0 / 21 %) —, 100 interactions per database when simulating.
     pub fn quick() -> Settings {
         Settings {
             folds: vec![0, 1],
             train: TrainConfig { epochs: 6, ..TrainConfig::quick() },
-            learning_rate_of: [(
-                System::Coreqa.name().to_owned(),
-                TrainConfig::quick().learning_rate,
-            )]
-            .into(),
             interactions_per_database: 100,
             ..Settings::paper()
         }

@@ -151,15 +151,20 @@ mod tests {
     use super::*;
 
     /// README command 1's reproduction: every system, the authors' COREQA included, trains
-    /// 6 epochs at 1e-3 (after one epoch that COREQA was silent on every turn).
+    /// 6 epochs (after one epoch that COREQA was silent on every turn); at 1e-3, the authors'
+    /// COREQA at its own 1e-4, which `--protocol ours` keeps too.
     #[test]
-    fn the_quick_reproduction_trains_every_system_alike() {
+    fn the_quick_reproduction_trains_every_system_six_epochs() {
         let quick = Settings::quick();
         assert_eq!(quick.folds, vec![0, 1]);
-        for system in System::PAPER.into_iter().chain([System::CoreqaRetrieve]) {
+        for system in System::ALL {
             let config = quick.train_config(system);
-            assert_eq!((config.epochs, config.learning_rate), (6, 1e-3), "{}", system.name());
+            let rate = if system == System::Coreqa { 1e-4 } else { 1e-3 };
+            assert_eq!((config.epochs, config.learning_rate), (6, rate), "{}", system.name());
         }
+        let mut ours = Settings::quick();
+        Protocol::Ours.apply(&mut ours);
+        assert_eq!(ours, quick, "--quick is already our protocol");
     }
 
     #[test]

@@ -29,8 +29,9 @@ pub const LONG_ABOUT: &str = "Reproduce the paper's Table 4 end to end: simulate
     database cells. OUT/human-subset-predictions.csv holds that subset's predictions for \
     `shopkeeper import --format ours`. Interrupted runs resume: finished runs and folds are kept \
     (each written under a temporary name and renamed when complete). --quick: folds 0,1, \
-    6 epochs at learning rate 1e-3 for every system, 100 interactions per database when \
-    simulating — about ten minutes on two cores, most of it the authors' COREQA. --jobs N (default 2): N runs train at once from one queue over every fold (a fold's \
+    6 epochs for every system (at learning rate 1e-3, the authors' COREQA at its own 1e-4), \
+    100 interactions per database when simulating — about ten minutes on two cores, most of \
+    it the authors' COREQA. --jobs N (default 2): N runs train at once from one queue over every fold (a fold's \
     COREQA run first, beside the previous fold's), one worker thread each, so no result \
     depends on N.";
 
@@ -57,8 +58,9 @@ pub struct ReproduceArgs {
     /// The ten-minute settings (see --help).
     #[arg(long)]
     pub quick: bool,
-    /// How many proposed/baseline runs train at once (COREQA's always train alone). Results
-    /// do not depend on it; 2 does more work per hour on two cores.
+    /// How many runs train at once, from one queue over every fold (a fold's COREQA run
+    /// first, so two folds' COREQA runs train side by side). Results do not depend on it; 2
+    /// does more work per hour on two cores.
     #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=16))]
     pub jobs: usize,
     /// The protocol: `ours` (the paper's text, the lowest-validation-loss epoch kept) or

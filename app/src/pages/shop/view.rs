@@ -103,7 +103,7 @@ pub fn Answers(reply: RwSignal<Option<ReplyView>>) -> impl IntoView {
                     view! {
                         <article class="answer" id=id data-system=a.system.clone()>
                             <h3>{a.system.clone()}</h3>
-                            <p class="muted small about">{a.about.clone()}</p>
+                            {(!a.about.is_empty()).then(|| view! { <p class="muted small about">{a.about.clone()}</p> })}
                             <p class="utterance">{silent(&a.output.utterance)}</p>
                             <p class="muted small">{stance(&a.output)}</p>
                             {(!a.template.is_empty()).then(|| view! {
