@@ -213,15 +213,16 @@ async fn through_the_server_functions_the_proposed_answer_follows_the_edited_pri
         assert_eq!(response.status, StatusCode::OK, "{}", response.body);
         let reply: app::pages::shop::model::ReplyView =
             serde_json::from_str(&response.body).unwrap();
-        let of = |s: &str| {
-            reply.answers.iter().find(|a| a.system == s).unwrap().output.utterance.clone()
-        };
-        said.push((of("proposed"), of("baseline")));
+        let of = |s: &str| reply.answers.iter().find(|a| a.system == s).unwrap();
+        said.push((
+            of("proposed").output.utterance.clone(),
+            of("baseline").output.utterance.clone(),
+        ));
         assert!(!reply.truth.action.is_empty());
         // Each answer says what its system is and where the paper put it.
-        let about = |s: &str| reply.answers.iter().find(|a| a.system == s).unwrap().about.clone();
-        assert!(about("proposed").ends_with("paper: 90 % correct"), "{}", about("proposed"));
-        assert!(about("baseline").ends_with("paper: 53 % correct"), "{}", about("baseline"));
+        let (proposed, baseline) = (&of("proposed").about, &of("baseline").about);
+        assert!(proposed.ends_with("paper: 90 % correct"), "{proposed}");
+        assert!(baseline.ends_with("paper: 53 % correct"), "{baseline}");
     }
     let old = db.value(Cell { camera, attribute: Attribute::Price }).unwrap();
     assert!(said[0].0.contains(old), "{:?}", said[0]);

@@ -22,8 +22,10 @@ async function ask(page: Page, turns: number) {
   await send(page, turns);
 }
 
-test("the live shop: the proposed answer follows an edited price, the baseline's does not", async ({ page }) => {
-  await page.setViewportSize({ width: 1440, height: 900 });
+/** Opens the shop at a viewport and plays the first four turns: enter, walk to camera 1,
+ *  greet, ask the price. */
+async function openAndAskPrice(page: Page, width: number, height: number) {
+  await page.setViewportSize({ width, height });
   await signIn(page, "rhea");
   await page.goto("/shop");
   await expect(page.locator("#shop-send")).toBeEnabled();
@@ -37,6 +39,10 @@ test("the live shop: the proposed answer follows an edited price, the baseline's
   await page.fill("#shop-said", "hello");
   await send(page, 3);
   await ask(page, 4);
+}
+
+test("the live shop: the proposed answer follows an edited price, the baseline's does not", async ({ page }) => {
+  await openAndAskPrice(page, 1440, 900);
 
   const proposed = page.locator("#answer-proposed .utterance");
   const baseline = page.locator("#answer-baseline .utterance");
@@ -99,19 +105,7 @@ test("the live shop: the proposed answer follows an edited price, the baseline's
 
 test("the live shop's transcript keeps the newest turn in view", async ({ page }) => {
   // On a phone four turns already overflow the transcript's own scrolling box.
-  await page.setViewportSize({ width: 390, height: 844 });
-  await signIn(page, "rhea");
-  await page.goto("/shop");
-  await expect(page.locator("#shop-send")).toBeEnabled();
-  await page.selectOption("#shop-action", "C_ENTERS");
-  await send(page, 1);
-  await page.selectOption("#shop-action", "C_WALKS_TO_CAMERA");
-  await page.selectOption("#shop-walk", "CAMERA_1");
-  await send(page, 2);
-  await page.selectOption("#shop-action", "C_GREETS");
-  await page.fill("#shop-said", "hello");
-  await send(page, 3);
-  await ask(page, 4);
+  await openAndAskPrice(page, 390, 844);
   await ask(page, 5);
   const box = page.locator("#shop-transcript");
   const overflow = await box.evaluate((el) => el.scrollHeight - el.clientHeight);

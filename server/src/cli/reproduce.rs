@@ -31,9 +31,9 @@ pub const LONG_ABOUT: &str = "Reproduce the paper's Table 4 end to end: simulate
     (each written under a temporary name and renamed when complete). --quick: folds 0,1, \
     6 epochs for every system (at learning rate 1e-3, the authors' COREQA at its own 1e-4), \
     100 interactions per database when simulating — about ten minutes on two cores, most of \
-    it the authors' COREQA. --jobs N (default 2): N runs train at once from one queue over every fold (a fold's \
-    COREQA run first, beside the previous fold's), one worker thread each, so no result \
-    depends on N.";
+    it the authors' COREQA. --jobs N (default 2): N runs train at once from one queue over \
+    every fold (a fold's COREQA run first, beside the previous fold's), one worker thread \
+    each, so no result depends on N.";
 
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
